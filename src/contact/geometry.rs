@@ -1,0 +1,65 @@
+//! Shared contact geometry (SPEC §3), computed once per contact and read by every slot.
+
+use glam::DVec3;
+
+/// Geometry of one contact seen from side i.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Geometry {
+    /// Unit normal from i towards j.
+    pub n: DVec3,
+    /// Overlap δ = R_i + R_j − |x_j − x_i| (m), > 0 in contact.
+    pub delta: f64,
+    /// R* = R_i R_j / (R_i + R_j) (m); R_i against a wall.
+    pub r_eff: f64,
+    /// Relative velocity of i against j at the contact point,
+    /// `v_c = v_i − v_j + (R_i ω_i + R_j ω_j) × n` (m/s).
+    pub v_c: DVec3,
+}
+
+/// Kinematic state of one sphere, as the geometry needs it.
+#[derive(Debug, Clone, Copy)]
+pub struct Body {
+    pub radius: f64,
+    pub velocity: DVec3,
+    pub angular_velocity: DVec3,
+}
+
+impl Geometry {
+    /// Two spheres with minimum-image separation `d = x_j − x_i`. `None` when not touching.
+    #[inline(always)]
+    pub fn spheres(d: DVec3, i: &Body, j: &Body) -> Option<Geometry> {
+        let sum = i.radius + j.radius;
+        let dist2 = d.length_squared();
+        if dist2 >= sum * sum || dist2 == 0.0 {
+            return None;
+        }
+        let dist = dist2.sqrt();
+        let n = d / dist;
+        let v_c = i.velocity - j.velocity
+            + (i.radius * i.angular_velocity + j.radius * j.angular_velocity).cross(n);
+        Some(Geometry {
+            n,
+            delta: sum - dist,
+            r_eff: i.radius * j.radius / sum,
+            v_c,
+        })
+    }
+
+    /// A sphere of centre height `z` against the floor plane z = 0 (infinite mass and radius,
+    /// at rest). `None` when not touching.
+    #[inline(always)]
+    pub fn floor(z: f64, i: &Body) -> Option<Geometry> {
+        let delta = i.radius - z;
+        if delta <= 0.0 {
+            return None;
+        }
+        let n = DVec3::NEG_Z;
+        let v_c = i.velocity + (i.radius * i.angular_velocity).cross(n);
+        Some(Geometry {
+            n,
+            delta,
+            r_eff: i.radius,
+            v_c,
+        })
+    }
+}

@@ -1,0 +1,66 @@
+//! Error kinds and their exit statuses.
+//!
+//! The public contract (SPEC §9): exit status 2 for bad input (scene, checkpoint, arguments)
+//! with a one-line reason naming the file and key; 1 for any other failure; 130 when
+//! interrupted after writing a checkpoint.
+
+use std::fmt;
+use std::path::Path;
+
+/// Bad input: a scene, a checkpoint or an argument. Exit status 2.
+///
+/// `file` and `key` make the one-line message `FILE: KEY: reason`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InputError {
+    pub file: String,
+    pub key: String,
+    pub reason: String,
+}
+
+impl InputError {
+    pub fn new(file: impl AsRef<Path>, key: impl Into<String>, reason: impl Into<String>) -> Self {
+        InputError {
+            file: file.as_ref().display().to_string(),
+            key: key.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
+impl fmt::Display for InputError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        // One line, always: newlines in a reason (from a parser) are folded.
+        let reason = self.reason.split_whitespace().collect::<Vec<_>>().join(" ");
+        if self.key.is_empty() {
+            write!(f, "{}: {}", self.file, reason)
+        } else {
+            write!(f, "{}: {}: {}", self.file, self.key, reason)
+        }
+    }
+}
+
+impl std::error::Error for InputError {}
+
+/// A failure of the simulation itself (NaN, a particle escaping the search grid, I/O). Exit 1.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimError(pub String);
+
+impl fmt::Display for SimError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for SimError {}
+
+/// Exit status for an error chain: 2 when any cause is an [`InputError`], else 1.
+pub fn exit_status(err: &anyhow::Error) -> i32 {
+    if err
+        .chain()
+        .any(|e| e.downcast_ref::<InputError>().is_some())
+    {
+        2
+    } else {
+        1
+    }
+}

@@ -1,0 +1,291 @@
+//! The parallel force loop, deterministic for any number of threads.
+//!
+//! 1. **Per contact** (parallel over pair slots): geometry, the contact law, history update;
+//!    the result (force on i, n × F_t, μ_r F_n) is stored in the slot. Each pair is evaluated
+//!    once, so Newton's third law holds exactly: j receives the bit-for-bit negation.
+//! 2. **Per particle** (parallel over particles): each sphere sums its own slots in ascending
+//!    slot order (the CSR index), adds wall contacts (floor, ball) and gravity, applies the
+//!    rolling limiter, and does the closing half-kick of velocity Verlet.
+//!
+//! No atomics and no per-thread partial sums: every floating-point sum has a fixed order.
+//! Both passes allocate nothing.
+
+use crate::contact::geometry::Body;
+use crate::contact::{evaluate, ContactOut, Features, Geometry, PairParams, PairTable};
+use crate::domain::Domain;
+use crate::neighbor::PairList;
+use crate::state::Particles;
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Pair slots per rayon task.
+pub const PAIR_CHUNK: usize = 2048;
+/// Particles per rayon task.
+pub const PARTICLE_CHUNK: usize = 1024;
+
+/// A raw pointer shared by tasks that write disjoint indices.
+#[derive(Clone, Copy)]
+pub(crate) struct Disjoint<T>(*mut T);
+unsafe impl<T: Send> Send for Disjoint<T> {}
+unsafe impl<T: Send> Sync for Disjoint<T> {}
+impl<T> Disjoint<T> {
+    pub(crate) fn new(v: &mut [T]) -> Self {
+        Disjoint(v.as_mut_ptr())
+    }
+    /// # Safety
+    /// `k` is in bounds and no other task touches index `k` meanwhile.
+    #[inline(always)]
+    #[allow(clippy::mut_from_ref)]
+    pub(crate) unsafe fn at(&self, k: usize) -> &mut T {
+        &mut *self.0.add(k)
+    }
+}
+
+#[inline(always)]
+fn body(p: &Particles, k: usize) -> Body {
+    Body {
+        radius: p.radius[k],
+        velocity: p.velocity[k],
+        angular_velocity: p.angular_velocity[k],
+    }
+}
+
+/// Pass 1 over all pair slots. Returns the deepest overlap over the smaller radius.
+pub fn pair_pass(
+    p: &Particles,
+    pairs: &mut PairList,
+    table: &PairTable,
+    domain: &Domain,
+    f: Features,
+    dt: f64,
+) -> f64 {
+    match (f.tangential, f.rolling) {
+        (false, false) => pair_pass_impl::<false, false>(p, pairs, table, domain, dt),
+        (true, false) => pair_pass_impl::<true, false>(p, pairs, table, domain, dt),
+        (false, true) => pair_pass_impl::<false, true>(p, pairs, table, domain, dt),
+        (true, true) => pair_pass_impl::<true, true>(p, pairs, table, domain, dt),
+    }
+}
+
+fn pair_pass_impl<const T: bool, const R: bool>(
+    p: &Particles,
+    pairs: &mut PairList,
+    table: &PairTable,
+    domain: &Domain,
+    dt: f64,
+) -> f64 {
+    let PairList {
+        i,
+        j,
+        xi,
+        touch,
+        out,
+        ..
+    } = pairs;
+    let (i, j) = (&*i, &*j);
+    out.par_chunks_mut(PAIR_CHUNK)
+        .zip(xi.par_chunks_mut(PAIR_CHUNK))
+        .zip(touch.par_chunks_mut(PAIR_CHUNK))
+        .enumerate()
+        .map(|(c, ((out, xi), touch))| {
+            let base = c * PAIR_CHUNK;
+            let mut deepest = 0.0f64;
+            for s in 0..out.len() {
+                let (a, b) = (i[base + s] as usize, j[base + s] as usize);
+                let d = domain.separation(p.position[a], p.position[b]);
+                match Geometry::spheres(d, &body(p, a), &body(p, b)) {
+                    Some(g) => {
+                        if touch[s] == 0 {
+                            touch[s] = 1;
+                            xi[s] = DVec3::ZERO;
+                        }
+                        let params = table.get(p.material[a], p.material[b]);
+                        out[s] = evaluate::<T, R>(params, &g, &mut xi[s], dt);
+                        deepest = deepest.max(g.delta / p.radius[a].min(p.radius[b]));
+                    }
+                    None => {
+                        out[s] = ContactOut::default();
+                        touch[s] = 0;
+                        xi[s] = DVec3::ZERO;
+                    }
+                }
+            }
+            deepest
+        })
+        .reduce(|| 0.0, f64::max)
+}
+
+/// Wall and body inputs of pass 2.
+pub struct ParticlePassCtx<'a> {
+    pub table: &'a PairTable,
+    pub domain: &'a Domain,
+    pub features: Features,
+    pub dt: f64,
+    /// Extra per-particle contact sums (the ball's contacts), when a ball is in play.
+    pub external: Option<&'a [ExternalSum]>,
+}
+
+/// A contact sum computed outside the pair list for one particle (e.g. the ball's).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ExternalSum {
+    pub force: DVec3,
+    pub torque: DVec3,
+    /// Rolling torque magnitude from these contacts before limiting (N·m).
+    pub rolling: f64,
+}
+
+/// Pass 2 over all particles: sums, floor, gravity, rolling limiter, closing half-kick.
+/// Returns the deepest floor overlap over the radius.
+pub fn particle_pass(p: &mut Particles, pairs: &PairList, ctx: &ParticlePassCtx) -> f64 {
+    let floor = ctx.domain.floor.is_some();
+    match (ctx.features.tangential, ctx.features.rolling, floor) {
+        (false, false, false) => particle_pass_impl::<false, false, false>(p, pairs, ctx),
+        (false, false, true) => particle_pass_impl::<false, false, true>(p, pairs, ctx),
+        (true, false, false) => particle_pass_impl::<true, false, false>(p, pairs, ctx),
+        (true, false, true) => particle_pass_impl::<true, false, true>(p, pairs, ctx),
+        (false, true, false) => particle_pass_impl::<false, true, false>(p, pairs, ctx),
+        (false, true, true) => particle_pass_impl::<false, true, true>(p, pairs, ctx),
+        (true, true, false) => particle_pass_impl::<true, true, false>(p, pairs, ctx),
+        (true, true, true) => particle_pass_impl::<true, true, true>(p, pairs, ctx),
+    }
+}
+
+fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
+    p: &mut Particles,
+    pairs: &PairList,
+    ctx: &ParticlePassCtx,
+) -> f64 {
+    let n = p.len();
+    let half = 0.5 * ctx.dt;
+    let gravity = ctx.domain.gravity;
+    let floor_mat = ctx.domain.floor.unwrap_or(0);
+    let (force, torque, vel, omega) = (
+        Disjoint::new(&mut p.force),
+        Disjoint::new(&mut p.torque),
+        Disjoint::new(&mut p.velocity),
+        Disjoint::new(&mut p.angular_velocity),
+    );
+    let (floor_xi, floor_touch) = (
+        Disjoint::new(&mut p.floor_xi),
+        Disjoint::new(&mut p.floor_touch),
+    );
+    let (radius, radius_full, mass, material, position) =
+        (&p.radius, &p.radius_full, &p.mass, &p.material, &p.position);
+    (0..n.div_ceil(PARTICLE_CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let mut deepest = 0.0f64;
+            for k in c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(n) {
+                // SAFETY: particle k is handled by this task only.
+                let (fk, tk, vk, wk) =
+                    unsafe { (force.at(k), torque.at(k), vel.at(k), omega.at(k)) };
+                let r = radius[k];
+                let m = mass[k];
+                let mut f = m * gravity;
+                let mut t = DVec3::ZERO;
+                let mut roll = 0.0;
+                for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
+                    let o = &pairs.out[(e >> 1) as usize];
+                    if e & 1 == 0 {
+                        f += o.force;
+                    } else {
+                        f -= o.force;
+                    }
+                    if T {
+                        t += r * o.n_cross_ft;
+                    }
+                    if R {
+                        roll += r * o.rolling;
+                    }
+                }
+                if FLOOR {
+                    let b = Body {
+                        radius: r,
+                        velocity: *vk,
+                        angular_velocity: *wk,
+                    };
+                    let (xi, touch) = unsafe { (floor_xi.at(k), floor_touch.at(k)) };
+                    match Geometry::floor(position[k].z, &b) {
+                        Some(g) => {
+                            if *touch == 0 {
+                                *touch = 1;
+                                *xi = DVec3::ZERO;
+                            }
+                            let params: &PairParams = ctx.table.get(material[k], floor_mat);
+                            let o = evaluate::<T, R>(params, &g, xi, ctx.dt);
+                            f += o.force;
+                            if T {
+                                t += r * o.n_cross_ft;
+                            }
+                            if R {
+                                roll += r * o.rolling;
+                            }
+                            deepest = deepest.max(g.delta / r);
+                        }
+                        None => {
+                            *touch = 0;
+                            *xi = DVec3::ZERO;
+                        }
+                    }
+                }
+                if let Some(ext) = ctx.external {
+                    let e = &ext[k];
+                    f += e.force;
+                    t += e.torque;
+                    roll += e.rolling;
+                }
+                let inertia = 0.4 * m * radius_full[k] * radius_full[k];
+                if R && roll > 0.0 {
+                    t += rolling_torque(roll, *wk, inertia, ctx.dt);
+                }
+                *fk = f;
+                *tk = t;
+                *vk += (half / m) * f;
+                *wk += (half / inertia) * t;
+            }
+            deepest
+        })
+        .reduce(|| 0.0, f64::max)
+}
+
+/// Rolling resistance on a sphere: `T_r = −M ω̂` with `M = Σ μ_r R F_n` over its contacts,
+/// limited so that over one step (two half-kicks) it can bring ω to rest, never reverse it:
+/// `|T_r| ≤ I |ω| / dt`.
+#[inline(always)]
+pub fn rolling_torque(m_roll: f64, omega: DVec3, inertia: f64, dt: f64) -> DVec3 {
+    let w = omega.length();
+    if w == 0.0 {
+        return DVec3::ZERO;
+    }
+    let mag = m_roll.min(inertia * w / dt);
+    -(mag / w) * omega
+}
+
+/// Opening half-kick and drift of velocity Verlet: `v += dt/2 · F/m`, `ω += dt/2 · T/I`,
+/// `x += dt · v`, wrapped into the box.
+pub fn kick_drift(p: &mut Particles, domain: &Domain, dt: f64) {
+    let half = 0.5 * dt;
+    let Particles {
+        position,
+        velocity,
+        angular_velocity,
+        force,
+        torque,
+        mass,
+        radius_full,
+        ..
+    } = p;
+    position
+        .par_iter_mut()
+        .zip(velocity.par_iter_mut())
+        .zip(angular_velocity.par_iter_mut())
+        .zip(force.par_iter())
+        .zip(torque.par_iter())
+        .zip(mass.par_iter().zip(radius_full.par_iter()))
+        .with_min_len(PARTICLE_CHUNK)
+        .for_each(|(((((x, v), w), f), t), (m, r))| {
+            *v += (half / *m) * *f;
+            *w += (half / (0.4 * m * r * r)) * *t;
+            *x = domain.wrap(*x + dt * *v);
+        });
+}

@@ -1,0 +1,336 @@
+//! HDF5 checkpoints, format `dembreak-checkpoint` version 1 (layout: `schemas/checkpoint-v1.md`).
+//!
+//! A checkpoint is the whole restartable state: the scene text, every particle field of the
+//! field list, contact histories keyed by particle id, the RNG words, the clock, the id
+//! counter, the fines ledger and the run's progress (strike cycle, output counters).
+//! Writes are atomic: a temporary file in the same folder, strong close, fsync, rename,
+//! fsync of the folder. A reader refuses foreign, truncated and newer-version files with an
+//! [`InputError`] (exit 2).
+
+use super::h5::{self, H5Field};
+use crate::error::InputError;
+use crate::state::{FieldValue, FieldVisitor, FieldVisitorMut, Particles, RunRng, State};
+use anyhow::Context;
+use glam::DVec3;
+use hdf5::file::FileCloseDegree;
+use std::path::{Path, PathBuf};
+
+pub const FORMAT: &str = "dembreak-checkpoint";
+pub const VERSION: u32 = 1;
+
+/// One touching contact's history: ids of sides i and j, and ξ seen from side i.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HistoryEntry {
+    pub id_i: u64,
+    pub id_j: u64,
+    pub xi: DVec3,
+}
+
+/// The run's progress beyond the physics state: strike cycle and output counters.
+/// `values` are named f64/u64 words stored under `/run` (see the schema).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Progress {
+    /// Strikes completed.
+    pub impact: u64,
+    /// Named floating-point values (strike-cycle phase, ball state, …).
+    pub reals: Vec<(String, f64)>,
+    /// Named integer values (counters).
+    pub ints: Vec<(String, u64)>,
+    /// Named vectors.
+    pub vectors: Vec<(String, DVec3)>,
+}
+
+impl Progress {
+    pub fn real(&self, name: &str) -> Option<f64> {
+        self.reals.iter().find(|(n, _)| n == name).map(|(_, v)| *v)
+    }
+    pub fn int(&self, name: &str) -> Option<u64> {
+        self.ints.iter().find(|(n, _)| n == name).map(|(_, v)| *v)
+    }
+    pub fn vector(&self, name: &str) -> Option<DVec3> {
+        self.vectors
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| *v)
+    }
+}
+
+/// Everything a checkpoint holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Checkpoint {
+    pub scene_toml: String,
+    pub state: State,
+    pub history: Vec<HistoryEntry>,
+    pub progress: Progress,
+}
+
+struct Writer<'a>(&'a hdf5::Group, Option<hdf5::Error>);
+impl FieldVisitor for Writer<'_> {
+    fn visit<T: FieldValue + H5Field>(
+        &mut self,
+        name: &'static str,
+        unit: &'static str,
+        data: &[T],
+    ) {
+        if self.1.is_some() {
+            return;
+        }
+        let r = T::write(self.0, name, data)
+            .and_then(|_| h5::attr_str(&*self.0.dataset(name)?, "unit", unit));
+        if let Err(e) = r {
+            self.1 = Some(e);
+        }
+    }
+}
+
+struct Reader<'a>(&'a hdf5::Group, Option<String>);
+impl FieldVisitorMut for Reader<'_> {
+    fn visit<T: FieldValue + H5Field>(&mut self, name: &'static str, data: &mut Vec<T>) {
+        if self.1.is_some() {
+            return;
+        }
+        match T::read(self.0, name) {
+            Ok(v) => *data = v,
+            Err(e) => self.1 = Some(format!("/particles/{name}: {e}")),
+        }
+    }
+}
+
+/// Write a checkpoint atomically to `path`.
+pub fn write(path: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let name = path
+        .file_name()
+        .context("checkpoint path has no file name")?
+        .to_string_lossy()
+        .to_string();
+    let tmp: PathBuf = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let result = write_file(&tmp, ck).and_then(|_| {
+        std::fs::File::open(&tmp)?.sync_all()?;
+        std::fs::rename(&tmp, path)?;
+        if let Ok(d) = std::fs::File::open(dir) {
+            let _ = d.sync_all();
+        }
+        Ok(())
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.with_context(|| format!("cannot write checkpoint {}", path.display()))
+}
+
+fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
+    let file = hdf5::File::with_options()
+        .with_fapl(|p| p.fclose_degree(FileCloseDegree::Strong))
+        .create(tmp)?;
+    let s = &ck.state;
+    h5::attr_str(&file, "format", FORMAT)?;
+    h5::attr(&file, "version", VERSION)?;
+    h5::attr(&file, "time", s.time)?;
+    h5::attr(&file, "step", s.step)?;
+    h5::attr(&file, "impact", ck.progress.impact)?;
+    h5::attr(&file, "dt", s.dt)?;
+    h5::attr(&file, "next_id", s.next_id)?;
+    h5::attr(&file, "particle_count", s.particles.len() as u64)?;
+    let scene = file.create_group("scene")?;
+    h5::attr_str(&scene, "toml", &ck.scene_toml)?;
+    let pg = file.create_group("particles")?;
+    let mut w = Writer(&pg, None);
+    s.particles.visit(&mut w);
+    if let Some(e) = w.1 {
+        return Err(e.into());
+    }
+    let bg = file.create_group("breakage")?;
+    bg.new_dataset::<f64>()
+        .create("fines_mass")?
+        .write_scalar(&s.fines_mass)?;
+    h5::write_vec3(&bg, "fines_momentum", &[s.fines_momentum])?;
+    let rg = file.create_group("rng")?;
+    rg.new_dataset::<u64>()
+        .shape(4)
+        .create("state")?
+        .write_raw(&s.rng.words())?;
+    let cg = file.create_group("contacts")?;
+    let ids: Vec<u64> = ck.history.iter().flat_map(|h| [h.id_i, h.id_j]).collect();
+    let ds = cg
+        .new_dataset::<u64>()
+        .shape((ck.history.len(), 2))
+        .create("ids")?;
+    if !ids.is_empty() {
+        ds.write_raw(&ids)?;
+    }
+    let xi: Vec<DVec3> = ck.history.iter().map(|h| h.xi).collect();
+    h5::write_vec3(&cg, "xi", &xi)?;
+    let run = file.create_group("run")?;
+    for (n, v) in &ck.progress.reals {
+        h5::attr(&run, n, *v)?;
+    }
+    for (n, v) in &ck.progress.ints {
+        h5::attr(&run, n, *v)?;
+    }
+    for (n, v) in &ck.progress.vectors {
+        run.new_attr::<f64>()
+            .shape(3)
+            .create(n.as_str())?
+            .write_raw(&v.to_array())?;
+    }
+    file.close()?;
+    Ok(())
+}
+
+/// Read and check a checkpoint. Any problem is an [`InputError`] naming the file and path.
+pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
+    let bad = |key: &str, reason: String| InputError::new(path, key, reason);
+    if !path.exists() {
+        return Err(bad("", "no such file".into()));
+    }
+    hdf5::silence_errors(true);
+    let file =
+        hdf5::File::open(path).map_err(|_| bad("", "not an HDF5 file, or truncated".into()))?;
+    let format = h5::read_attr_str(&file, "format").map_err(|_| {
+        bad(
+            "/ format",
+            "not a dembreak checkpoint (no format attribute)".into(),
+        )
+    })?;
+    if format != FORMAT {
+        return Err(bad(
+            "/ format",
+            format!("not a dembreak checkpoint (format \"{format}\")"),
+        ));
+    }
+    let version: u32 =
+        h5::read_attr(&file, "version").map_err(|e| bad("/ version", e.to_string()))?;
+    if version > VERSION {
+        return Err(bad("/ version", format!("written by a newer dembreak (format version {version}; this one reads up to {VERSION})")));
+    }
+    if version < 1 {
+        return Err(bad(
+            "/ version",
+            format!("unknown format version {version}"),
+        ));
+    }
+    let ra = |name: &str| -> Result<f64, InputError> {
+        h5::read_attr(&file, name).map_err(|e| bad(&format!("/ {name}"), e.to_string()))
+    };
+    let ru = |name: &str| -> Result<u64, InputError> {
+        h5::read_attr(&file, name).map_err(|e| bad(&format!("/ {name}"), e.to_string()))
+    };
+    let scene_toml = file
+        .group("scene")
+        .and_then(|g| h5::read_attr_str(&g, "toml"))
+        .map_err(|e| bad("/scene toml", e.to_string()))?;
+    let pg = file
+        .group("particles")
+        .map_err(|e| bad("/particles", e.to_string()))?;
+    let mut particles = Particles::default();
+    let mut r = Reader(&pg, None);
+    particles.visit_mut(&mut r);
+    if let Some(e) = r.1 {
+        return Err(bad("/particles", e));
+    }
+    if !particles.is_consistent() {
+        return Err(bad("/particles", "datasets have different lengths".into()));
+    }
+    if ru("particle_count")? != particles.len() as u64 {
+        return Err(bad(
+            "/particles",
+            "particle count disagrees with the root attribute particle_count".into(),
+        ));
+    }
+    let fines_mass = file
+        .dataset("breakage/fines_mass")
+        .and_then(|d| d.read_scalar::<f64>())
+        .map_err(|e| bad("/breakage/fines_mass", e.to_string()))?;
+    let fines_momentum = file
+        .group("breakage")
+        .and_then(|g| h5::read_vec3(&g, "fines_momentum"))
+        .map_err(|e| bad("/breakage/fines_momentum", e.to_string()))?;
+    let words = file
+        .dataset("rng/state")
+        .and_then(|d| d.read_raw::<u64>())
+        .map_err(|e| bad("/rng/state", e.to_string()))?;
+    let words: [u64; 4] = words
+        .try_into()
+        .map_err(|_| bad("/rng/state", "expected 4 words".into()))?;
+    let cg = file
+        .group("contacts")
+        .map_err(|e| bad("/contacts", e.to_string()))?;
+    let ids_ds = cg
+        .dataset("ids")
+        .map_err(|e| bad("/contacts/ids", e.to_string()))?;
+    let ids: Vec<u64> = if ids_ds.size() == 0 {
+        Vec::new()
+    } else {
+        ids_ds
+            .read_raw()
+            .map_err(|e| bad("/contacts/ids", e.to_string()))?
+    };
+    let xi = h5::read_vec3(&cg, "xi").map_err(|e| bad("/contacts/xi", e.to_string()))?;
+    if ids.len() != 2 * xi.len() {
+        return Err(bad("/contacts", "ids and xi disagree in length".into()));
+    }
+    let history = xi
+        .iter()
+        .enumerate()
+        .map(|(k, &xi)| HistoryEntry {
+            id_i: ids[2 * k],
+            id_j: ids[2 * k + 1],
+            xi,
+        })
+        .collect();
+    let run = file.group("run").map_err(|e| bad("/run", e.to_string()))?;
+    let mut progress = Progress {
+        impact: ru("impact")?,
+        ..Default::default()
+    };
+    for name in run.attr_names().map_err(|e| bad("/run", e.to_string()))? {
+        let a = run
+            .attr(&name)
+            .map_err(|e| bad(&format!("/run {name}"), e.to_string()))?;
+        let dtype = a
+            .dtype()
+            .map_err(|e| bad(&format!("/run {name}"), e.to_string()))?;
+        if a.size() == 3 {
+            let v: Vec<f64> = a
+                .read_raw()
+                .map_err(|e| bad(&format!("/run {name}"), e.to_string()))?;
+            progress.vectors.push((name, DVec3::new(v[0], v[1], v[2])));
+        } else if dtype.is::<f64>() {
+            progress.reals.push((
+                name.clone(),
+                a.read_scalar()
+                    .map_err(|e| bad(&format!("/run {name}"), e.to_string()))?,
+            ));
+        } else {
+            progress.ints.push((
+                name.clone(),
+                a.read_scalar()
+                    .map_err(|e| bad(&format!("/run {name}"), e.to_string()))?,
+            ));
+        }
+    }
+    progress.reals.sort_by(|a, b| a.0.cmp(&b.0));
+    progress.ints.sort_by(|a, b| a.0.cmp(&b.0));
+    progress.vectors.sort_by(|a, b| a.0.cmp(&b.0));
+    let state = State {
+        particles,
+        time: ra("time")?,
+        step: ru("step")?,
+        dt: ra("dt")?,
+        next_id: ru("next_id")?,
+        rng: RunRng::from_words(words),
+        fines_mass,
+        fines_momentum: fines_momentum.first().copied().unwrap_or_default(),
+    };
+    Ok(Checkpoint {
+        scene_toml,
+        state,
+        history,
+        progress,
+    })
+}

@@ -1,0 +1,38 @@
+//! # dembreak
+//!
+//! A discrete-element engine that breaks particles during the simulation (SPEC: the
+//! reference study of a steel ball striking a bed of limestone spheres every 0.5 s).
+//!
+//! ## Map of the modules, in the order of a step
+//!
+//! | module | role |
+//! | --- | --- |
+//! | [`scene`] | the scene file: parsing, validation (errors name the key), building the initial state |
+//! | [`state`] | the restartable state: SoA particle store (one field list), RNG, clock, ledgers |
+//! | [`domain`] | periodic box: wrap, minimum image, floor |
+//! | [`neighbor`] | multilevel cell grid, skin-padded pair list with contact history, CSR index |
+//! | [`contact`] | pair table, shared geometry, normal / tangential / rolling slots |
+//! | [`forces`] | the deterministic parallel force loop and the velocity-Verlet kicks |
+//! | [`sim`] | the pipeline: one step, canonical reorders, energy diagnostics |
+//! | [`run`] | the driver behind `dembreak run`: settle, run, write outputs |
+//! | [`io`] | HDF5 checkpoints |
+//!
+//! A step: half-kick + drift ([`forces::kick_drift`]) → pair-list rebuild if a sphere moved
+//! more than half the skin ([`neighbor::PairList::build`]) → per-pair contact pass
+//! ([`forces::pair_pass`]) → per-particle sums, walls, gravity, rolling limiter and closing
+//! half-kick ([`forces::particle_pass`]).
+//!
+//! Determinism: every floating-point sum has a fixed order (per-particle sums over the CSR
+//! index in slot order), so results are bit-identical for any thread count.
+
+pub mod contact;
+pub mod domain;
+pub mod error;
+pub mod forces;
+pub mod io;
+pub mod neighbor;
+pub mod progress;
+pub mod run;
+pub mod scene;
+pub mod sim;
+pub mod state;

@@ -1,0 +1,247 @@
+//! Multilevel hashed cell grid for polydisperse spheres (after Ogarko & Luding 2012,
+//! *Comput. Phys. Commun.* 183, 931).
+//!
+//! Level `l` has cells of width at least `h_l = 2^l h_0`, `h_0 = 2 r_min + skin`, and holds the
+//! spheres with `2 r + skin ≤ h_l`. A sphere searches its own level and every coarser one,
+//! each over the 27 cells around its own position at that level: any partner at a coarser
+//! level is within `r_i + r_j + skin ≤ h_L` of it. A pair is thus found from the smaller
+//! sphere's side only, and same-level pairs from the lower index. Cost: O(N × levels × 27)
+//! cell probes whatever the size ratio, instead of the O(N (R_max/r_min)³) of one grid
+//! sized for the largest sphere.
+//!
+//! Cells are kept in an open-addressing hash table keyed by (level, cell coordinates), so a
+//! box that is unbounded, or a sphere thrown a metre up, costs no memory for empty cells.
+//! Along a periodic axis a level has `n = ⌊L/h⌋` cells of width `L/n` (`n ≥ 1`); the 27-cell
+//! stencil is de-duplicated when n < 3.
+
+use crate::domain::Domain;
+use crate::error::SimError;
+use glam::DVec3;
+
+const COORD_BITS: u32 = 19;
+const COORD_OFFSET: i64 = 1 << (COORD_BITS - 1);
+const COORD_MASK: u64 = (1 << COORD_BITS) - 1;
+const EMPTY: u64 = u64::MAX;
+
+#[derive(Debug, Clone, Copy, Default)]
+struct Level {
+    /// Cell width along x, y, z (m).
+    w: [f64; 3],
+    /// Cells along periodic x and y (0 = unbounded axis).
+    n: [i64; 2],
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Slot {
+    key: u64,
+    start: u32,
+    len: u32,
+}
+
+/// The grid: levels, per-particle cell keys, particles sorted by key, and the cell table.
+#[derive(Debug, Default, Clone)]
+pub struct Grid {
+    levels: Vec<Level>,
+    skin: f64,
+    /// Level of each particle.
+    pub(crate) level_of: Vec<u8>,
+    /// Cell key of each particle.
+    key_of: Vec<u64>,
+    /// (cell key, particle index), sorted: particles of one cell are contiguous.
+    sorted: Vec<(u64, u32)>,
+    table: Vec<Slot>,
+    mask: usize,
+}
+
+#[inline]
+fn pack(level: usize, c: [i64; 3]) -> u64 {
+    let f = |v: i64| ((v + COORD_OFFSET) as u64) & COORD_MASK;
+    ((level as u64) << (3 * COORD_BITS))
+        | (f(c[2]) << (2 * COORD_BITS))
+        | (f(c[1]) << COORD_BITS)
+        | f(c[0])
+}
+
+#[inline]
+fn hash(key: u64, mask: usize) -> usize {
+    (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 29) as usize & mask
+}
+
+impl Grid {
+    /// Bin the particles. `radius` is each sphere's contact radius; `skin` the list's margin.
+    pub fn build(
+        &mut self,
+        pos: &[DVec3],
+        radius: &[f64],
+        domain: &Domain,
+        skin: f64,
+    ) -> Result<(), SimError> {
+        let n = pos.len();
+        self.skin = skin;
+        self.level_of.clear();
+        self.key_of.clear();
+        self.sorted.clear();
+        self.levels.clear();
+        if n == 0 {
+            self.mask = 0;
+            self.table.clear();
+            return Ok(());
+        }
+        let r_min = radius.iter().copied().fold(f64::INFINITY, f64::min);
+        let h0 = 2.0 * r_min + skin;
+        let mut max_level = 0usize;
+        for &r in radius {
+            let mut l = 0usize;
+            while h0 * (1u64 << l) as f64 * (1.0 - 1e-12) < 2.0 * r + skin {
+                l += 1;
+            }
+            max_level = max_level.max(l);
+            self.level_of.push(l as u8);
+        }
+        if max_level > 15 {
+            return Err(SimError(
+                "neighbour grid: the size ratio exceeds 2^15".into(),
+            ));
+        }
+        for l in 0..=max_level {
+            let h = h0 * (1u64 << l) as f64;
+            let mut level = Level {
+                w: [h; 3],
+                n: [0, 0],
+            };
+            if let Some(size) = domain.size {
+                for a in 0..2 {
+                    let cells = ((size[a] / h).floor() as i64).max(1);
+                    level.n[a] = cells;
+                    level.w[a] = size[a] / cells as f64;
+                }
+            }
+            self.levels.push(level);
+        }
+        for (k, p) in pos.iter().enumerate() {
+            let l = self.level_of[k] as usize;
+            let c = self.coords(l, *p).ok_or_else(|| {
+                SimError(format!(
+                    "particle at index {k} has position {p} outside the searchable region (NaN or escaped)"
+                ))
+            })?;
+            self.key_of.push(pack(l, c));
+            self.sorted.push((pack(l, c), k as u32));
+        }
+        self.sorted.sort_unstable();
+        // Cell table.
+        let cells = 1 + self.sorted.windows(2).filter(|w| w[0].0 != w[1].0).count();
+        let cap = (2 * cells).next_power_of_two().max(16);
+        self.table.clear();
+        self.table.resize(
+            cap,
+            Slot {
+                key: EMPTY,
+                start: 0,
+                len: 0,
+            },
+        );
+        self.mask = cap - 1;
+        let mut s = 0usize;
+        while s < n {
+            let key = self.sorted[s].0;
+            let mut e = s + 1;
+            while e < n && self.sorted[e].0 == key {
+                e += 1;
+            }
+            let mut h = hash(key, self.mask);
+            while self.table[h].key != EMPTY {
+                h = (h + 1) & self.mask;
+            }
+            self.table[h] = Slot {
+                key,
+                start: s as u32,
+                len: (e - s) as u32,
+            };
+            s = e;
+        }
+        Ok(())
+    }
+
+    /// Integer cell coordinates of a point at a level; `None` for NaN or out of range.
+    #[inline]
+    fn coords(&self, l: usize, p: DVec3) -> Option<[i64; 3]> {
+        let lv = &self.levels[l];
+        let mut c = [0i64; 3];
+        for a in 0..3 {
+            let x = [p.x, p.y, p.z][a] / lv.w[a];
+            if !x.is_finite() || x.abs() >= (COORD_OFFSET - 2) as f64 {
+                return None;
+            }
+            c[a] = x.floor() as i64;
+            if a < 2 && lv.n[a] > 0 {
+                c[a] = c[a].clamp(0, lv.n[a] - 1);
+            }
+        }
+        Some(c)
+    }
+
+    #[inline]
+    fn cell(&self, key: u64) -> &[(u64, u32)] {
+        let mut h = hash(key, self.mask);
+        loop {
+            let s = self.table[h];
+            if s.key == key {
+                return &self.sorted[s.start as usize..(s.start + s.len) as usize];
+            }
+            if s.key == EMPTY {
+                return &[];
+            }
+            h = (h + 1) & self.mask;
+        }
+    }
+
+    /// Call `f(j)` for every sphere j that sphere i must test: the spheres of i's level with a
+    /// larger index, and all spheres of coarser levels, in the cells around i.
+    #[inline]
+    pub fn for_each_candidate(&self, i: usize, p: DVec3, mut f: impl FnMut(usize)) {
+        let li = self.level_of[i] as usize;
+        for l in li..self.levels.len() {
+            let c = self.coords(l, p).expect("position was binned");
+            let lv = self.levels[l];
+            let (xs, nx) = stencil(c[0], lv.n[0]);
+            let (ys, ny) = stencil(c[1], lv.n[1]);
+            for &cz in &[c[2] - 1, c[2], c[2] + 1] {
+                for &cy in &ys[..ny] {
+                    for &cx in &xs[..nx] {
+                        for &(_, j) in self.cell(pack(l, [cx, cy, cz])) {
+                            let j = j as usize;
+                            if l > li || j > i {
+                                f(j);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Canonical cache-friendly order: particle indices sorted by (cell key, id).
+    pub fn canonical_order(&self, ids: &[u64]) -> Vec<usize> {
+        let mut order: Vec<usize> = (0..self.key_of.len()).collect();
+        order.sort_unstable_by_key(|&k| (self.key_of[k], ids[k]));
+        order
+    }
+
+    /// Skin of the last build (m).
+    pub fn skin(&self) -> f64 {
+        self.skin
+    }
+}
+
+/// Distinct neighbour coordinates along one axis: c−1, c, c+1 (wrapped and de-duplicated on a
+/// periodic axis of n cells).
+#[inline]
+fn stencil(c: i64, n: i64) -> ([i64; 3], usize) {
+    match n {
+        0 => ([c - 1, c, c + 1], 3),
+        1 => ([0, 0, 0], 1),
+        2 => ([0, 1, 0], 2),
+        _ => ([(c - 1).rem_euclid(n), c, (c + 1).rem_euclid(n)], 3),
+    }
+}

@@ -1,0 +1,280 @@
+//! Who touches whom: the multilevel cell [`grid`], the skin-padded pair list with contact
+//! history, and a brute-force reference used by the tests.
+//!
+//! The pair list holds every pair (i, j), i < j, closer than `R_i + R_j + skin`, sorted by
+//! (i, j). It is rebuilt only when some sphere has moved more than half the skin since the
+//! last build. Each pair carries its contact history (tangential spring ξ and a touching
+//! flag); a rebuild carries history over by merging the old and new sorted lists, O(P).
+//! When particle indices change (a reorder or a breakage commit), [`PairList::remap`] first
+//! renames the old pairs and re-sorts them. A per-particle CSR index lists each sphere's pair
+//! slots in ascending order: the force sums follow it, so they come out the same whatever
+//! the number of threads.
+
+pub mod grid;
+
+use crate::contact::ContactOut;
+use crate::domain::Domain;
+use crate::error::SimError;
+use glam::DVec3;
+use grid::Grid;
+use rayon::prelude::*;
+
+/// Particles per rayon task when building the list.
+const BUILD_CHUNK: usize = 512;
+
+/// Pairs, their contact history, the per-particle CSR index and per-pair results.
+#[derive(Debug, Default, Clone)]
+pub struct PairList {
+    /// First particle index of each pair (i < j).
+    pub i: Vec<u32>,
+    /// Second particle index.
+    pub j: Vec<u32>,
+    /// Tangential spring ξ (m), history.
+    pub xi: Vec<DVec3>,
+    /// 1 while the pair touches (its history exists).
+    pub touch: Vec<u8>,
+    /// Per-pair results of the last force evaluation.
+    pub out: Vec<ContactOut>,
+    /// CSR: particle k's entries are `entries[start[k]..start[k+1]]`, each `slot << 1 | side`
+    /// with side 0 when k is the pair's i, 1 when it is j.
+    pub start: Vec<u32>,
+    pub entries: Vec<u32>,
+    // Workspace.
+    grid: Grid,
+    chunk_pairs: Vec<Vec<(u32, u32)>>,
+    bucket: Vec<u32>,
+    new_i: Vec<u32>,
+    new_j: Vec<u32>,
+    new_xi: Vec<DVec3>,
+    new_touch: Vec<u8>,
+    /// Positions at the last build (for the skin criterion).
+    ref_pos: Vec<DVec3>,
+    skin: f64,
+    builds: u64,
+}
+
+impl PairList {
+    pub fn len(&self) -> usize {
+        self.i.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.i.is_empty()
+    }
+
+    /// Number of builds so far.
+    pub fn builds(&self) -> u64 {
+        self.builds
+    }
+
+    /// Skin used by the last build (m).
+    pub fn skin(&self) -> f64 {
+        self.skin
+    }
+
+    /// Largest displacement of any sphere since the last build (m).
+    pub fn max_displacement(&self, pos: &[DVec3], domain: &Domain) -> f64 {
+        if pos.len() != self.ref_pos.len() {
+            return f64::INFINITY;
+        }
+        pos.par_iter()
+            .zip(self.ref_pos.par_iter())
+            .with_min_len(4096)
+            .map(|(p, r)| domain.separation(*r, *p).length_squared())
+            .reduce(|| 0.0, f64::max)
+            .sqrt()
+    }
+
+    /// Must the list be rebuilt? True when a sphere has moved more than half the skin.
+    pub fn needs_rebuild(&self, pos: &[DVec3], domain: &Domain) -> bool {
+        self.max_displacement(pos, domain) > 0.5 * self.skin
+    }
+
+    /// Rebuild the list for the current positions, keeping the history of pairs present in
+    /// both lists (pair indices must refer to the current particle order: see [`remap`]).
+    ///
+    /// [`remap`]: PairList::remap
+    pub fn build(
+        &mut self,
+        pos: &[DVec3],
+        radius: &[f64],
+        domain: &Domain,
+        skin: f64,
+    ) -> Result<(), SimError> {
+        let n = pos.len();
+        self.grid.build(pos, radius, domain, skin)?;
+        self.skin = skin;
+        // Candidate pairs, per chunk of particles, in parallel.
+        let chunks = n.div_ceil(BUILD_CHUNK).max(1);
+        self.chunk_pairs.resize_with(chunks, Vec::new);
+        let grid = &self.grid;
+        self.chunk_pairs
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(c, buf)| {
+                buf.clear();
+                for i in c * BUILD_CHUNK..((c + 1) * BUILD_CHUNK).min(n) {
+                    let (pi, ri) = (pos[i], radius[i]);
+                    grid.for_each_candidate(i, pi, |j| {
+                        let cut = ri + radius[j] + skin;
+                        if domain.separation(pi, pos[j]).length_squared() < cut * cut {
+                            buf.push((i.min(j) as u32, i.max(j) as u32));
+                        }
+                    });
+                }
+            });
+        // Counting sort by i, then sort each bucket by j: sorted (i, j) in O(P).
+        self.bucket.clear();
+        self.bucket.resize(n + 1, 0);
+        for buf in &self.chunk_pairs {
+            for &(a, _) in buf {
+                self.bucket[a as usize + 1] += 1;
+            }
+        }
+        for k in 0..n {
+            self.bucket[k + 1] += self.bucket[k];
+        }
+        let total = self.bucket[n] as usize;
+        self.new_i.clear();
+        self.new_i.resize(total, 0);
+        self.new_j.clear();
+        self.new_j.resize(total, 0);
+        {
+            let mut fill: Vec<u32> = self.bucket[..n].to_vec();
+            for buf in &self.chunk_pairs {
+                for &(a, b) in buf {
+                    let s = fill[a as usize] as usize;
+                    self.new_i[s] = a;
+                    self.new_j[s] = b;
+                    fill[a as usize] += 1;
+                }
+            }
+        }
+        for k in 0..n {
+            self.new_j[self.bucket[k] as usize..self.bucket[k + 1] as usize].sort_unstable();
+        }
+        // Merge history from the old list (both sorted by (i, j)).
+        self.new_xi.clear();
+        self.new_xi.resize(total, DVec3::ZERO);
+        self.new_touch.clear();
+        self.new_touch.resize(total, 0);
+        let mut o = 0usize;
+        for s in 0..total {
+            let key = (self.new_i[s], self.new_j[s]);
+            while o < self.i.len() && (self.i[o], self.j[o]) < key {
+                if self.touch[o] != 0 {
+                    return Err(SimError(format!(
+                        "neighbour list lost a touching pair ({}, {}): skin criterion violated",
+                        self.i[o], self.j[o]
+                    )));
+                }
+                o += 1;
+            }
+            if o < self.i.len() && (self.i[o], self.j[o]) == key {
+                self.new_xi[s] = self.xi[o];
+                self.new_touch[s] = self.touch[o];
+                o += 1;
+            }
+        }
+        std::mem::swap(&mut self.i, &mut self.new_i);
+        std::mem::swap(&mut self.j, &mut self.new_j);
+        std::mem::swap(&mut self.xi, &mut self.new_xi);
+        std::mem::swap(&mut self.touch, &mut self.new_touch);
+        self.out.clear();
+        self.out.resize(total, ContactOut::default());
+        self.build_csr(n);
+        self.ref_pos.clear();
+        self.ref_pos.extend_from_slice(pos);
+        self.builds += 1;
+        Ok(())
+    }
+
+    fn build_csr(&mut self, n: usize) {
+        self.start.clear();
+        self.start.resize(n + 1, 0);
+        for s in 0..self.i.len() {
+            self.start[self.i[s] as usize + 1] += 1;
+            self.start[self.j[s] as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.start[k + 1] += self.start[k];
+        }
+        self.entries.clear();
+        self.entries.resize(self.start[n] as usize, 0);
+        let mut fill: Vec<u32> = self.start[..n].to_vec();
+        for s in 0..self.i.len() {
+            let (a, b) = (self.i[s] as usize, self.j[s] as usize);
+            self.entries[fill[a] as usize] = (s as u32) << 1;
+            fill[a] += 1;
+            self.entries[fill[b] as usize] = ((s as u32) << 1) | 1;
+            fill[b] += 1;
+        }
+    }
+
+    /// Rename particle indices after a reorder or commit: `new_index[old]` is the new index,
+    /// or `u32::MAX` for a removed particle (its pairs and history are dropped). Keeps only
+    /// history-carrying pairs, sorted by the new (i, j); call [`build`](PairList::build) next.
+    pub fn remap(&mut self, new_index: &[u32]) {
+        let mut kept: Vec<(u32, u32, DVec3, u8)> = Vec::with_capacity(self.i.len());
+        for s in 0..self.i.len() {
+            if self.touch[s] == 0 {
+                continue;
+            }
+            let (a, b) = (new_index[self.i[s] as usize], new_index[self.j[s] as usize]);
+            if a == u32::MAX || b == u32::MAX {
+                continue;
+            }
+            // ξ is a vector seen from i; swapping sides flips the contact normal and ξ with it.
+            let (lo, hi, xi) = if a < b {
+                (a, b, self.xi[s])
+            } else {
+                (b, a, -self.xi[s])
+            };
+            kept.push((lo, hi, xi, self.touch[s]));
+        }
+        kept.sort_unstable_by_key(|&(a, b, _, _)| (a, b));
+        self.set_history(kept.into_iter());
+        self.ref_pos.clear();
+    }
+
+    /// Replace the list by history entries (i, j, ξ, touch) sorted by (i, j), as read from a
+    /// checkpoint or produced by [`remap`](PairList::remap). Forces a rebuild.
+    pub fn set_history(&mut self, entries: impl Iterator<Item = (u32, u32, DVec3, u8)>) {
+        self.i.clear();
+        self.j.clear();
+        self.xi.clear();
+        self.touch.clear();
+        for (a, b, xi, t) in entries {
+            self.i.push(a);
+            self.j.push(b);
+            self.xi.push(xi);
+            self.touch.push(t);
+        }
+        self.ref_pos.clear();
+    }
+
+    /// Grid of the last build (for reordering along cells).
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+}
+
+/// Brute force reference: every pair i < j closer than `R_i + R_j + skin` (minimum image),
+/// sorted by (i, j). O(N²).
+pub fn brute_force_pairs(
+    pos: &[DVec3],
+    radius: &[f64],
+    domain: &Domain,
+    skin: f64,
+) -> Vec<(u32, u32)> {
+    let mut out = Vec::new();
+    for i in 0..pos.len() {
+        for j in i + 1..pos.len() {
+            let cut = radius[i] + radius[j] + skin;
+            if domain.separation(pos[i], pos[j]).length_squared() < cut * cut {
+                out.push((i as u32, j as u32));
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,120 @@
+//! Progress on long runs: a bar with ETA on a terminal, plain lines otherwise (logs, CI).
+
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::time::{Duration, Instant};
+
+/// Plain-line mode prints at most one line per this interval.
+const PLAIN_INTERVAL: Duration = Duration::from_secs(10);
+
+pub struct Reporter {
+    quiet: bool,
+    bar: Option<ProgressBar>,
+    plain: bool,
+    label: String,
+    total: Option<u64>,
+    last: Instant,
+    started: Instant,
+}
+
+impl Reporter {
+    pub fn new(quiet: bool) -> Self {
+        let plain = !std::io::stderr().is_terminal();
+        Reporter {
+            quiet,
+            bar: None,
+            plain,
+            label: String::new(),
+            total: None,
+            last: Instant::now(),
+            started: Instant::now(),
+        }
+    }
+
+    /// Begin a phase; `total` enables a bar with ETA.
+    pub fn start(&mut self, label: &str, total: Option<u64>) {
+        self.label = label.to_string();
+        self.total = total;
+        self.started = Instant::now();
+        self.last = Instant::now();
+        if self.quiet {
+            return;
+        }
+        if self.plain {
+            eprintln!("{label} ...");
+            return;
+        }
+        let bar = match total {
+            Some(t) => ProgressBar::new(t).with_style(
+                ProgressStyle::with_template(
+                    "{msg:<24} [{bar:30}] {pos}/{len} {per_sec} ETA {eta}",
+                )
+                .expect("valid template")
+                .progress_chars("=> "),
+            ),
+            None => ProgressBar::new_spinner(),
+        };
+        bar.set_message(label.to_string());
+        bar.enable_steady_tick(Duration::from_millis(200));
+        self.bar = Some(bar);
+    }
+
+    /// Progress within the phase.
+    pub fn set(&mut self, pos: u64) {
+        if self.quiet {
+            return;
+        }
+        if let Some(b) = &self.bar {
+            b.set_position(pos);
+        } else if self.plain && self.last.elapsed() >= PLAIN_INTERVAL {
+            self.last = Instant::now();
+            match self.total {
+                Some(t) if pos > 0 => {
+                    let el = self.started.elapsed().as_secs_f64();
+                    let eta = el * (t.saturating_sub(pos)) as f64 / pos as f64;
+                    eprintln!(
+                        "{}: {pos}/{t} ({:.0} %), ETA {:.0} s",
+                        self.label,
+                        100.0 * pos as f64 / t as f64,
+                        eta
+                    );
+                }
+                _ => eprintln!("{}: {pos}", self.label),
+            }
+        }
+    }
+
+    /// A status message (spinner text, or a plain line at most every interval).
+    pub fn message(&mut self, msg: &str) {
+        if self.quiet {
+            return;
+        }
+        if let Some(b) = &self.bar {
+            b.set_message(format!("{}: {msg}", self.label));
+        } else if self.plain && self.last.elapsed() >= PLAIN_INTERVAL {
+            self.last = Instant::now();
+            eprintln!("{}: {msg}", self.label);
+        }
+    }
+
+    /// A line that always prints (unless quiet), above any bar.
+    pub fn line(&self, msg: &str) {
+        if self.quiet {
+            return;
+        }
+        match &self.bar {
+            Some(b) => b.println(msg),
+            None => eprintln!("{msg}"),
+        }
+    }
+
+    /// End the phase with a summary line.
+    pub fn finish(&mut self, msg: &str) {
+        if let Some(b) = self.bar.take() {
+            b.finish_and_clear();
+        }
+        if !self.quiet {
+            eprintln!("{msg}");
+        }
+    }
+}

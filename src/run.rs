@@ -1,0 +1,186 @@
+//! The run driver behind `dembreak run`: build the scene, settle the bed, run (a duration, or
+//! strike cycles), and write the outputs: `final.h5` (a full checkpoint) and `run.json`.
+
+use crate::error::{InputError, SimError};
+use crate::io::checkpoint::{self, Progress};
+use crate::progress::Reporter;
+use crate::scene::{build, Scene};
+use crate::sim::{Setup, Simulation};
+use anyhow::Context;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Options of `dembreak run` / `extend`.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Strikes to run (overrides `run.impacts`).
+    pub impacts: Option<u64>,
+    /// Worker threads (0 = all cores).
+    pub threads: usize,
+    /// No progress output.
+    pub quiet: bool,
+}
+
+/// What `run.json` records.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunInfo {
+    pub version: &'static str,
+    pub scene: String,
+    pub threads: usize,
+    pub particles: usize,
+    pub steps: u64,
+    pub dt: f64,
+    pub simulated_time: f64,
+    pub settle_steps: u64,
+    pub settle_time: f64,
+    pub wall_time_s: f64,
+    pub particle_steps_per_s: f64,
+    pub neighbour_builds: u64,
+}
+
+/// Build a scene's simulation (bed placed, not yet settled).
+pub fn build_simulation(scene_path: &Path, threads: usize) -> anyhow::Result<Simulation> {
+    let text = std::fs::read_to_string(scene_path)
+        .map_err(|e| InputError::new(scene_path, "", format!("cannot read scene: {e}")))?;
+    let scene = Scene::from_toml(&text, scene_path)?;
+    let setup = Setup::from_scene(scene, text);
+    let state = build::initial_state(&setup.scene, &setup, scene_path)?;
+    Ok(Simulation::new(setup, state, threads)?)
+}
+
+/// Settle the bed under gravity: step until every sphere's surface speed |v| + R|ω| is below
+/// `bed.settle_speed` at two checks 0.01 s apart, no earlier than the free-fall time of the
+/// loose column. Returns the number of steps taken.
+pub fn settle(sim: &mut Simulation, reporter: &mut Reporter) -> Result<u64, SimError> {
+    let Some(bed) = sim.setup.scene.bed.clone() else {
+        return Ok(0);
+    };
+    let g = sim.setup.domain.gravity.length();
+    let top = sim
+        .state
+        .particles
+        .position
+        .iter()
+        .map(|x| x.z)
+        .fold(0.0, f64::max);
+    let t_fall = (2.0 * top / g).sqrt();
+    let t0 = sim.state.time;
+    let s0 = sim.state.step;
+    let check_every = ((0.01 / sim.state.dt).ceil() as u64).max(1);
+    let mut calm_checks = 0;
+    reporter.start("settling the bed", None);
+    loop {
+        for _ in 0..check_every {
+            sim.step()?;
+        }
+        let t = sim.state.time - t0;
+        let speed = sim.max_surface_speed();
+        reporter.message(&format!("t = {t:.3} s, max speed {speed:.2e} m/s"));
+        if t >= t_fall && speed < bed.settle_speed {
+            calm_checks += 1;
+            if calm_checks >= 2 {
+                break;
+            }
+        } else {
+            calm_checks = 0;
+        }
+        if t > bed.settle_time {
+            return Err(SimError(format!(
+                "the bed did not settle within bed.settle_time = {} s (max speed {speed:.3e} m/s)",
+                bed.settle_time
+            )));
+        }
+    }
+    reporter.finish(&format!(
+        "bed settled after {:.3} s ({} steps)",
+        sim.state.time - t0,
+        sim.state.step - s0
+    ));
+    Ok(sim.state.step - s0)
+}
+
+/// Run `steps_needed` steps of a scene without a ball (`run.duration`).
+fn run_duration(
+    sim: &mut Simulation,
+    duration: f64,
+    reporter: &mut Reporter,
+) -> Result<(), SimError> {
+    let t_end = sim.state.time + duration;
+    let steps = (duration / sim.state.dt).round() as u64;
+    reporter.start("running", Some(steps));
+    let mut done = 0u64;
+    while sim.state.time < t_end - 0.5 * sim.state.dt {
+        sim.step()?;
+        done += 1;
+        if done % 256 == 0 {
+            reporter.set(done);
+        }
+    }
+    reporter.finish(&format!("ran {done} steps"));
+    Ok(())
+}
+
+/// `dembreak run SCENE --out DIR`.
+pub fn run_scene(scene_path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<RunInfo> {
+    let wall = Instant::now();
+    let mut sim = build_simulation(scene_path, opts.threads)?;
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("cannot create output folder {}", out.display()))?;
+    let mut reporter = Reporter::new(opts.quiet);
+    let settle_start = sim.state.time;
+    let settle_steps = settle(&mut sim, &mut reporter)?;
+    let settle_time = sim.state.time - settle_start;
+    sim.canonicalize()?;
+    let steps_before = sim.state.step;
+    let run_wall = Instant::now();
+    let duration = sim.setup.scene.run.duration.unwrap_or(0.0);
+    run_duration(&mut sim, duration, &mut reporter)?;
+    let progress = Progress::default();
+    checkpoint::write(&out.join("final.h5"), &sim.checkpoint(progress))?;
+    let info = run_info(
+        &sim,
+        scene_path,
+        settle_steps,
+        settle_time,
+        wall,
+        run_wall,
+        steps_before,
+    );
+    write_json(&out.join("run.json"), &info)?;
+    Ok(info)
+}
+
+fn run_info(
+    sim: &Simulation,
+    scene_path: &Path,
+    settle_steps: u64,
+    settle_time: f64,
+    wall: Instant,
+    _run_wall: Instant,
+    _steps_before: u64,
+) -> RunInfo {
+    let wall_s = wall.elapsed().as_secs_f64();
+    let n = sim.state.particles.len();
+    RunInfo {
+        version: env!("CARGO_PKG_VERSION"),
+        scene: scene_path.display().to_string(),
+        threads: sim.threads(),
+        particles: n,
+        steps: sim.state.step,
+        dt: sim.state.dt,
+        simulated_time: sim.state.time,
+        settle_steps,
+        settle_time,
+        wall_time_s: wall_s,
+        particle_steps_per_s: n as f64 * sim.state.step as f64 / wall_s.max(1e-9),
+        neighbour_builds: sim.pairs().builds(),
+    }
+}
+
+/// Write a JSON file (pretty, newline-terminated).
+pub fn write_json<T: Serialize>(path: &PathBuf, value: &T) -> anyhow::Result<()> {
+    let mut s = serde_json::to_string_pretty(value)?;
+    s.push('\n');
+    std::fs::write(path, s).with_context(|| format!("cannot write {}", path.display()))
+}

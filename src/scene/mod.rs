@@ -1,0 +1,271 @@
+//! The scene file: TOML, SI units, keys fixed by SPEC §9 (documented in `schemas/scene.md`).
+//!
+//! Parsing is its own layer: [`Scene::from_toml`] turns text into typed sections with serde
+//! (unknown keys rejected), then [`validate`](Scene::validate) checks the physics-level rules,
+//! each failure an [`InputError`] naming the file and the dotted key. Building the initial
+//! state from a valid scene is [`build`].
+
+pub mod build;
+mod validate;
+
+use crate::error::InputError;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// A whole scene, as written in the file.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    pub name: String,
+    #[serde(default)]
+    pub domain: DomainCfg,
+    pub materials: BTreeMap<String, MaterialCfg>,
+    #[serde(default)]
+    pub pairs: Vec<PairCfg>,
+    pub bed: Option<BedCfg>,
+    pub ball: Option<BallCfg>,
+    pub breakage: Option<BreakageCfg>,
+    #[serde(default)]
+    pub particles: Vec<ParticleCfg>,
+    #[serde(default)]
+    pub time: TimeCfg,
+    #[serde(default)]
+    pub run: RunCfg,
+    pub output: Option<OutputCfg>,
+}
+
+/// `[domain]`: the box. `size` = periodic extent in x and y (m); omitted = unbounded.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct DomainCfg {
+    pub size: Option<[f64; 2]>,
+    /// Material of the z = 0 plane; omitted = no floor.
+    pub floor: Option<String>,
+    /// Gravity vector (m/s²).
+    #[serde(default = "default_gravity")]
+    pub gravity: [f64; 3],
+}
+
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+
+impl Default for DomainCfg {
+    fn default() -> Self {
+        DomainCfg {
+            size: None,
+            floor: None,
+            gravity: default_gravity(),
+        }
+    }
+}
+
+/// `[materials.NAME]`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialCfg {
+    /// ρ (kg/m³)
+    pub density: f64,
+    /// Y (Pa)
+    pub youngs_modulus: f64,
+    /// ν (−), in (−1, 0.5)
+    pub poisson_ratio: f64,
+    #[serde(default = "yes")]
+    pub breakable: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// `[[pairs]]`: contact coefficients of one material pair.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PairCfg {
+    pub materials: [String; 2],
+    /// μ, sliding friction (−)
+    pub friction: f64,
+    /// μ_r, rolling friction (−)
+    #[serde(default)]
+    pub rolling_friction: f64,
+    /// γ_n (s): multiplies the rate of change of the elastic normal force.
+    #[serde(default)]
+    pub normal_damping: f64,
+}
+
+/// `[bed]`: `count` spheres placed at random without overlap and settled under gravity.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BedCfg {
+    pub material: String,
+    pub count: u32,
+    /// d (m)
+    pub diameter: f64,
+    pub seed: u64,
+    /// Settling ends when every sphere's largest surface speed |v| + R|ω| is below this (m/s).
+    #[serde(default = "default_settle_speed")]
+    pub settle_speed: f64,
+    /// Settling gives up (exit 1) after this much simulated time (s).
+    #[serde(default = "default_settle_time")]
+    pub settle_time: f64,
+}
+
+pub fn default_settle_speed() -> f64 {
+    1e-4
+}
+pub fn default_settle_time() -> f64 {
+    20.0
+}
+
+/// Where the ball's centre is placed in x, y at each cycle's start.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum BallPosition {
+    #[default]
+    Centre,
+    Random,
+}
+
+/// `[ball]`: the striking sphere and its cycle.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BallCfg {
+    pub material: String,
+    /// d (m)
+    pub diameter: f64,
+    /// Vertical speed on reaching the bed top (m/s).
+    pub impact_speed: f64,
+    /// Cycle length (s).
+    pub period: f64,
+    #[serde(default)]
+    pub position: BallPosition,
+}
+
+/// Which contact openings are tested for breakage.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum BreakageEvents {
+    #[default]
+    Ball,
+    All,
+}
+
+/// `[breakage]`: Vogel–Peukert probability and the fitted breakage function.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BreakageCfg {
+    /// f_Mat (kg/(J·m))
+    pub f_mat: f64,
+    /// d·W_min (J·m/kg)
+    pub d_w_min: f64,
+    /// α = A·ln(d·W_m) + B: [A, B]
+    pub alpha: [f64; 2],
+    /// Sub-sieves as fractions of the feed diameter, largest first.
+    #[serde(default = "default_sieves")]
+    pub sieves: Vec<f64>,
+    /// d_feed (m); defaults to the bed's diameter.
+    pub feed_diameter: Option<f64>,
+    #[serde(default)]
+    pub events: BreakageEvents,
+}
+
+fn default_sieves() -> Vec<f64> {
+    vec![0.5, 0.25, 0.16, 0.1]
+}
+
+/// `[[particles]]`: one explicit sphere.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleCfg {
+    pub material: String,
+    pub diameter: f64,
+    pub position: [f64; 3],
+    #[serde(default)]
+    pub velocity: [f64; 3],
+    #[serde(default)]
+    pub angular_velocity: [f64; 3],
+}
+
+/// `[time]`: `step_factor` × Rayleigh time of the smallest sphere, or a fixed `step` (s).
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct TimeCfg {
+    pub step_factor: Option<f64>,
+    pub step: Option<f64>,
+}
+
+/// `[run]`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct RunCfg {
+    /// Number of strikes (scenes with a ball).
+    pub impacts: Option<u64>,
+    /// Simulated time (s) for scenes without a ball.
+    pub duration: Option<f64>,
+    /// Write `checkpoints/impact-NNNNNN.h5` every this many strikes.
+    pub checkpoint_every: Option<u64>,
+    /// Seed of the run's RNG (ball positions, breakage draws).
+    #[serde(default)]
+    pub seed: u64,
+}
+
+/// `[output]` (dembreak's own section): optional extra output.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct OutputCfg {
+    /// Write a light ParaView frame (positions, radii, velocities) every this many seconds of
+    /// simulated time during strikes; omitted = none.
+    pub frame_interval: Option<f64>,
+}
+
+/// The default `time.step_factor` (fraction of the smallest sphere's Rayleigh time).
+pub const DEFAULT_STEP_FACTOR: f64 = 0.1;
+
+impl Scene {
+    /// Parse and validate scene text. `file` names the source in error messages.
+    pub fn from_toml(text: &str, file: &Path) -> Result<Scene, InputError> {
+        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            let line = e
+                .span()
+                .map(|s| 1 + text[..s.start.min(text.len())].matches('\n').count());
+            let key = line.map(|l| format!("line {l}")).unwrap_or_default();
+            InputError::new(file, key, e.message().to_string())
+        })?;
+        let scene: Scene = serde_path_to_error::deserialize(table).map_err(|e| {
+            let path = e.path().to_string();
+            let key = if path == "." { String::new() } else { path };
+            InputError::new(file, key, e.inner().message().to_string())
+        })?;
+        scene.validate(file)?;
+        Ok(scene)
+    }
+
+    /// Read, parse and validate a scene file.
+    pub fn load(path: &Path) -> Result<Scene, InputError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| InputError::new(path, "", format!("cannot read scene: {e}")))?;
+        Scene::from_toml(&text, path)
+    }
+
+    /// Material names in index order (the order of `/particles/material` indices).
+    pub fn material_names(&self) -> Vec<String> {
+        self.materials.keys().cloned().collect()
+    }
+
+    /// Index of a material by name.
+    pub fn material_index(&self, name: &str) -> Option<u32> {
+        self.materials
+            .keys()
+            .position(|k| k == name)
+            .map(|i| i as u32)
+    }
+
+    /// The pair entry for two materials, in either order.
+    pub fn pair(&self, a: &str, b: &str) -> Option<&PairCfg> {
+        self.pairs.iter().find(|p| {
+            (p.materials[0] == a && p.materials[1] == b)
+                || (p.materials[0] == b && p.materials[1] == a)
+        })
+    }
+}

@@ -1,0 +1,348 @@
+//! Physics-level checks of a parsed scene. Each rule names the dotted key it concerns.
+
+use super::*;
+use crate::contact::rayleigh_time;
+
+/// Shortest `ball.period` accepted, in time steps: a cycle must hold the ball's approach,
+/// contact and rebound, each tens of steps.
+pub const MIN_PERIOD_STEPS: f64 = 100.0;
+
+type Check = Result<(), InputError>;
+
+impl Scene {
+    /// Check every rule of SPEC §9 that serde cannot express.
+    pub fn validate(&self, file: &Path) -> Check {
+        let err = |key: &str, reason: String| Err(InputError::new(file, key, reason));
+        if self.name.trim().is_empty() {
+            return err("name", "must not be empty".into());
+        }
+        if self.materials.is_empty() {
+            return err("materials", "at least one material is required".into());
+        }
+        for (name, m) in &self.materials {
+            let k = |f: &str| format!("materials.{name}.{f}");
+            positive(file, &k("density"), m.density)?;
+            positive(file, &k("youngs_modulus"), m.youngs_modulus)?;
+            if !(m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5) {
+                return err(
+                    &k("poisson_ratio"),
+                    format!("must lie in (-1, 0.5), got {}", m.poisson_ratio),
+                );
+            }
+        }
+        let known = |key: &str, name: &str| -> Check {
+            if self.materials.contains_key(name) {
+                Ok(())
+            } else {
+                err(key, format!("unknown material \"{name}\""))
+            }
+        };
+        // Domain.
+        if let Some(size) = self.domain.size {
+            for (axis, v) in ["x", "y"].iter().zip(size) {
+                positive(file, &format!("domain.size ({axis})"), v)?;
+            }
+        }
+        if let Some(f) = &self.domain.floor {
+            known("domain.floor", f)?;
+        }
+        if self.domain.gravity.iter().any(|g| !g.is_finite()) {
+            return err("domain.gravity", "must be finite".into());
+        }
+        // Pairs.
+        for (i, p) in self.pairs.iter().enumerate() {
+            let k = |f: &str| format!("pairs[{i}].{f}");
+            known(&k("materials"), &p.materials[0])?;
+            known(&k("materials"), &p.materials[1])?;
+            non_negative(file, &k("friction"), p.friction)?;
+            non_negative(file, &k("rolling_friction"), p.rolling_friction)?;
+            non_negative(file, &k("normal_damping"), p.normal_damping)?;
+            if self.pairs[..i]
+                .iter()
+                .any(|q| same_pair(&q.materials, &p.materials))
+            {
+                return err(&k("materials"), format!("duplicate pair {:?}", p.materials));
+            }
+        }
+        // Bed.
+        if let Some(b) = &self.bed {
+            known("bed.material", &b.material)?;
+            if b.count == 0 {
+                return err("bed.count", "must be at least 1".into());
+            }
+            positive(file, "bed.diameter", b.diameter)?;
+            positive(file, "bed.settle_speed", b.settle_speed)?;
+            positive(file, "bed.settle_time", b.settle_time)?;
+            if self.domain.size.is_none() {
+                return err("bed", "a bed needs a periodic box: set domain.size".into());
+            }
+            if self.domain.floor.is_none() {
+                return err("bed", "a bed settles on the floor: set domain.floor".into());
+            }
+            if self.domain.gravity[2] >= 0.0 {
+                return err(
+                    "domain.gravity",
+                    "a bed settles under gravity along -z".into(),
+                );
+            }
+        }
+        // Ball.
+        if let Some(b) = &self.ball {
+            known("ball.material", &b.material)?;
+            positive(file, "ball.diameter", b.diameter)?;
+            positive(file, "ball.impact_speed", b.impact_speed)?;
+            positive(file, "ball.period", b.period)?;
+            if self.bed.is_none() && self.particles.is_empty() {
+                return err(
+                    "ball",
+                    "a ball needs a bed to strike: add [bed] or [[particles]]".into(),
+                );
+            }
+            if self.domain.gravity[2] >= 0.0 {
+                return err(
+                    "domain.gravity",
+                    "the ball falls under gravity along -z".into(),
+                );
+            }
+        }
+        // Breakage.
+        if let Some(b) = &self.breakage {
+            positive(file, "breakage.f_mat", b.f_mat)?;
+            non_negative(file, "breakage.d_w_min", b.d_w_min)?;
+            if b.alpha.iter().any(|a| !a.is_finite()) {
+                return err("breakage.alpha", "must be finite".into());
+            }
+            if b.sieves.is_empty() {
+                return err("breakage.sieves", "at least one sieve is required".into());
+            }
+            for (i, s) in b.sieves.iter().enumerate() {
+                if !(*s > 0.0 && *s < 1.0) {
+                    return err(
+                        "breakage.sieves",
+                        format!("sieve {i} must lie in (0, 1), got {s}"),
+                    );
+                }
+                if i > 0 && *s >= b.sieves[i - 1] {
+                    return err("breakage.sieves", "must be strictly decreasing".into());
+                }
+            }
+            match (b.feed_diameter, &self.bed) {
+                (Some(d), _) => positive(file, "breakage.feed_diameter", d)?,
+                (None, Some(_)) => {}
+                (None, None) => {
+                    return err(
+                        "breakage.feed_diameter",
+                        "required when there is no [bed]".into(),
+                    )
+                }
+            }
+        }
+        // Explicit particles.
+        for (i, p) in self.particles.iter().enumerate() {
+            let k = |f: &str| format!("particles[{i}].{f}");
+            known(&k("material"), &p.material)?;
+            positive(file, &k("diameter"), p.diameter)?;
+            for (name, v) in [
+                ("position", p.position),
+                ("velocity", p.velocity),
+                ("angular_velocity", p.angular_velocity),
+            ] {
+                if v.iter().any(|c| !c.is_finite()) {
+                    return err(&k(name), "must be finite".into());
+                }
+            }
+            if let Some(size) = self.domain.size {
+                for a in 0..2 {
+                    if !(p.position[a] >= 0.0 && p.position[a] < size[a]) {
+                        return err(
+                            &k("position"),
+                            format!("outside the box [0, {}) along {}", size[a], ["x", "y"][a]),
+                        );
+                    }
+                }
+            }
+            if self.domain.floor.is_some() && p.position[2] < 0.25 * p.diameter {
+                return err(
+                    &k("position"),
+                    "sinks into the floor by more than half its radius".into(),
+                );
+            }
+        }
+        if let Some((i, j)) = deep_overlap(&self.particles, self.domain.size) {
+            return err(
+                &format!("particles[{j}].position"),
+                format!("overlaps particles[{i}] by more than half the smaller radius"),
+            );
+        }
+        // Pair table completeness, for every two materials that can meet.
+        let used = self.used_materials();
+        for (ia, a) in used.iter().enumerate() {
+            for b in &used[ia..] {
+                if self.pair(a, b).is_none() {
+                    return err(
+                        "pairs",
+                        format!("no [[pairs]] entry for materials [\"{a}\", \"{b}\"]"),
+                    );
+                }
+            }
+        }
+        // Time.
+        match (self.time.step_factor, self.time.step) {
+            (Some(_), Some(_)) => return err("time", "give step_factor or step, not both".into()),
+            (Some(f), None) => positive(file, "time.step_factor", f)?,
+            (None, Some(s)) => positive(file, "time.step", s)?,
+            (None, None) => {}
+        }
+        // Run.
+        if let Some(d) = self.run.duration {
+            non_negative(file, "run.duration", d)?;
+        }
+        if self.run.checkpoint_every == Some(0) {
+            return err("run.checkpoint_every", "must be at least 1".into());
+        }
+        if let Some(o) = &self.output {
+            if let Some(f) = o.frame_interval {
+                positive(file, "output.frame_interval", f)?;
+            }
+        }
+        // Minimum image: no sphere may touch two images of another.
+        if let Some(size) = self.domain.size {
+            let mut radii = self.radii_present();
+            radii.sort_by(|a, b| b.total_cmp(a));
+            let range = match radii.as_slice() {
+                [] => 0.0,
+                [r] => 2.0 * r,
+                [r1, r2, ..] => r1 + r2,
+            };
+            let side = size[0].min(size[1]);
+            // A tolerance of one part in 1e12 lets a box of exactly twice the range through:
+            // contact needs a strictly positive overlap, so the nearest image is unique there.
+            if side < 2.0 * range * (1.0 - 1e-12) {
+                return err(
+                    "domain.size",
+                    format!("the periodic box ({side} m) is smaller than twice the largest contact range ({range} m)"),
+                );
+            }
+        }
+        if let Some(b) = &self.ball {
+            let dt = self.initial_dt();
+            if b.period < MIN_PERIOD_STEPS * dt {
+                return err(
+                    "ball.period",
+                    format!("{} s is too short for the step {dt:.3e} s (needs at least {MIN_PERIOD_STEPS} steps)", b.period),
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// Names of materials that particles, bed, ball or floor use, in index order.
+    pub fn used_materials(&self) -> Vec<String> {
+        let mut used: Vec<&str> = self.particles.iter().map(|p| p.material.as_str()).collect();
+        used.extend(self.bed.iter().map(|b| b.material.as_str()));
+        used.extend(self.ball.iter().map(|b| b.material.as_str()));
+        used.extend(self.domain.floor.as_deref());
+        self.materials
+            .keys()
+            .filter(|k| used.contains(&k.as_str()))
+            .cloned()
+            .collect()
+    }
+
+    /// Radii of the spheres a scene starts with (bed, explicit particles, ball).
+    fn radii_present(&self) -> Vec<f64> {
+        let mut r: Vec<f64> = self.particles.iter().map(|p| 0.5 * p.diameter).collect();
+        r.extend(self.bed.iter().map(|b| 0.5 * b.diameter));
+        r.extend(self.ball.iter().map(|b| 0.5 * b.diameter));
+        r
+    }
+
+    /// The step the scene starts with: `time.step`, or `step_factor` × the smallest Rayleigh
+    /// time among the bed and explicit particles (SPEC §4).
+    pub fn initial_dt(&self) -> f64 {
+        if let Some(s) = self.time.step {
+            return s;
+        }
+        let factor = self.time.step_factor.unwrap_or(DEFAULT_STEP_FACTOR);
+        let time_of = |mat: &str, d: f64| {
+            self.materials
+                .get(mat)
+                .map(|m| rayleigh_time(0.5 * d, m.density, m.youngs_modulus, m.poisson_ratio))
+                .unwrap_or(f64::INFINITY)
+        };
+        let mut t = f64::INFINITY;
+        for p in &self.particles {
+            t = t.min(time_of(&p.material, p.diameter));
+        }
+        if let Some(b) = &self.bed {
+            t = t.min(time_of(&b.material, b.diameter));
+        }
+        if !t.is_finite() {
+            if let Some(b) = &self.ball {
+                t = t.min(time_of(&b.material, b.diameter));
+            }
+        }
+        factor * t
+    }
+}
+
+fn same_pair(a: &[String; 2], b: &[String; 2]) -> bool {
+    (a[0] == b[0] && a[1] == b[1]) || (a[0] == b[1] && a[1] == b[0])
+}
+
+fn positive(file: &Path, key: &str, v: f64) -> Check {
+    if v > 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        Err(InputError::new(
+            file,
+            key,
+            format!("must be positive and finite, got {v}"),
+        ))
+    }
+}
+
+fn non_negative(file: &Path, key: &str, v: f64) -> Check {
+    if v >= 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        Err(InputError::new(
+            file,
+            key,
+            format!("must be non-negative and finite, got {v}"),
+        ))
+    }
+}
+
+/// First pair (i, j), i < j, of explicit spheres overlapping by more than half the smaller
+/// radius (minimum image in a periodic box). Sweep along z: O(n log n + n k).
+fn deep_overlap(ps: &[ParticleCfg], size: Option<[f64; 2]>) -> Option<(usize, usize)> {
+    let mut order: Vec<usize> = (0..ps.len()).collect();
+    order.sort_by(|&a, &b| ps[a].position[2].total_cmp(&ps[b].position[2]));
+    let d_max = ps.iter().map(|p| p.diameter).fold(0.0, f64::max);
+    let mut found: Option<(usize, usize)> = None;
+    for (oa, &a) in order.iter().enumerate() {
+        for &b in &order[oa + 1..] {
+            if ps[b].position[2] - ps[a].position[2] > d_max {
+                break;
+            }
+            let mut d2 = 0.0;
+            for ax in 0..3 {
+                let mut dx = ps[b].position[ax] - ps[a].position[ax];
+                if let (Some(s), true) = (size, ax < 2) {
+                    dx -= s[ax] * (dx / s[ax]).round();
+                }
+                d2 += dx * dx;
+            }
+            let (ra, rb) = (0.5 * ps[a].diameter, 0.5 * ps[b].diameter);
+            let overlap = ra + rb - d2.sqrt();
+            if overlap > 0.5 * ra.min(rb) {
+                let pair = (a.min(b), a.max(b));
+                if found.is_none_or(|f| pair < f) {
+                    found = Some(pair);
+                }
+            }
+        }
+    }
+    found
+}

@@ -1,0 +1,351 @@
+//! The pipeline: one [`Simulation`] owns the scene-derived [`Setup`], the restartable
+//! [`State`], the workspace (pair list, grid, scratch) and the thread pool.
+//!
+//! One step (velocity Verlet, kick–drift–force–kick):
+//! 1. half-kick with the stored forces, drift, wrap into the box ([`forces::kick_drift`]);
+//! 2. rebuild the pair list if a sphere moved more than half the skin;
+//! 3. per-pair contact pass, then per-particle sums with floor, gravity, rolling limiter
+//!    and the closing half-kick ([`forces`]).
+
+use crate::contact::{rayleigh_time, Features, PairTable};
+use crate::domain::Domain;
+use crate::error::SimError;
+use crate::forces::{self, ExternalSum, ParticlePassCtx};
+use crate::neighbor::PairList;
+use crate::scene::{Scene, DEFAULT_STEP_FACTOR};
+use crate::state::State;
+use glam::DVec3;
+
+/// Default skin of the pair list, as a fraction of the smallest contact radius present.
+pub const SKIN_FACTOR: f64 = 0.5;
+
+/// Material properties by material index.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MaterialProps {
+    pub density: f64,
+    pub youngs_modulus: f64,
+    pub poisson_ratio: f64,
+    pub breakable: bool,
+}
+
+/// How dt is chosen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StepRule {
+    /// `factor` × the smallest Rayleigh time present (follows breakage).
+    Rayleigh(f64),
+    /// A fixed dt (s).
+    Fixed(f64),
+}
+
+/// Everything derived from the scene once: not saved, rebuilt from the scene text.
+#[derive(Debug, Clone)]
+pub struct Setup {
+    pub scene: Scene,
+    /// The scene text as given (saved in checkpoints).
+    pub scene_toml: String,
+    pub domain: Domain,
+    pub table: PairTable,
+    pub features: Features,
+    pub materials: Vec<MaterialProps>,
+    pub step_rule: StepRule,
+    pub skin_factor: f64,
+}
+
+impl Setup {
+    pub fn from_scene(scene: Scene, scene_toml: String) -> Setup {
+        let table = PairTable::from_scene(&scene);
+        let features = table.features();
+        let domain = Domain {
+            size: scene.domain.size,
+            floor: scene
+                .domain
+                .floor
+                .as_deref()
+                .and_then(|f| scene.material_index(f)),
+            gravity: DVec3::from_array(scene.domain.gravity),
+        };
+        let materials = scene
+            .materials
+            .values()
+            .map(|m| MaterialProps {
+                density: m.density,
+                youngs_modulus: m.youngs_modulus,
+                poisson_ratio: m.poisson_ratio,
+                breakable: m.breakable,
+            })
+            .collect();
+        let step_rule = match scene.time.step {
+            Some(dt) => StepRule::Fixed(dt),
+            None => StepRule::Rayleigh(scene.time.step_factor.unwrap_or(DEFAULT_STEP_FACTOR)),
+        };
+        Setup {
+            scene,
+            scene_toml,
+            domain,
+            table,
+            features,
+            materials,
+            step_rule,
+            skin_factor: SKIN_FACTOR,
+        }
+    }
+
+    /// dt for the particles present (SPEC §4).
+    pub fn dt_for(&self, radius: &[f64], material: &[u32]) -> f64 {
+        match self.step_rule {
+            StepRule::Fixed(dt) => dt,
+            StepRule::Rayleigh(f) => {
+                let t = radius
+                    .iter()
+                    .zip(material)
+                    .map(|(&r, &m)| {
+                        let mp = &self.materials[m as usize];
+                        rayleigh_time(r, mp.density, mp.youngs_modulus, mp.poisson_ratio)
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                f * t
+            }
+        }
+    }
+}
+
+/// Diagnostics gathered while stepping.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Stats {
+    /// Deepest overlap over the smaller radius since the last reset.
+    pub max_overlap_ratio: f64,
+}
+
+/// A simulation: setup, state, workspace and the thread pool.
+pub struct Simulation {
+    pub setup: Setup,
+    pub state: State,
+    pub(crate) pairs: PairList,
+    pub(crate) external: Vec<ExternalSum>,
+    pool: rayon::ThreadPool,
+    threads: usize,
+    pub stats: Stats,
+}
+
+impl Simulation {
+    /// A simulation on `threads` worker threads (0 = rayon's default).
+    pub fn new(setup: Setup, state: State, threads: usize) -> Result<Simulation, SimError> {
+        Simulation::restore(setup, state, &[], threads)
+    }
+
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// The pair list (read-only), for diagnostics and tests.
+    pub fn pairs(&self) -> &PairList {
+        &self.pairs
+    }
+
+    /// Skin for the current particles: `skin_factor` × smallest contact radius, reduced if
+    /// needed so that no cut-off exceeds half the periodic box (minimum image).
+    fn skin(&self) -> f64 {
+        let p = &self.state.particles;
+        let r_min = p.radius.iter().copied().fold(f64::INFINITY, f64::min);
+        let mut skin = self.setup.skin_factor * r_min;
+        if let Some([lx, ly]) = self.setup.domain.size {
+            let mut top = [0.0f64; 2];
+            for &r in &p.radius {
+                if r > top[0] {
+                    top = [r, top[0]];
+                } else if r > top[1] {
+                    top[1] = r;
+                }
+            }
+            let range = if p.len() > 1 { top[0] + top[1] } else { 0.0 };
+            skin = skin.min(0.5 * lx.min(ly) - range).max(0.0);
+        }
+        if skin.is_finite() {
+            skin
+        } else {
+            0.0
+        }
+    }
+
+    /// Canonical point: reorder particles along the grid cells (ties by id) and rebuild every
+    /// neighbour structure. Called at the start, at each strike-cycle start and after each
+    /// breakage commit, so that a restarted run takes the same path as a straight one.
+    pub fn canonicalize(&mut self) -> Result<(), SimError> {
+        let skin = self.skin();
+        let Simulation {
+            pool,
+            pairs,
+            state,
+            setup,
+            ..
+        } = self;
+        pool.install(|| -> Result<(), SimError> {
+            let p = &mut state.particles;
+            pairs.build(&p.position, &p.radius, &setup.domain, skin)?;
+            let order = pairs.grid().canonical_order(&p.id);
+            let mut new_index = vec![0u32; p.len()];
+            for (new, &old) in order.iter().enumerate() {
+                new_index[old] = new as u32;
+            }
+            p.permute(&order);
+            pairs.remap(&new_index);
+            pairs.build(&p.position, &p.radius, &setup.domain, skin)
+        })?;
+        self.external.clear();
+        self.external
+            .resize(self.state.particles.len(), ExternalSum::default());
+        Ok(())
+    }
+
+    /// Advance one step.
+    pub fn step(&mut self) -> Result<(), SimError> {
+        let skin = self.skin();
+        let Simulation {
+            pool,
+            pairs,
+            state,
+            setup,
+            stats,
+            ..
+        } = self;
+        let dt = state.dt;
+        pool.install(|| -> Result<(), SimError> {
+            let p = &mut state.particles;
+            let domain = &setup.domain;
+            forces::kick_drift(p, domain, dt);
+            if pairs.needs_rebuild(&p.position, domain) {
+                pairs.build(&p.position, &p.radius, domain, skin)?;
+            }
+            let deep_pairs = forces::pair_pass(p, pairs, &setup.table, domain, setup.features, dt);
+            let ctx = ParticlePassCtx {
+                table: &setup.table,
+                domain,
+                features: setup.features,
+                dt,
+                external: None,
+            };
+            let deep_floor = forces::particle_pass(p, pairs, &ctx);
+            stats.max_overlap_ratio = stats.max_overlap_ratio.max(deep_pairs).max(deep_floor);
+            Ok(())
+        })?;
+        state.time += dt;
+        state.step += 1;
+        Ok(())
+    }
+
+    /// Total energy: kinetic + elastic (Hertz) + gravitational potential (J), for
+    /// conservation checks. Gravitational potential is `−m g·x`, z unwrapped.
+    pub fn total_energy(&self) -> f64 {
+        let p = &self.state.particles;
+        let mut e = p.kinetic_energy();
+        for k in 0..p.len() {
+            e -= p.mass[k] * self.setup.domain.gravity.dot(p.position[k]);
+        }
+        for s in 0..self.pairs.len() {
+            let (a, b) = (self.pairs.i[s] as usize, self.pairs.j[s] as usize);
+            let d = self
+                .setup
+                .domain
+                .separation(p.position[a], p.position[b])
+                .length();
+            let delta = p.radius[a] + p.radius[b] - d;
+            if delta > 0.0 {
+                let r_eff = p.radius[a] * p.radius[b] / (p.radius[a] + p.radius[b]);
+                let e_star = self.setup.table.get(p.material[a], p.material[b]).e_star;
+                e += crate::contact::hertz::energy(r_eff, e_star, delta);
+            }
+        }
+        if let Some(fm) = self.setup.domain.floor {
+            for k in 0..p.len() {
+                let delta = p.radius[k] - p.position[k].z;
+                if delta > 0.0 {
+                    let e_star = self.setup.table.get(p.material[k], fm).e_star;
+                    e += crate::contact::hertz::energy(p.radius[k], e_star, delta);
+                }
+            }
+        }
+        e
+    }
+
+    /// Largest surface speed |v| + R|ω| over all particles (m/s).
+    pub fn max_surface_speed(&self) -> f64 {
+        let p = &self.state.particles;
+        (0..p.len())
+            .map(|k| p.velocity[k].length() + p.radius[k] * p.angular_velocity[k].length())
+            .fold(0.0, f64::max)
+    }
+}
+
+impl Simulation {
+    /// Touching contacts' histories, keyed by the ids of sides i and j.
+    pub fn contact_history(&self) -> Vec<crate::io::checkpoint::HistoryEntry> {
+        let ids = &self.state.particles.id;
+        (0..self.pairs.len())
+            .filter(|&s| self.pairs.touch[s] != 0)
+            .map(|s| crate::io::checkpoint::HistoryEntry {
+                id_i: ids[self.pairs.i[s] as usize],
+                id_j: ids[self.pairs.j[s] as usize],
+                xi: self.pairs.xi[s],
+            })
+            .collect()
+    }
+
+    /// The checkpoint of this simulation with the given run progress.
+    pub fn checkpoint(
+        &self,
+        progress: crate::io::checkpoint::Progress,
+    ) -> crate::io::checkpoint::Checkpoint {
+        crate::io::checkpoint::Checkpoint {
+            scene_toml: self.setup.scene_toml.clone(),
+            state: self.state.clone(),
+            history: self.contact_history(),
+            progress,
+        }
+    }
+
+    /// Rebuild a simulation from a checkpoint's state and contact histories.
+    pub fn restore(
+        setup: Setup,
+        state: State,
+        history: &[crate::io::checkpoint::HistoryEntry],
+        threads: usize,
+    ) -> Result<Simulation, SimError> {
+        let index: std::collections::HashMap<u64, u32> = state
+            .particles
+            .id
+            .iter()
+            .enumerate()
+            .map(|(k, &id)| (id, k as u32))
+            .collect();
+        let mut entries = Vec::with_capacity(history.len());
+        for h in history {
+            let (Some(&a), Some(&b)) = (index.get(&h.id_i), index.get(&h.id_j)) else {
+                return Err(SimError(format!(
+                    "contact history names unknown particles {} and {}",
+                    h.id_i, h.id_j
+                )));
+            };
+            let (lo, hi, xi) = if a < b { (a, b, h.xi) } else { (b, a, -h.xi) };
+            entries.push((lo, hi, xi, 1u8));
+        }
+        entries.sort_unstable_by_key(|&(a, b, _, _)| (a, b));
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| SimError(format!("cannot start the thread pool: {e}")))?;
+        let threads = pool.current_num_threads();
+        let mut pairs = PairList::default();
+        pairs.set_history(entries.into_iter());
+        let mut sim = Simulation {
+            setup,
+            state,
+            pairs,
+            external: Vec::new(),
+            pool,
+            threads,
+            stats: Stats::default(),
+        };
+        sim.canonicalize()?;
+        Ok(sim)
+    }
+}

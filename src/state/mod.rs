@@ -1,0 +1,115 @@
+//! The whole restartable state, kept apart from scratch workspace: only what is here (plus
+//! the contact histories held by the pair list) goes into a checkpoint.
+
+mod particles;
+
+pub use particles::{FieldValue, FieldVisitor, FieldVisitorMut, ParticleRecord, Particles};
+
+use glam::DVec3;
+use rand_xoshiro::rand_core::{Rng, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+/// The run's random stream (xoshiro256++), with its four state words exposed for checkpoints.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunRng(Xoshiro256PlusPlus);
+
+impl RunRng {
+    pub fn seeded(seed: u64) -> Self {
+        RunRng(Xoshiro256PlusPlus::seed_from_u64(seed))
+    }
+
+    /// Uniform in [0, 1): the top 53 bits of one 64-bit draw.
+    pub fn uniform(&mut self) -> f64 {
+        (self.0.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
+    /// The four state words s[0..4].
+    pub fn words(&self) -> [u64; 4] {
+        #[derive(serde::Deserialize)]
+        struct S {
+            s: [u64; 4],
+        }
+        let v = serde_json::to_value(&self.0).expect("xoshiro state serialises");
+        serde_json::from_value::<S>(v)
+            .expect("xoshiro state has s[4]")
+            .s
+    }
+
+    /// Restore from the four state words (the exact stream continues).
+    pub fn from_words(w: [u64; 4]) -> Self {
+        let mut seed = [0u8; 32];
+        for (k, word) in w.iter().enumerate() {
+            seed[8 * k..8 * k + 8].copy_from_slice(&word.to_le_bytes());
+        }
+        RunRng(Xoshiro256PlusPlus::from_seed(seed))
+    }
+}
+
+/// Everything that defines where a run is, besides the scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    pub particles: Particles,
+    /// Simulated time (s).
+    pub time: f64,
+    /// Steps taken.
+    pub step: u64,
+    /// Time step in use (s).
+    pub dt: f64,
+    /// Next fresh particle id.
+    pub next_id: u64,
+    pub rng: RunRng,
+    /// Mass of fines: broken material below the last sieve, not simulated (kg).
+    pub fines_mass: f64,
+    /// Momentum the fines carried off (kg·m/s).
+    pub fines_momentum: DVec3,
+}
+
+impl State {
+    pub fn new(particles: Particles, dt: f64, seed: u64) -> Self {
+        let next_id = particles.id.iter().copied().max().unwrap_or(0) + 1;
+        State {
+            particles,
+            time: 0.0,
+            step: 0,
+            dt,
+            next_id,
+            rng: RunRng::seeded(seed),
+            fines_mass: 0.0,
+            fines_momentum: DVec3::ZERO,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rng_words_round_trip() {
+        let mut a = RunRng::seeded(42);
+        a.uniform();
+        let mut b = RunRng::from_words(a.words());
+        for _ in 0..10 {
+            assert_eq!(a.uniform().to_bits(), b.uniform().to_bits());
+        }
+    }
+
+    #[test]
+    fn permute_and_retain_follow_the_field_list() {
+        let mut p = Particles::default();
+        for k in 0..4u64 {
+            p.push(ParticleRecord {
+                id: k + 1,
+                radius: k as f64,
+                ..Default::default()
+            });
+        }
+        p.permute(&[3, 1, 2, 0]);
+        assert_eq!(p.id, vec![4, 2, 3, 1]);
+        assert_eq!(p.radius, vec![3.0, 1.0, 2.0, 0.0]);
+        p.retain(&[true, false, true, false]);
+        assert_eq!(p.id, vec![4, 3]);
+        assert!(p.is_consistent());
+        assert_eq!(Particles::FIELDS.len(), Particles::field_docs().len());
+    }
+}

@@ -236,7 +236,7 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                 }
                 let inertia = 0.4 * m * radius_full[k] * radius_full[k];
                 if R && roll > 0.0 {
-                    t += rolling_torque(roll, *wk, inertia, ctx.dt);
+                    t += rolling_torque(roll, *wk, t, inertia, ctx.dt);
                 }
                 *fk = f;
                 *tk = t;
@@ -248,17 +248,20 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
         .reduce(|| 0.0, f64::max)
 }
 
-/// Rolling resistance on a sphere: `T_r = −M ω̂` with `M = Σ μ_r R F_n` over its contacts,
-/// limited so that over one step (two half-kicks) it can bring ω to rest, never reverse it:
-/// `|T_r| ≤ I |ω| / dt`.
+/// Rolling resistance on a sphere: a torque of magnitude up to `M = Σ μ_r R F_n` over its
+/// contacts, opposing the spin. The direction is that of the spin the other torques would give
+/// over one step, `ω* = ω + dt·T_other/I` (= ω̂ up to O(dt) while rolling), and the magnitude is
+/// limited to `I|ω*|/dt`, so within one step the torque can bring the spin to rest but never
+/// reverse it. At rest it is static rolling resistance: it balances other torques up to M.
 #[inline(always)]
-pub fn rolling_torque(m_roll: f64, omega: DVec3, inertia: f64, dt: f64) -> DVec3 {
-    let w = omega.length();
+pub fn rolling_torque(m_roll: f64, omega: DVec3, t_other: DVec3, inertia: f64, dt: f64) -> DVec3 {
+    let trial = omega + (dt / inertia) * t_other;
+    let w = trial.length();
     if w == 0.0 {
         return DVec3::ZERO;
     }
     let mag = m_roll.min(inertia * w / dt);
-    -(mag / w) * omega
+    -(mag / w) * trial
 }
 
 /// Opening half-kick and drift of velocity Verlet: `v += dt/2 · F/m`, `ω += dt/2 · T/I`,

@@ -43,9 +43,14 @@ pub struct RunInfo {
 pub fn build_simulation(scene_path: &Path, threads: usize) -> anyhow::Result<Simulation> {
     let text = std::fs::read_to_string(scene_path)
         .map_err(|e| InputError::new(scene_path, "", format!("cannot read scene: {e}")))?;
-    let scene = Scene::from_toml(&text, scene_path)?;
-    let setup = Setup::from_scene(scene, text);
-    let state = build::initial_state(&setup.scene, &setup, scene_path)?;
+    simulation_from_toml(&text, scene_path, threads)
+}
+
+/// Build a simulation from scene text; `label` names the source in error messages.
+pub fn simulation_from_toml(text: &str, label: &Path, threads: usize) -> anyhow::Result<Simulation> {
+    let scene = Scene::from_toml(text, label)?;
+    let setup = Setup::from_scene(scene, text.to_string());
+    let state = build::initial_state(&setup.scene, &setup, label)?;
     Ok(Simulation::new(setup, state, threads)?)
 }
 

@@ -1,0 +1,100 @@
+//! Shared helpers for the integration tests.
+#![allow(dead_code)]
+
+use dembreak::run::simulation_from_toml;
+use dembreak::sim::Simulation;
+use std::path::Path;
+
+/// Build a simulation from scene text (panics with the error message on bad input).
+pub fn sim(text: &str, threads: usize) -> Simulation {
+    simulation_from_toml(text, Path::new("test-scene.toml"), threads).unwrap_or_else(|e| panic!("{e:#}"))
+}
+
+/// A material block `[materials.NAME]`.
+pub fn material(name: &str, density: f64, y: f64, nu: f64) -> String {
+    format!("[materials.{name}]\ndensity = {density:e}\nyoungs_modulus = {y:e}\npoisson_ratio = {nu}\n")
+}
+
+/// A pair block.
+pub fn pair(a: &str, b: &str, mu: f64, mu_r: f64, gamma: f64) -> String {
+    format!("[[pairs]]\nmaterials = [\"{a}\", \"{b}\"]\nfriction = {mu:e}\nrolling_friction = {mu_r:e}\nnormal_damping = {gamma:e}\n")
+}
+
+/// One explicit particle.
+pub fn particle(mat: &str, d: f64, x: [f64; 3], v: [f64; 3], w: [f64; 3]) -> String {
+    format!(
+        "[[particles]]\nmaterial = \"{mat}\"\ndiameter = {d:e}\nposition = [{:e}, {:e}, {:e}]\nvelocity = [{:e}, {:e}, {:e}]\nangular_velocity = [{:e}, {:e}, {:e}]\n",
+        x[0], x[1], x[2], v[0], v[1], v[2], w[0], w[1], w[2]
+    )
+}
+
+/// Relative difference |a − b| / |b|.
+pub fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+/// The normal law for a reference integration: `F_n(δ, δ̇)` of SPEC §3, clamped ≥ 0.
+pub fn normal_force(e_star: f64, r_eff: f64, gamma: f64, delta: f64, delta_dot: f64) -> f64 {
+    if delta <= 0.0 {
+        return 0.0;
+    }
+    let s = (r_eff * delta).sqrt();
+    (4.0 / 3.0 * e_star * s * delta + gamma * 2.0 * e_star * s * delta_dot).max(0.0)
+}
+
+/// Accurate reference for a head-on damped impact: RK4 on `m* δ̈ = −F_n(δ, δ̇)` from δ = 0,
+/// δ̇ = v, with `steps` steps over an interval long enough for the contact. Returns
+/// (contact time, exit speed), the exit located by linear interpolation.
+pub fn reference_head_on(m_eff: f64, e_star: f64, r_eff: f64, gamma: f64, v: f64, t_span: f64, steps: usize) -> (f64, f64) {
+    let h = t_span / steps as f64;
+    let f = |y: [f64; 2]| [y[1], -normal_force(e_star, r_eff, gamma, y[0], y[1]) / m_eff];
+    let mut y = [0.0, v];
+    let mut t = 0.0;
+    for _ in 0..steps {
+        let k1 = f(y);
+        let k2 = f([y[0] + 0.5 * h * k1[0], y[1] + 0.5 * h * k1[1]]);
+        let k3 = f([y[0] + 0.5 * h * k2[0], y[1] + 0.5 * h * k2[1]]);
+        let k4 = f([y[0] + h * k3[0], y[1] + h * k3[1]]);
+        let next = [
+            y[0] + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+            y[1] + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+        ];
+        if t > 0.0 && next[0] <= 0.0 {
+            let frac = y[0] / (y[0] - next[0]);
+            return (t + frac * h, -next[1]);
+        }
+        y = next;
+        t += h;
+    }
+    panic!("reference contact did not end within t_span");
+}
+
+/// Overlap-crossing clock: feed it (time, overlap) after each step; it reports the contact's
+/// start and end times by linear interpolation between steps.
+#[derive(Default)]
+pub struct ContactClock {
+    prev: Option<(f64, f64)>,
+    pub start: Option<f64>,
+    pub end: Option<f64>,
+    pub deepest: f64,
+}
+
+impl ContactClock {
+    pub fn feed(&mut self, t: f64, delta: f64) {
+        if let Some((t0, d0)) = self.prev {
+            let cross = t0 + (t - t0) * d0 / (d0 - delta);
+            if d0 <= 0.0 && delta > 0.0 && self.start.is_none() {
+                self.start = Some(cross);
+            }
+            if d0 > 0.0 && delta <= 0.0 && self.start.is_some() && self.end.is_none() {
+                self.end = Some(cross);
+            }
+        }
+        self.deepest = self.deepest.max(delta);
+        self.prev = Some((t, delta));
+    }
+
+    pub fn duration(&self) -> f64 {
+        self.end.expect("contact ended") - self.start.expect("contact began")
+    }
+}

@@ -47,7 +47,11 @@ pub fn build_simulation(scene_path: &Path, threads: usize) -> anyhow::Result<Sim
 }
 
 /// Build a simulation from scene text; `label` names the source in error messages.
-pub fn simulation_from_toml(text: &str, label: &Path, threads: usize) -> anyhow::Result<Simulation> {
+pub fn simulation_from_toml(
+    text: &str,
+    label: &Path,
+    threads: usize,
+) -> anyhow::Result<Simulation> {
     let scene = Scene::from_toml(text, label)?;
     let setup = Setup::from_scene(scene, text.to_string());
     let state = build::initial_state(&setup.scene, &setup, label)?;

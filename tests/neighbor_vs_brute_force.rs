@@ -1,0 +1,136 @@
+//! The pair list equals an exact brute-force pair list.
+//!
+//! Random polydisperse spheres (size ratio 30, as the 76.2 mm ball among 2.54 mm fragments) in
+//! periodic and unbounded boxes, including spheres placed exactly on cell boundaries of every
+//! grid level and straddling the periodic seam. Every pair closer than R_i + R_j + skin must be
+//! listed once, and no other. The list is also checked after the spheres move and it is
+//! rebuilt, with contact history carried over.
+
+use dembreak::domain::Domain;
+use dembreak::neighbor::{brute_force_pairs, PairList};
+use dembreak::state::RunRng;
+use glam::DVec3;
+
+fn random_box(
+    rng: &mut RunRng,
+    n: usize,
+    size: Option<[f64; 2]>,
+    r_min: f64,
+    ratio: f64,
+) -> (Vec<DVec3>, Vec<f64>) {
+    let extent = size.unwrap_or([0.3, 0.3]);
+    let mut pos = Vec::new();
+    let mut rad = Vec::new();
+    for k in 0..n {
+        // Log-uniform radii over the whole ratio, plus a few of the largest size.
+        let r = if k % 50 == 0 {
+            r_min * ratio
+        } else {
+            r_min * ratio.powf(rng.uniform())
+        };
+        let mut x = DVec3::new(
+            rng.uniform() * extent[0],
+            rng.uniform() * extent[1],
+            rng.uniform() * 0.1 - 0.02,
+        );
+        match k % 7 {
+            // On the periodic seam (x = 0, y just below L).
+            0 => x.x = 0.0,
+            1 => x.y = extent[1] * (1.0 - 1e-15),
+            // On cell boundaries of the finest levels: multiples of h0 = 2 r_min + skin.
+            2 => x.x = (x.x / (2.5 * r_min)).floor() * (2.5 * r_min),
+            3 => x.z = (x.z / (5.0 * r_min)).floor() * (5.0 * r_min),
+            _ => {}
+        }
+        pos.push(x);
+        rad.push(r);
+    }
+    (pos, rad)
+}
+
+fn check(size: Option<[f64; 2]>, seed: u64) {
+    let mut rng = RunRng::seeded(seed);
+    let domain = Domain {
+        size,
+        floor: None,
+        gravity: DVec3::ZERO,
+    };
+    let (r_min, ratio) = (0.001, 30.0);
+    let (mut pos, rad) = random_box(&mut rng, 2000, size, r_min, ratio);
+    let skin = 0.5 * r_min;
+    let mut list = PairList::default();
+    for round in 0..3 {
+        list.build(&pos, &rad, &domain, skin).unwrap();
+        let got: Vec<(u32, u32)> = list.i.iter().copied().zip(list.j.iter().copied()).collect();
+        let want = brute_force_pairs(&pos, &rad, &domain, skin);
+        assert!(!want.is_empty());
+        assert_eq!(
+            got.len(),
+            want.len(),
+            "round {round}: {} pairs vs {} brute force",
+            got.len(),
+            want.len()
+        );
+        assert_eq!(got, want, "round {round}");
+        // CSR: every particle lists exactly its pairs, in ascending slot order.
+        for k in 0..pos.len() {
+            let entries = &list.entries[list.start[k] as usize..list.start[k + 1] as usize];
+            assert!(entries.windows(2).all(|w| w[0] >> 1 < w[1] >> 1));
+            for &e in entries {
+                let s = (e >> 1) as usize;
+                let side = if e & 1 == 0 { list.i[s] } else { list.j[s] };
+                assert_eq!(side as usize, k);
+            }
+        }
+        // Move everything a little (some across the seam) and rebuild.
+        for p in pos.iter_mut() {
+            *p = domain.wrap(
+                *p + DVec3::new(
+                    rng.uniform() - 0.5,
+                    rng.uniform() - 0.5,
+                    rng.uniform() - 0.5,
+                ) * 4.0
+                    * r_min,
+            );
+        }
+    }
+}
+
+#[test]
+fn periodic_polydisperse_box_matches_brute_force() {
+    check(Some([0.2, 0.25]), 7);
+}
+
+#[test]
+fn unbounded_polydisperse_box_matches_brute_force() {
+    check(None, 11);
+}
+
+#[test]
+fn small_periodic_box_with_few_cells_per_level() {
+    // The largest level has one or two cells across: the stencil must not count a cell twice.
+    check(Some([0.125, 0.125]), 3);
+}
+
+#[test]
+fn history_survives_a_rebuild() {
+    let domain = Domain {
+        size: Some([0.1, 0.1]),
+        floor: None,
+        gravity: DVec3::ZERO,
+    };
+    let pos = vec![
+        DVec3::new(0.001, 0.05, 0.0),
+        DVec3::new(0.0995, 0.05, 0.0),
+        DVec3::new(0.05, 0.05, 0.0),
+    ];
+    let rad = vec![0.001, 0.001, 0.001];
+    let mut list = PairList::default();
+    list.build(&pos, &rad, &domain, 0.0005).unwrap();
+    assert_eq!((list.i[0], list.j[0]), (0, 1), "the seam pair is found");
+    list.touch[0] = 1;
+    list.xi[0] = DVec3::new(0.0, 1e-6, 0.0);
+    list.build(&pos, &rad, &domain, 0.0005).unwrap();
+    assert_eq!(list.touch[0], 1);
+    assert_eq!(list.xi[0], DVec3::new(0.0, 1e-6, 0.0));
+}

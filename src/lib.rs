@@ -28,6 +28,7 @@
 pub mod contact;
 pub mod domain;
 pub mod error;
+pub mod fixtures;
 pub mod forces;
 pub mod io;
 pub mod neighbor;

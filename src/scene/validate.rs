@@ -174,16 +174,20 @@ impl Scene {
                 format!("overlaps particles[{i}] by more than half the smaller radius"),
             );
         }
-        // Pair table completeness, for every two materials that can meet.
-        let used = self.used_materials();
-        for (ia, a) in used.iter().enumerate() {
-            for b in &used[ia..] {
-                if self.pair(a, b).is_none() {
-                    return err(
-                        "pairs",
-                        format!("no [[pairs]] entry for materials [\"{a}\", \"{b}\"]"),
-                    );
-                }
+        // Pair table completeness: every two body materials, and each body with the floor.
+        let bodies = self.body_materials();
+        let mut needed: Vec<(&str, &str)> = Vec::new();
+        for (ia, a) in bodies.iter().enumerate() {
+            for b in &bodies[ia..] {
+                needed.push((a, b));
+            }
+            if let Some(f) = &self.domain.floor {
+                needed.push((a, f));
+            }
+        }
+        for (a, b) in needed {
+            if self.pair(a, b).is_none() {
+                return err("pairs", format!("no [[pairs]] entry for materials [\"{a}\", \"{b}\"]"));
             }
         }
         // Time.
@@ -236,17 +240,12 @@ impl Scene {
         Ok(())
     }
 
-    /// Names of materials that particles, bed, ball or floor use, in index order.
-    pub fn used_materials(&self) -> Vec<String> {
+    /// Names of the materials of spheres (explicit particles, bed, ball), in index order.
+    pub fn body_materials(&self) -> Vec<String> {
         let mut used: Vec<&str> = self.particles.iter().map(|p| p.material.as_str()).collect();
         used.extend(self.bed.iter().map(|b| b.material.as_str()));
         used.extend(self.ball.iter().map(|b| b.material.as_str()));
-        used.extend(self.domain.floor.as_deref());
-        self.materials
-            .keys()
-            .filter(|k| used.contains(&k.as_str()))
-            .cloned()
-            .collect()
+        self.materials.keys().filter(|k| used.contains(&k.as_str())).cloned().collect()
     }
 
     /// Radii of the spheres a scene starts with (bed, explicit particles, ball).

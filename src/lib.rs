@@ -14,6 +14,7 @@
 //! | [`contact`] | pair table, shared geometry, normal / tangential / rolling slots |
 //! | [`forces`] | the deterministic parallel force loop and the velocity-Verlet kicks |
 //! | [`sim`] | the pipeline: one step, canonical reorders, energy diagnostics |
+//! | [`strike`] | the ball, its strike cycle and strike events |
 //! | [`run`] | the driver behind `dembreak run`: settle, run, write outputs |
 //! | [`io`] | HDF5 checkpoints |
 //!
@@ -37,3 +38,4 @@ pub mod run;
 pub mod scene;
 pub mod sim;
 pub mod state;
+pub mod strike;

@@ -3,6 +3,7 @@
 
 use crate::error::{InputError, SimError};
 use crate::io::checkpoint::{self, Progress};
+use crate::io::csv::{CsvOut, ImpactRow, SizeClasses};
 use crate::progress::Reporter;
 use crate::scene::{build, Scene};
 use crate::sim::{Setup, Simulation};
@@ -130,6 +131,89 @@ fn run_duration(
     Ok(())
 }
 
+/// Size classes of a scene (sieves of `[breakage]`, or the default sieves, times d_feed).
+pub fn size_classes(scene: &Scene) -> SizeClasses {
+    let (sieves, feed) = match &scene.breakage {
+        Some(b) => (
+            b.sieves.clone(),
+            b.feed_diameter.or(scene.bed.as_ref().map(|b| b.diameter)),
+        ),
+        None => (
+            vec![0.5, 0.25, 0.16, 0.1],
+            scene.bed.as_ref().map(|b| b.diameter),
+        ),
+    };
+    let feed = feed.unwrap_or_else(|| {
+        scene
+            .particles
+            .iter()
+            .map(|p| p.diameter)
+            .fold(0.0, f64::max)
+    });
+    SizeClasses {
+        sieves,
+        feed_diameter: feed,
+    }
+}
+
+/// Run `impacts` strike cycles, writing one `impacts.csv` row per strike (and its events to
+/// `collisions.csv`) when the strike's cycle ends.
+pub fn run_strikes(
+    sim: &mut Simulation,
+    impacts: u64,
+    out: &Path,
+    append: bool,
+    reporter: &mut Reporter,
+) -> anyhow::Result<()> {
+    let classes = size_classes(&sim.setup.scene);
+    let mut csv = CsvOut::open(out, &classes, append).context("cannot open the CSV outputs")?;
+    let period = sim
+        .setup
+        .scene
+        .ball
+        .as_ref()
+        .expect("scene has a ball")
+        .period;
+    let first = sim.state.impact;
+    reporter.start("striking", Some(impacts));
+    for n in 0..impacts {
+        sim.start_cycle()?;
+        let end = sim.state.cycle_start + period;
+        while sim.state.time < end - 0.5 * sim.state.dt {
+            sim.step()?;
+        }
+        sim.state.impact += 1;
+        let row = impact_row(sim, &classes);
+        csv.write_strike(&row, &sim.strike_events)
+            .context("cannot write the CSV outputs")?;
+        reporter.set(n + 1);
+        reporter.line(&format!(
+            "strike {}: {} collisions, {} breakages, {} particles, top mass {:.4e} kg",
+            row.impact, row.collisions, row.breakages, row.particles, row.top_mass
+        ));
+    }
+    reporter.finish(&format!("ran strikes {}–{}", first + 1, sim.state.impact));
+    Ok(())
+}
+
+fn impact_row(sim: &Simulation, classes: &SizeClasses) -> ImpactRow {
+    let p = &sim.state.particles;
+    let class_mass = classes.masses(p.radius_full.iter().map(|r| 2.0 * r), &p.mass);
+    ImpactRow {
+        impact: sim.state.impact,
+        time: sim.state.time,
+        particles: p.len(),
+        collisions: sim.strike_events.len(),
+        breakages: sim.strike_events.iter().filter(|e| e.broke).count(),
+        total_mass: p.total_mass() + sim.state.fines_mass,
+        fines_mass: sim.state.fines_mass,
+        top_mass: class_mass[0],
+        max_overlap_ratio: sim.stats.max_overlap_ratio,
+        kinetic_energy: p.kinetic_energy(),
+        class_mass,
+    }
+}
+
 /// `dembreak run SCENE --out DIR`.
 pub fn run_scene(scene_path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<RunInfo> {
     let wall = Instant::now();
@@ -143,8 +227,22 @@ pub fn run_scene(scene_path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Re
     sim.canonicalize()?;
     let steps_before = sim.state.step;
     let run_wall = Instant::now();
-    let duration = sim.setup.scene.run.duration.unwrap_or(0.0);
-    run_duration(&mut sim, duration, &mut reporter)?;
+    if sim.setup.scene.ball.is_some() {
+        let impacts = opts
+            .impacts
+            .or(sim.setup.scene.run.impacts)
+            .ok_or_else(|| {
+                InputError::new(
+                    scene_path,
+                    "run.impacts",
+                    "required for a scene with [ball] (or pass --impacts)",
+                )
+            })?;
+        run_strikes(&mut sim, impacts, out, false, &mut reporter)?;
+    } else {
+        let duration = sim.setup.scene.run.duration.unwrap_or(0.0);
+        run_duration(&mut sim, duration, &mut reporter)?;
+    }
     let progress = Progress::default();
     checkpoint::write(&out.join("final.h5"), &sim.checkpoint(progress))?;
     let info = run_info(

@@ -14,6 +14,7 @@ use crate::forces::{self, ExternalSum, ParticlePassCtx};
 use crate::neighbor::PairList;
 use crate::scene::{Scene, DEFAULT_STEP_FACTOR};
 use crate::state::State;
+use crate::strike;
 use glam::DVec3;
 
 /// Default skin of the pair list, as a fraction of the smallest contact radius present.
@@ -122,6 +123,9 @@ pub struct Simulation {
     pub state: State,
     pub(crate) pairs: PairList,
     pub(crate) external: Vec<ExternalSum>,
+    /// Strike events of the current cycle, in the order found (step, then particle index).
+    pub strike_events: Vec<crate::strike::StrikeEvent>,
+    new_contacts: Vec<(usize, f64)>,
     pool: rayon::ThreadPool,
     threads: usize,
     pub stats: Stats,
@@ -206,30 +210,110 @@ impl Simulation {
             state,
             setup,
             stats,
+            external,
+            new_contacts,
             ..
         } = self;
         let dt = state.dt;
+        new_contacts.clear();
         pool.install(|| -> Result<(), SimError> {
             let p = &mut state.particles;
             let domain = &setup.domain;
+            let ball = state.ball.as_mut().filter(|b| b.active);
             forces::kick_drift(p, domain, dt);
             if pairs.needs_rebuild(&p.position, domain) {
                 pairs.build(&p.position, &p.radius, domain, skin)?;
             }
             let deep_pairs = forces::pair_pass(p, pairs, &setup.table, domain, setup.features, dt);
+            let mut deep_ball = 0.0;
+            let ext = match ball {
+                Some(ball) => {
+                    strike::kick_drift(ball, domain, dt);
+                    deep_ball = strike::contacts(
+                        ball,
+                        p,
+                        external,
+                        &setup.table,
+                        domain,
+                        setup.features,
+                        dt,
+                        new_contacts,
+                    );
+                    Some(&external[..])
+                }
+                None => None,
+            };
             let ctx = ParticlePassCtx {
                 table: &setup.table,
                 domain,
                 features: setup.features,
                 dt,
-                external: None,
+                external: ext,
             };
             let deep_floor = forces::particle_pass(p, pairs, &ctx);
-            stats.max_overlap_ratio = stats.max_overlap_ratio.max(deep_pairs).max(deep_floor);
+            if let Some(ball) = state.ball.as_mut().filter(|b| b.active) {
+                strike::kick_close(ball, p, dt);
+            }
+            stats.max_overlap_ratio = stats
+                .max_overlap_ratio
+                .max(deep_pairs)
+                .max(deep_floor)
+                .max(deep_ball);
             Ok(())
         })?;
         state.time += dt;
         state.step += 1;
+        for &(k, v_n) in &self.new_contacts {
+            let p = &self.state.particles;
+            let w_m = 0.5 * v_n * v_n;
+            self.strike_events.push(strike::StrikeEvent {
+                impact: self.state.impact + 1,
+                time: self.state.time,
+                particle_id: p.id[k],
+                diameter: 2.0 * p.radius_full[k],
+                normal_speed: v_n,
+                specific_energy: w_m,
+                energy: w_m * p.mass[k],
+                ..Default::default()
+            });
+        }
+        Ok(())
+    }
+
+    /// Start a strike cycle: canonical reorder and rebuild, then place the ball above the bed
+    /// top at the centre or at a random x, y drawn from the run's RNG.
+    pub fn start_cycle(&mut self) -> Result<(), SimError> {
+        self.canonicalize()?;
+        let Some(cfg) = self.setup.scene.ball.clone() else {
+            return Ok(());
+        };
+        let p = &self.state.particles;
+        let mut touching = vec![false; p.len()];
+        for s in 0..self.pairs.len() {
+            if self.pairs.touch[s] != 0 {
+                touching[self.pairs.i[s] as usize] = true;
+                touching[self.pairs.j[s] as usize] = true;
+            }
+        }
+        let top = strike::bed_top(p, &touching);
+        let size = self.setup.domain.size.unwrap_or([0.0, 0.0]);
+        let (x, y) = match cfg.position {
+            crate::scene::BallPosition::Centre => (0.5 * size[0], 0.5 * size[1]),
+            crate::scene::BallPosition::Random => {
+                let x = self.state.rng.uniform() * size[0];
+                (x, self.state.rng.uniform() * size[1])
+            }
+        };
+        let g = -self.setup.domain.gravity.z;
+        let ball = self
+            .state
+            .ball
+            .as_mut()
+            .expect("a scene with [ball] has a ball");
+        strike::place(ball, x, y, top, cfg.impact_speed, g);
+        self.state.cycle_start = self.state.time;
+        self.strike_events.clear();
+        self.stats = Stats::default();
         Ok(())
     }
 
@@ -238,6 +322,11 @@ impl Simulation {
     pub fn total_energy(&self) -> f64 {
         let p = &self.state.particles;
         let mut e = p.kinetic_energy();
+        if let Some(b) = self.state.ball.filter(|b| b.active) {
+            e += 0.5 * b.mass * b.velocity.length_squared()
+                + 0.5 * b.inertia() * b.angular_velocity.length_squared();
+            e -= b.mass * self.setup.domain.gravity.dot(b.position);
+        }
         for k in 0..p.len() {
             e -= p.mass[k] * self.setup.domain.gravity.dot(p.position[k]);
         }
@@ -341,6 +430,8 @@ impl Simulation {
             state,
             pairs,
             external: Vec::new(),
+            strike_events: Vec::new(),
+            new_contacts: Vec::new(),
             pool,
             threads,
             stats: Stats::default(),

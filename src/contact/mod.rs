@@ -175,6 +175,23 @@ pub fn evaluate<const TANG: bool, const ROLL: bool>(
     out
 }
 
+/// [`evaluate`] with the slots chosen at run time (for the few wall-like contacts of the ball).
+#[inline]
+pub fn evaluate_with(
+    f: Features,
+    p: &PairParams,
+    g: &Geometry,
+    xi: &mut DVec3,
+    dt: f64,
+) -> ContactOut {
+    match (f.tangential, f.rolling) {
+        (false, false) => evaluate::<false, false>(p, g, xi, dt),
+        (true, false) => evaluate::<true, false>(p, g, xi, dt),
+        (false, true) => evaluate::<false, true>(p, g, xi, dt),
+        (true, true) => evaluate::<true, true>(p, g, xi, dt),
+    }
+}
+
 /// Rayleigh time of a sphere (s): `π R √(ρ/G) / (0.1631 ν + 0.8766)`, G = Y/(2(1+ν)).
 pub fn rayleigh_time(radius: f64, density: f64, youngs_modulus: f64, poisson_ratio: f64) -> f64 {
     let g = youngs_modulus / (2.0 * (1.0 + poisson_ratio));

@@ -26,12 +26,10 @@ pub struct HistoryEntry {
     pub xi: DVec3,
 }
 
-/// The run's progress beyond the physics state: strike cycle and output counters.
-/// `values` are named f64/u64 words stored under `/run` (see the schema).
+/// The run's progress beyond the physics state: named values stored as attributes of
+/// `/run` (see the schema).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Progress {
-    /// Strikes completed.
-    pub impact: u64,
     /// Named floating-point values (strike-cycle phase, ball state, …).
     pub reals: Vec<(String, f64)>,
     /// Named integer values (counters).
@@ -132,7 +130,8 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     h5::attr(&file, "version", VERSION)?;
     h5::attr(&file, "time", s.time)?;
     h5::attr(&file, "step", s.step)?;
-    h5::attr(&file, "impact", ck.progress.impact)?;
+    h5::attr(&file, "impact", s.impact)?;
+    h5::attr(&file, "cycle_start", s.cycle_start)?;
     h5::attr(&file, "dt", s.dt)?;
     h5::attr(&file, "next_id", s.next_id)?;
     h5::attr(&file, "particle_count", s.particles.len() as u64)?;
@@ -165,6 +164,21 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     }
     let xi: Vec<DVec3> = ck.history.iter().map(|h| h.xi).collect();
     h5::write_vec3(&cg, "xi", &xi)?;
+    if let Some(b) = &s.ball {
+        let bg = file.create_group("ball")?;
+        h5::attr(&bg, "material", b.material)?;
+        h5::attr(&bg, "radius", b.radius)?;
+        h5::attr(&bg, "mass", b.mass)?;
+        h5::attr(&bg, "active", b.active as u8)?;
+        h5::attr(&bg, "descending", b.descending as u8)?;
+        h5::attr(&bg, "floor_touch", b.floor_touch)?;
+        for (n, v) in ball_vectors(b) {
+            bg.new_attr::<f64>()
+                .shape(3)
+                .create(n)?
+                .write_raw(&v.to_array())?;
+        }
+    }
     let run = file.create_group("run")?;
     for (n, v) in &ck.progress.reals {
         h5::attr(&run, n, *v)?;
@@ -284,10 +298,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         })
         .collect();
     let run = file.group("run").map_err(|e| bad("/run", e.to_string()))?;
-    let mut progress = Progress {
-        impact: ru("impact")?,
-        ..Default::default()
-    };
+    let mut progress = Progress::default();
     for name in run.attr_names().map_err(|e| bad("/run", e.to_string()))? {
         let a = run
             .attr(&name)
@@ -317,7 +328,47 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     progress.reals.sort_by(|a, b| a.0.cmp(&b.0));
     progress.ints.sort_by(|a, b| a.0.cmp(&b.0));
     progress.vectors.sort_by(|a, b| a.0.cmp(&b.0));
+    let ball = if file.link_exists("ball") {
+        let bg = file
+            .group("ball")
+            .map_err(|e| bad("/ball", e.to_string()))?;
+        let f = |n: &str| -> Result<f64, InputError> {
+            h5::read_attr(&bg, n).map_err(|e| bad(&format!("/ball {n}"), e.to_string()))
+        };
+        let u = |n: &str| -> Result<u8, InputError> {
+            h5::read_attr(&bg, n).map_err(|e| bad(&format!("/ball {n}"), e.to_string()))
+        };
+        let v = |n: &str| -> Result<DVec3, InputError> {
+            let a: Vec<f64> = bg
+                .attr(n)
+                .and_then(|a| a.read_raw())
+                .map_err(|e| bad(&format!("/ball {n}"), e.to_string()))?;
+            (a.len() == 3)
+                .then(|| DVec3::new(a[0], a[1], a[2]))
+                .ok_or_else(|| bad(&format!("/ball {n}"), "expected 3 values".into()))
+        };
+        Some(crate::strike::Ball {
+            material: h5::read_attr(&bg, "material")
+                .map_err(|e| bad("/ball material", e.to_string()))?,
+            radius: f("radius")?,
+            mass: f("mass")?,
+            position: v("position")?,
+            velocity: v("velocity")?,
+            angular_velocity: v("angular_velocity")?,
+            force: v("force")?,
+            torque: v("torque")?,
+            active: u("active")? != 0,
+            descending: u("descending")? != 0,
+            floor_xi: v("floor_xi")?,
+            floor_touch: u("floor_touch")?,
+        })
+    } else {
+        None
+    };
     let state = State {
+        ball,
+        impact: ru("impact")?,
+        cycle_start: ra("cycle_start")?,
         particles,
         time: ra("time")?,
         step: ru("step")?,
@@ -333,4 +384,15 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         history,
         progress,
     })
+}
+
+fn ball_vectors(b: &crate::strike::Ball) -> [(&'static str, DVec3); 6] {
+    [
+        ("position", b.position),
+        ("velocity", b.velocity),
+        ("angular_velocity", b.angular_velocity),
+        ("force", b.force),
+        ("torque", b.torque),
+        ("floor_xi", b.floor_xi),
+    ]
 }

@@ -64,6 +64,17 @@ pub fn initial_state(scene: &Scene, setup: &Setup, file: &Path) -> Result<State,
     let dt = setup.dt_for(&p.radius_full, &p.material);
     let mut state = State::new(p, dt, scene.run.seed);
     state.next_id = next_id;
+    if let Some(bc) = &scene.ball {
+        let mat = scene.material_index(&bc.material).expect("validated");
+        let rho = scene.materials[&bc.material].density;
+        let r = 0.5 * bc.diameter;
+        state.ball = Some(crate::strike::Ball {
+            material: mat,
+            radius: r,
+            mass: rho * PI / 6.0 * bc.diameter.powi(3),
+            ..Default::default()
+        });
+    }
     Ok(state)
 }
 

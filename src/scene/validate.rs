@@ -187,7 +187,10 @@ impl Scene {
         }
         for (a, b) in needed {
             if self.pair(a, b).is_none() {
-                return err("pairs", format!("no [[pairs]] entry for materials [\"{a}\", \"{b}\"]"));
+                return err(
+                    "pairs",
+                    format!("no [[pairs]] entry for materials [\"{a}\", \"{b}\"]"),
+                );
             }
         }
         // Time.
@@ -245,7 +248,11 @@ impl Scene {
         let mut used: Vec<&str> = self.particles.iter().map(|p| p.material.as_str()).collect();
         used.extend(self.bed.iter().map(|b| b.material.as_str()));
         used.extend(self.ball.iter().map(|b| b.material.as_str()));
-        self.materials.keys().filter(|k| used.contains(&k.as_str())).cloned().collect()
+        self.materials
+            .keys()
+            .filter(|k| used.contains(&k.as_str()))
+            .cloned()
+            .collect()
     }
 
     /// Radii of the spheres a scene starts with (bed, explicit particles, ball).

@@ -62,6 +62,12 @@ pub struct State {
     pub fines_mass: f64,
     /// Momentum the fines carried off (kg·m/s).
     pub fines_momentum: DVec3,
+    /// The ball, for scenes with one.
+    pub ball: Option<crate::strike::Ball>,
+    /// Strikes completed.
+    pub impact: u64,
+    /// Start time of the current strike cycle (s).
+    pub cycle_start: f64,
 }
 
 impl State {
@@ -76,6 +82,9 @@ impl State {
             rng: RunRng::seeded(seed),
             fines_mass: 0.0,
             fines_momentum: DVec3::ZERO,
+            ball: None,
+            impact: 0,
+            cycle_start: 0.0,
         }
     }
 }

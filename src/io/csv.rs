@@ -1,0 +1,134 @@
+//! `impacts.csv` (one row per strike) and `collisions.csv` (one row per strike event).
+//! Columns and units: README, "What run writes".
+
+use crate::strike::StrikeEvent;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+/// Size classes by sieve (SPEC §7): class k holds `s_k d_feed < d ≤ s_{k−1} d_feed`
+/// (s_0 = ∞); a last class holds `d ≤ s_last d_feed` (the smallest fragments).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SizeClasses {
+    pub sieves: Vec<f64>,
+    pub feed_diameter: f64,
+}
+
+impl SizeClasses {
+    /// Column names: `mass_<lower sieve>`, then `mass_0` for the smallest class.
+    pub fn columns(&self) -> Vec<String> {
+        let mut c: Vec<String> = self.sieves.iter().map(|s| format!("mass_{s}")).collect();
+        c.push("mass_0".into());
+        c
+    }
+
+    /// Class index of a diameter (0 = top size). Edges carry a 1e-9 relative tolerance so a
+    /// fragment of exactly `s_k d_feed` falls in the class below sieve k.
+    pub fn class_of(&self, d: f64) -> usize {
+        self.sieves
+            .iter()
+            .position(|s| d > s * self.feed_diameter * (1.0 + 1e-9))
+            .unwrap_or(self.sieves.len())
+    }
+
+    /// Mass per class (kg).
+    pub fn masses(&self, diameter: impl Iterator<Item = f64>, mass: &[f64]) -> Vec<f64> {
+        let mut m = vec![0.0; self.sieves.len() + 1];
+        for (d, mk) in diameter.zip(mass) {
+            m[self.class_of(d)] += mk;
+        }
+        m
+    }
+}
+
+/// One `impacts.csv` row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImpactRow {
+    pub impact: u64,
+    pub time: f64,
+    pub particles: usize,
+    pub collisions: usize,
+    pub breakages: usize,
+    pub total_mass: f64,
+    pub fines_mass: f64,
+    pub top_mass: f64,
+    pub max_overlap_ratio: f64,
+    pub kinetic_energy: f64,
+    pub class_mass: Vec<f64>,
+}
+
+pub struct CsvOut {
+    impacts: BufWriter<File>,
+    collisions: BufWriter<File>,
+}
+
+impl CsvOut {
+    /// Create both files with headers, or (append = true) open them to add rows.
+    pub fn open(dir: &Path, classes: &SizeClasses, append: bool) -> std::io::Result<CsvOut> {
+        let open = |name: &str| -> std::io::Result<(BufWriter<File>, bool)> {
+            let path = dir.join(name);
+            let fresh = !append || !path.exists();
+            let f = std::fs::OpenOptions::new()
+                .create(true)
+                .append(!fresh)
+                .write(true)
+                .truncate(fresh)
+                .open(path)?;
+            Ok((BufWriter::new(f), fresh))
+        };
+        let (mut impacts, fresh_i) = open("impacts.csv")?;
+        let (mut collisions, fresh_c) = open("collisions.csv")?;
+        if fresh_i {
+            writeln!(
+                impacts,
+                "impact,time,particles,collisions,breakages,total_mass,fines_mass,top_mass,max_overlap_ratio,kinetic_energy,{}",
+                classes.columns().join(",")
+            )?;
+        }
+        if fresh_c {
+            writeln!(collisions, "impact,time,particle_id,diameter,normal_speed,specific_energy,energy,broke,fragments,injected_energy")?;
+        }
+        Ok(CsvOut {
+            impacts,
+            collisions,
+        })
+    }
+
+    /// Write one strike's rows and flush both files.
+    pub fn write_strike(&mut self, row: &ImpactRow, events: &[StrikeEvent]) -> std::io::Result<()> {
+        let masses: Vec<String> = row.class_mass.iter().map(|m| format!("{m:e}")).collect();
+        writeln!(
+            self.impacts,
+            "{},{:e},{},{},{},{:e},{:e},{:e},{:e},{:e},{}",
+            row.impact,
+            row.time,
+            row.particles,
+            row.collisions,
+            row.breakages,
+            row.total_mass,
+            row.fines_mass,
+            row.top_mass,
+            row.max_overlap_ratio,
+            row.kinetic_energy,
+            masses.join(",")
+        )?;
+        for e in events {
+            writeln!(
+                self.collisions,
+                "{},{:e},{},{:e},{:e},{:e},{:e},{},{},{:e}",
+                e.impact,
+                e.time,
+                e.particle_id,
+                e.diameter,
+                e.normal_speed,
+                e.specific_energy,
+                e.energy,
+                e.broke as u8,
+                e.fragments,
+                e.injected_energy
+            )?;
+        }
+        self.impacts.flush()?;
+        self.collisions.flush()
+    }
+}

@@ -1,0 +1,213 @@
+//! The ball and its strike cycle (SPEC §5).
+//!
+//! At each cycle's start the ball is placed with its lowest point [`GAP`] above the bed top,
+//! at the centre or a random x, y, with no spin and the downward speed that gives exactly
+//! `impact_speed` after falling the gap under gravity: `v₀ = √(V² − 2 g·gap)`. The bed top is
+//! the highest sphere top among spheres touching the floor or another sphere (spheres in free
+//! flight do not count).
+//!
+//! A *strike event* is the opening of a ball–particle contact while the ball descends (before
+//! its vertical velocity first turns upward in the cycle). Once the ball rises and touches no
+//! particle it leaves the game until the next cycle, so it never strikes twice.
+//!
+//! The ball touches particles through per-particle wall-like contacts (`ball_xi`,
+//! `ball_touch` in the particle store): an O(N) serial pass each step while the ball is in
+//! play, summed in index order, so the ball's force is deterministic.
+
+use crate::contact::geometry::Body;
+use crate::contact::{evaluate_with, Features, Geometry, PairTable};
+use crate::domain::Domain;
+use crate::forces::{rolling_torque, ExternalSum};
+use crate::state::Particles;
+use glam::DVec3;
+
+/// Gap between the ball's lowest point and the bed top at a cycle's start (m).
+pub const GAP: f64 = 1.0e-3;
+
+/// The striking sphere.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Ball {
+    pub material: u32,
+    pub radius: f64,
+    pub mass: f64,
+    pub position: DVec3,
+    pub velocity: DVec3,
+    pub angular_velocity: DVec3,
+    /// Total force and torque at the last evaluation (for the next half-kick).
+    pub force: DVec3,
+    pub torque: DVec3,
+    /// In play this cycle.
+    pub active: bool,
+    /// Still descending (its vertical velocity has not turned upward this cycle).
+    pub descending: bool,
+    /// Floor contact history of the ball.
+    pub floor_xi: DVec3,
+    pub floor_touch: u8,
+}
+
+impl Ball {
+    pub fn inertia(&self) -> f64 {
+        0.4 * self.mass * self.radius * self.radius
+    }
+}
+
+/// A strike event, as recorded in `collisions.csv`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StrikeEvent {
+    pub impact: u64,
+    pub time: f64,
+    pub particle_id: u64,
+    /// Diameter of the struck particle (m).
+    pub diameter: f64,
+    /// V_n = |(v_ball − v_p)·n| at the step the contact opened (m/s).
+    pub normal_speed: f64,
+    /// W_m = ½ V_n² (J/kg).
+    pub specific_energy: f64,
+    /// E_c = W_m · m_p (J).
+    pub energy: f64,
+    pub broke: bool,
+    pub fragments: u32,
+    /// Kinetic energy the breakage injected (J); see the breakage module.
+    pub injected_energy: f64,
+}
+
+/// Top of the bed: highest sphere top among spheres touching the floor or another sphere.
+pub fn bed_top(p: &Particles, touching: &[bool]) -> f64 {
+    (0..p.len())
+        .filter(|&k| touching[k] || p.floor_touch[k] != 0)
+        .map(|k| p.position[k].z + p.radius[k])
+        .fold(0.0, f64::max)
+}
+
+/// Place the ball for a new cycle at (x, y), its lowest point `GAP` above `top`.
+pub fn place(ball: &mut Ball, x: f64, y: f64, top: f64, impact_speed: f64, g: f64) {
+    ball.position = DVec3::new(x, y, top + GAP + ball.radius);
+    let v0 = (impact_speed * impact_speed - 2.0 * g * GAP)
+        .max(0.0)
+        .sqrt();
+    ball.velocity = DVec3::new(0.0, 0.0, -v0);
+    ball.angular_velocity = DVec3::ZERO;
+    ball.force = ball.mass * DVec3::new(0.0, 0.0, -g);
+    ball.torque = DVec3::ZERO;
+    ball.active = true;
+    ball.descending = true;
+    ball.floor_xi = DVec3::ZERO;
+    ball.floor_touch = 0;
+}
+
+/// Opening half-kick and drift of the ball.
+pub fn kick_drift(ball: &mut Ball, domain: &Domain, dt: f64) {
+    let half = 0.5 * dt;
+    ball.velocity += (half / ball.mass) * ball.force;
+    ball.angular_velocity += (half / ball.inertia()) * ball.torque;
+    ball.position = domain.wrap(ball.position + dt * ball.velocity);
+}
+
+/// Ball–particle (and ball–floor) contacts: fills `external` for the particle pass, records
+/// strike events (contact openings while the ball descends), and sets the ball's force and
+/// torque. Returns the deepest ball–particle overlap over the particle's radius.
+#[allow(clippy::too_many_arguments)]
+pub fn contacts(
+    ball: &mut Ball,
+    p: &mut Particles,
+    external: &mut [ExternalSum],
+    table: &PairTable,
+    domain: &Domain,
+    features: Features,
+    dt: f64,
+    events: &mut Vec<(usize, f64)>,
+) -> f64 {
+    let bb = Body {
+        radius: ball.radius,
+        velocity: ball.velocity,
+        angular_velocity: ball.angular_velocity,
+    };
+    let mut force = ball.mass * domain.gravity;
+    let mut torque = DVec3::ZERO;
+    let mut roll = 0.0;
+    let mut deepest = 0.0f64;
+    for k in 0..p.len() {
+        external[k] = ExternalSum::default();
+        let d = domain.separation(p.position[k], ball.position);
+        let bk = Body {
+            radius: p.radius[k],
+            velocity: p.velocity[k],
+            angular_velocity: p.angular_velocity[k],
+        };
+        match Geometry::spheres(d, &bk, &bb) {
+            Some(g) => {
+                if p.ball_touch[k] == 0 {
+                    p.ball_touch[k] = 1;
+                    p.ball_xi[k] = DVec3::ZERO;
+                    if ball.descending {
+                        events.push((k, g.v_c.dot(g.n).abs()));
+                    }
+                }
+                let o = evaluate_with(
+                    features,
+                    table.get(p.material[k], ball.material),
+                    &g,
+                    &mut p.ball_xi[k],
+                    dt,
+                );
+                external[k] = ExternalSum {
+                    force: o.force,
+                    torque: p.radius[k] * o.n_cross_ft,
+                    rolling: p.radius[k] * o.rolling,
+                };
+                force -= o.force;
+                torque += ball.radius * o.n_cross_ft;
+                roll += ball.radius * o.rolling;
+                deepest = deepest.max(g.delta / p.radius[k].min(ball.radius));
+            }
+            None => {
+                p.ball_touch[k] = 0;
+                p.ball_xi[k] = DVec3::ZERO;
+            }
+        }
+    }
+    if let Some(fm) = domain.floor {
+        match Geometry::floor(ball.position.z, &bb) {
+            Some(g) => {
+                if ball.floor_touch == 0 {
+                    ball.floor_touch = 1;
+                    ball.floor_xi = DVec3::ZERO;
+                }
+                let o = evaluate_with(
+                    features,
+                    table.get(ball.material, fm),
+                    &g,
+                    &mut ball.floor_xi,
+                    dt,
+                );
+                force += o.force;
+                torque += ball.radius * o.n_cross_ft;
+                roll += ball.radius * o.rolling;
+            }
+            None => {
+                ball.floor_touch = 0;
+                ball.floor_xi = DVec3::ZERO;
+            }
+        }
+    }
+    if roll > 0.0 {
+        torque += rolling_torque(roll, ball.angular_velocity, torque, ball.inertia(), dt);
+    }
+    ball.force = force;
+    ball.torque = torque;
+    deepest
+}
+
+/// Closing half-kick of the ball; updates the descending flag and takes the ball out of play
+/// once it rises clear of every particle.
+pub fn kick_close(ball: &mut Ball, p: &Particles, dt: f64) {
+    let half = 0.5 * dt;
+    ball.velocity += (half / ball.mass) * ball.force;
+    ball.angular_velocity += (half / ball.inertia()) * ball.torque;
+    if ball.velocity.z > 0.0 {
+        ball.descending = false;
+    }
+    if !ball.descending && !p.ball_touch.iter().any(|&t| t != 0) {
+        ball.active = false;
+    }
+}

@@ -1,0 +1,122 @@
+//! The strike cycle (SPEC §5): the ball arrives at the bed top with the requested speed,
+//! strikes only while descending, and never strikes twice in a cycle; outputs are
+//! byte-identical for one and two threads.
+//!
+//! The ball is placed a gap above the bed top with `v₀ = √(V² − 2 g·gap)` downward, so it
+//! reaches the bed top with speed V: the test checks the ball's speed at the step its lowest
+//! point first passes the bed-top height, within 1e-3 (one step of free fall changes it by
+//! g·dt ≈ 1e-3 m/s), in every cycle where no sphere in free flight met the ball first (the
+//! first cycle, on a bed at rest, always qualifies). The contact's normal
+//! speed is V·cos θ for a glancing touch, so it is only bounded by the relative speed. Once the
+//! ball's vertical velocity turns upward no event may be recorded, and once it
+//! has left every particle it stays out of play until the cycle ends.
+
+use dembreak::run::{build_simulation, run_scene, settle, RunOptions};
+use std::path::Path;
+
+fn scene() -> &'static Path {
+    Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/scenes/paper-run2.toml"
+    ))
+}
+
+#[test]
+fn ball_strikes_once_per_cycle_and_only_while_descending() {
+    let mut sim = build_simulation(scene(), 0).unwrap();
+    let mut rep = dembreak::progress::Reporter::new(true);
+    settle(&mut sim, &mut rep).unwrap();
+    let period = sim.setup.scene.ball.as_ref().unwrap().period;
+    let v = sim.setup.scene.ball.as_ref().unwrap().impact_speed;
+    let mut checked = 0;
+    for _ in 0..3 {
+        sim.start_cycle().unwrap();
+        let end = sim.state.cycle_start + period;
+        let (mut rose, mut left) = (false, false);
+        let mut first = None;
+        let b0 = sim.state.ball.unwrap();
+        let top = b0.position.z - b0.radius - dembreak::strike::GAP;
+        let mut speed_at_top = None;
+        while sim.state.time < end - 0.5 * sim.state.dt {
+            let before = sim.strike_events.len();
+            sim.step().unwrap();
+            let ball = sim.state.ball.unwrap();
+            if sim.strike_events.len() > before {
+                assert!(!rose, "a strike event after the ball turned upward");
+                first.get_or_insert(sim.strike_events[before]);
+            }
+            if ball.position.z - ball.radius <= top && speed_at_top.is_none() {
+                speed_at_top = Some(if first.is_none() {
+                    ball.velocity.length()
+                } else {
+                    f64::NAN
+                });
+            }
+            if !ball.descending {
+                rose = true;
+            }
+            if left {
+                assert!(!ball.active, "the ball came back into play");
+            }
+            if rose && !ball.active {
+                left = true;
+            }
+        }
+        assert!(
+            rose && left,
+            "the ball rebounded and left the bed within the cycle"
+        );
+        let first = first.expect("the ball struck the bed");
+        let at_top = speed_at_top.expect("the ball reached the bed top");
+        if !at_top.is_nan() {
+            assert!(
+                (at_top - v).abs() < 1e-3 * v,
+                "ball reaches the bed top at {at_top} m/s, asked {v}"
+            );
+            checked += 1;
+        }
+        assert!(
+            first.normal_speed <= 1.01 * v + 1.0,
+            "normal speed {} m/s",
+            first.normal_speed
+        );
+        assert!(
+            (first.specific_energy - 0.5 * first.normal_speed.powi(2)).abs()
+                < 1e-12 * first.specific_energy
+        );
+        sim.state.impact += 1;
+    }
+    assert!(checked >= 1, "no cycle reached the bed top untouched");
+}
+
+#[test]
+fn strike_outputs_are_identical_for_one_and_two_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut files = Vec::new();
+    for threads in [1, 2] {
+        let out = dir.path().join(format!("t{threads}"));
+        run_scene(
+            scene(),
+            &out,
+            &RunOptions {
+                impacts: Some(2),
+                threads,
+                quiet: true,
+            },
+        )
+        .unwrap();
+        let read = |n: &str| std::fs::read(out.join(n)).unwrap();
+        files.push((
+            read("impacts.csv"),
+            read("collisions.csv"),
+            dembreak::io::checkpoint::read(&out.join("final.h5")).unwrap(),
+        ));
+    }
+    assert_eq!(files[0].0, files[1].0, "impacts.csv differs");
+    assert_eq!(files[0].1, files[1].1, "collisions.csv differs");
+    let (a, b) = (&files[0].2.state.particles, &files[1].2.state.particles);
+    assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    assert_eq!(files[0].2.state.ball, files[1].2.state.ball);
+    let rows = String::from_utf8(files[0].0.clone()).unwrap();
+    assert_eq!(rows.lines().count(), 3, "header + one row per strike");
+}

@@ -237,7 +237,8 @@ mod tests {
             r_eff,
             v_c: DVec3::ZERO,
         };
-        let f = evaluate::<false, false>(&p, &g, &mut DVec3::ZERO, 1e-6).force;
+        let mut xi = DVec3::ZERO;
+        let f = evaluate::<false, false>(&p, &g, &mut xi, 1e-6).force;
         let du = (hertz::energy(r_eff, p.e_star, delta + h)
             - hertz::energy(r_eff, p.e_star, delta - h))
             / (2.0 * h);
@@ -256,7 +257,8 @@ mod tests {
             r_eff: 0.01,
             v_c: DVec3::new(-10.0, 1.0, 0.0),
         };
-        let out = evaluate::<true, true>(&p, &g, &mut DVec3::ZERO, 1e-6);
+        let mut xi = DVec3::ZERO;
+        let out = evaluate::<true, true>(&p, &g, &mut xi, 1e-6);
         assert_eq!(out.force, DVec3::ZERO);
         assert_eq!(out.rolling, 0.0);
     }

@@ -14,6 +14,7 @@
 //! | [`contact`] | pair table, shared geometry, normal / tangential / rolling slots |
 //! | [`forces`] | the deterministic parallel force loop and the velocity-Verlet kicks |
 //! | [`sim`] | the pipeline: one step, canonical reorders, energy diagnostics |
+//! | [`breakage`] | Vogel–Peukert probability and fragment sizes (the commit phase is still to come) |
 //! | [`strike`] | the ball, its strike cycle and strike events |
 //! | [`run`] | the driver behind `dembreak run`: settle, run, write outputs |
 //! | [`io`] | HDF5 checkpoints |
@@ -26,6 +27,7 @@
 //! Determinism: every floating-point sum has a fixed order (per-particle sums over the CSR
 //! index in slot order), so results are bit-identical for any thread count.
 
+pub mod breakage;
 pub mod contact;
 pub mod domain;
 pub mod error;

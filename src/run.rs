@@ -225,8 +225,6 @@ pub fn run_scene(scene_path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Re
     let settle_steps = settle(&mut sim, &mut reporter)?;
     let settle_time = sim.state.time - settle_start;
     sim.canonicalize()?;
-    let steps_before = sim.state.step;
-    let run_wall = Instant::now();
     if sim.setup.scene.ball.is_some() {
         let impacts = opts
             .impacts
@@ -245,15 +243,7 @@ pub fn run_scene(scene_path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Re
     }
     let progress = Progress::default();
     checkpoint::write(&out.join("final.h5"), &sim.checkpoint(progress))?;
-    let info = run_info(
-        &sim,
-        scene_path,
-        settle_steps,
-        settle_time,
-        wall,
-        run_wall,
-        steps_before,
-    );
+    let info = run_info(&sim, scene_path, settle_steps, settle_time, wall);
     write_json(&out.join("run.json"), &info)?;
     Ok(info)
 }
@@ -264,8 +254,6 @@ fn run_info(
     settle_steps: u64,
     settle_time: f64,
     wall: Instant,
-    _run_wall: Instant,
-    _steps_before: u64,
 ) -> RunInfo {
     let wall_s = wall.elapsed().as_secs_f64();
     let n = sim.state.particles.len();

@@ -32,7 +32,6 @@ pub struct Scene {
     pub time: TimeCfg,
     #[serde(default)]
     pub run: RunCfg,
-    pub output: Option<OutputCfg>,
 }
 
 /// `[domain]`: the box. `size` = periodic extent in x and y (m); omitted = unbounded.
@@ -208,15 +207,6 @@ pub struct RunCfg {
     /// Seed of the run's RNG (ball positions, breakage draws).
     #[serde(default)]
     pub seed: u64,
-}
-
-/// `[output]` (dembreak's own section): optional extra output.
-#[derive(Debug, Clone, Deserialize, Serialize, PartialEq, Default)]
-#[serde(deny_unknown_fields)]
-pub struct OutputCfg {
-    /// Write a light ParaView frame (positions, radii, velocities) every this many seconds of
-    /// simulated time during strikes; omitted = none.
-    pub frame_interval: Option<f64>,
 }
 
 /// The default `time.step_factor` (fraction of the smallest sphere's Rayleigh time).

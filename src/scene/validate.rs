@@ -207,11 +207,6 @@ impl Scene {
         if self.run.checkpoint_every == Some(0) {
             return err("run.checkpoint_every", "must be at least 1".into());
         }
-        if let Some(o) = &self.output {
-            if let Some(f) = o.frame_interval {
-                positive(file, "output.frame_interval", f)?;
-            }
-        }
         // Minimum image: no sphere may touch two images of another.
         if let Some(size) = self.domain.size {
             let mut radii = self.radii_present();

@@ -132,6 +132,8 @@ pub struct ExternalSum {
     pub torque: DVec3,
     /// Rolling torque magnitude from these contacts before limiting (N·m).
     pub rolling: f64,
+    /// Sum of normal force magnitudes (N).
+    pub normal: f64,
 }
 
 /// Pass 2 over all particles: sums, floor, gravity, rolling limiter, closing half-kick.
@@ -169,8 +171,15 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
         Disjoint::new(&mut p.floor_xi),
         Disjoint::new(&mut p.floor_touch),
     );
-    let (radius, radius_full, mass, material, position) =
-        (&p.radius, &p.radius_full, &p.mass, &p.material, &p.position);
+    let grow_work = Disjoint::new(&mut p.grow_work);
+    let (radius, radius_full, mass, material, position, grow_rate) = (
+        &p.radius,
+        &p.radius_full,
+        &p.mass,
+        &p.material,
+        &p.position,
+        &p.grow_rate,
+    );
     (0..n.div_ceil(PARTICLE_CHUNK))
         .into_par_iter()
         .map(|c| {
@@ -184,8 +193,13 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                 let mut f = m * gravity;
                 let mut t = DVec3::ZERO;
                 let mut roll = 0.0;
+                let growing = grow_rate[k] > 0.0;
+                let mut normal = 0.0;
                 for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
                     let o = &pairs.out[(e >> 1) as usize];
+                    if growing {
+                        normal += o.normal;
+                    }
                     if e & 1 == 0 {
                         f += o.force;
                     } else {
@@ -213,6 +227,7 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                             }
                             let params: &PairParams = ctx.table.get(material[k], floor_mat);
                             let o = evaluate::<T, R>(params, &g, xi, ctx.dt);
+                            normal += o.normal;
                             f += o.force;
                             if T {
                                 t += r * o.n_cross_ft;
@@ -233,6 +248,12 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                     f += e.force;
                     t += e.torque;
                     roll += e.rolling;
+                    normal += e.normal;
+                }
+                if growing {
+                    // The radius grew by grow_rate·dt this step, pushing on every contact.
+                    // SAFETY: particle k is handled by this task only.
+                    unsafe { *grow_work.at(k) += normal * grow_rate[k] * ctx.dt };
                 }
                 let inertia = 0.4 * m * radius_full[k] * radius_full[k];
                 if R && roll > 0.0 {
@@ -265,7 +286,8 @@ pub fn rolling_torque(m_roll: f64, omega: DVec3, t_other: DVec3, inertia: f64, d
 }
 
 /// Opening half-kick and drift of velocity Verlet: `v += dt/2 · F/m`, `ω += dt/2 · T/I`,
-/// `x += dt · v`, wrapped into the box.
+/// `x += dt · v`, wrapped into the box; growing fragments' radii advance by `grow_rate·dt`
+/// (capped at the full radius).
 pub fn kick_drift(p: &mut Particles, domain: &Domain, dt: f64) {
     let half = 0.5 * dt;
     let Particles {
@@ -276,19 +298,28 @@ pub fn kick_drift(p: &mut Particles, domain: &Domain, dt: f64) {
         torque,
         mass,
         radius_full,
+        radius,
+        grow_rate,
         ..
     } = p;
     position
         .par_iter_mut()
         .zip(velocity.par_iter_mut())
         .zip(angular_velocity.par_iter_mut())
-        .zip(force.par_iter())
-        .zip(torque.par_iter())
+        .zip(force.par_iter().zip(torque.par_iter()))
         .zip(mass.par_iter().zip(radius_full.par_iter()))
+        .zip(radius.par_iter_mut().zip(grow_rate.par_iter_mut()))
         .with_min_len(PARTICLE_CHUNK)
-        .for_each(|(((((x, v), w), f), t), (m, r))| {
+        .for_each(|(((((x, v), w), (f, t)), (m, r_full)), (r, rate))| {
             *v += (half / *m) * *f;
-            *w += (half / (0.4 * m * r * r)) * *t;
+            *w += (half / (0.4 * m * r_full * r_full)) * *t;
             *x = domain.wrap(*x + dt * *v);
+            if *rate > 0.0 {
+                *r += *rate * dt;
+                if *r >= *r_full {
+                    *r = *r_full;
+                    *rate = 0.0;
+                }
+            }
         });
 }

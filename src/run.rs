@@ -182,7 +182,22 @@ pub fn run_strikes(
         while sim.state.time < end - 0.5 * sim.state.dt {
             sim.step()?;
         }
+        sim.account_growth();
         sim.state.impact += 1;
+        if sim.stats.alpha_clamps > 0 {
+            reporter.line(&format!(
+                "warning: strike {}: α = A ln(d W_m) + B fell below {} in {} breakages and was clamped",
+                sim.state.impact,
+                crate::breakage::ALPHA_MIN,
+                sim.stats.alpha_clamps
+            ));
+        }
+        if sim.stats.placement_skips > 0 {
+            reporter.line(&format!(
+                "warning: strike {}: {} breakages not applied: no room for a fragment inside the crushed parent",
+                sim.state.impact, sim.stats.placement_skips
+            ));
+        }
         let row = impact_row(sim, &classes);
         csv.write_strike(&row, &sim.strike_events)
             .context("cannot write the CSV outputs")?;

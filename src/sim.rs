@@ -50,6 +50,8 @@ pub struct Setup {
     pub materials: Vec<MaterialProps>,
     pub step_rule: StepRule,
     pub skin_factor: f64,
+    /// Breakage law, for scenes with `[breakage]`.
+    pub breakage: Option<crate::breakage::BreakageLaw>,
 }
 
 impl Setup {
@@ -79,6 +81,11 @@ impl Setup {
             Some(dt) => StepRule::Fixed(dt),
             None => StepRule::Rayleigh(scene.time.step_factor.unwrap_or(DEFAULT_STEP_FACTOR)),
         };
+        let feed = scene.bed.as_ref().map(|b| b.diameter).unwrap_or(0.0);
+        let breakage = scene
+            .breakage
+            .as_ref()
+            .map(|b| crate::breakage::BreakageLaw::from_cfg(b, feed));
         Setup {
             scene,
             scene_toml,
@@ -88,6 +95,7 @@ impl Setup {
             materials,
             step_rule,
             skin_factor: SKIN_FACTOR,
+            breakage,
         }
     }
 
@@ -115,6 +123,10 @@ impl Setup {
 pub struct Stats {
     /// Deepest overlap over the smaller radius since the last reset.
     pub max_overlap_ratio: f64,
+    /// Breakages whose α had to be clamped positive since the last reset.
+    pub alpha_clamps: u64,
+    /// Breakages not applied because a fragment found no room inside its crushed parent.
+    pub placement_skips: u64,
 }
 
 /// A simulation: setup, state, workspace and the thread pool.
@@ -146,15 +158,15 @@ impl Simulation {
         &self.pairs
     }
 
-    /// Skin for the current particles: `skin_factor` × smallest contact radius, reduced if
+    /// Skin for the current particles: `skin_factor` × smallest full radius, reduced if
     /// needed so that no cut-off exceeds half the periodic box (minimum image).
     fn skin(&self) -> f64 {
         let p = &self.state.particles;
-        let r_min = p.radius.iter().copied().fold(f64::INFINITY, f64::min);
+        let r_min = p.min_radius();
         let mut skin = self.setup.skin_factor * r_min;
         if let Some([lx, ly]) = self.setup.domain.size {
             let mut top = [0.0f64; 2];
-            for &r in &p.radius {
+            for &r in &p.radius_full {
                 if r > top[0] {
                     top = [r, top[0]];
                 } else if r > top[1] {
@@ -185,7 +197,7 @@ impl Simulation {
         } = self;
         pool.install(|| -> Result<(), SimError> {
             let p = &mut state.particles;
-            pairs.build(&p.position, &p.radius, &setup.domain, skin)?;
+            pairs.build(&p.position, &p.radius_full, &setup.domain, skin)?;
             let order = pairs.grid().canonical_order(&p.id);
             let mut new_index = vec![0u32; p.len()];
             for (new, &old) in order.iter().enumerate() {
@@ -193,7 +205,7 @@ impl Simulation {
             }
             p.permute(&order);
             pairs.remap(&new_index);
-            pairs.build(&p.position, &p.radius, &setup.domain, skin)
+            pairs.build(&p.position, &p.radius_full, &setup.domain, skin)
         })?;
         self.external.clear();
         self.external
@@ -222,7 +234,7 @@ impl Simulation {
             let ball = state.ball.as_mut().filter(|b| b.active);
             forces::kick_drift(p, domain, dt);
             if pairs.needs_rebuild(&p.position, domain) {
-                pairs.build(&p.position, &p.radius, domain, skin)?;
+                pairs.build(&p.position, &p.radius_full, domain, skin)?;
             }
             let deep_pairs = forces::pair_pass(p, pairs, &setup.table, domain, setup.features, dt);
             let mut deep_ball = 0.0;
@@ -263,9 +275,16 @@ impl Simulation {
         })?;
         state.time += dt;
         state.step += 1;
+        let mut candidates = Vec::with_capacity(self.new_contacts.len());
         for &(k, v_n) in &self.new_contacts {
             let p = &self.state.particles;
             let w_m = 0.5 * v_n * v_n;
+            candidates.push(crate::breakage::commit::Candidate {
+                index: k,
+                id: p.id[k],
+                w_m,
+                event: Some(self.strike_events.len()),
+            });
             self.strike_events.push(strike::StrikeEvent {
                 impact: self.state.impact + 1,
                 time: self.state.time,
@@ -277,7 +296,36 @@ impl Simulation {
                 ..Default::default()
             });
         }
+        if let Some(law) = self.setup.breakage.clone() {
+            if !candidates.is_empty() {
+                crate::breakage::commit::commit(self, &law, &mut candidates)?;
+            }
+        }
         Ok(())
+    }
+
+    /// Add growth work (J) to the injected energy of the breakage of particle `parent_id` in
+    /// this cycle, if it broke in this cycle.
+    pub fn credit_growth(&mut self, parent_id: u64, work: f64) {
+        if let Some(e) = self
+            .strike_events
+            .iter_mut()
+            .find(|e| e.broke && e.particle_id == parent_id)
+        {
+            e.injected_energy += work;
+        }
+    }
+
+    /// End of a strike cycle: credit every fragment's growth work to its breakage's record.
+    pub fn account_growth(&mut self) {
+        for k in 0..self.state.particles.len() {
+            let w = self.state.particles.grow_work[k];
+            if w != 0.0 {
+                let parent = self.state.particles.parent[k];
+                self.credit_growth(parent, w);
+                self.state.particles.grow_work[k] = 0.0;
+            }
+        }
     }
 
     /// Start a strike cycle: canonical reorder and rebuild, then place the ball above the bed

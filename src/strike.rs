@@ -154,6 +154,7 @@ pub fn contacts(
                     force: o.force,
                     torque: p.radius[k] * o.n_cross_ft,
                     rolling: p.radius[k] * o.rolling,
+                    normal: o.normal,
                 };
                 force -= o.force;
                 torque += ball.radius * o.n_cross_ft;

@@ -1,8 +1,10 @@
 //! Breakage by replacement (SPEC §6): the Vogel–Peukert breakage probability and the fitted
 //! breakage function that sizes the fragments.
 //!
-//! These are the pure laws. Applying them in the serial commit phase (placement, radius
-//! growth, fines ledger) is the next step of the strike/breakage issue.
+//! The pure laws are here; [`commit`] applies them in the serial commit phase at the end of a
+//! step (placement, radius growth, ledgers, injected energy).
+
+pub mod commit;
 
 use crate::scene::BreakageCfg;
 

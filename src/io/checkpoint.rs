@@ -132,6 +132,7 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     h5::attr(&file, "step", s.step)?;
     h5::attr(&file, "impact", s.impact)?;
     h5::attr(&file, "cycle_start", s.cycle_start)?;
+    h5::attr(&file, "feed_mass", s.feed_mass)?;
     h5::attr(&file, "dt", s.dt)?;
     h5::attr(&file, "next_id", s.next_id)?;
     h5::attr(&file, "particle_count", s.particles.len() as u64)?;
@@ -369,6 +370,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         ball,
         impact: ru("impact")?,
         cycle_start: ra("cycle_start")?,
+        feed_mass: ra("feed_mass")?,
         particles,
         time: ra("time")?,
         step: ru("step")?,

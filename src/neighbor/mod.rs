@@ -162,12 +162,7 @@ impl PairList {
         for s in 0..total {
             let key = (self.new_i[s], self.new_j[s]);
             while o < self.i.len() && (self.i[o], self.j[o]) < key {
-                if self.touch[o] != 0 {
-                    return Err(SimError(format!(
-                        "neighbour list lost a touching pair ({}, {}): skin criterion violated",
-                        self.i[o], self.j[o]
-                    )));
-                }
+                self.check_dropped(o, pos, radius, domain, skin)?;
                 o += 1;
             }
             if o < self.i.len() && (self.i[o], self.j[o]) == key {
@@ -175,6 +170,9 @@ impl PairList {
                 self.new_touch[s] = self.touch[o];
                 o += 1;
             }
+        }
+        for o in o..self.i.len() {
+            self.check_dropped(o, pos, radius, domain, skin)?;
         }
         std::mem::swap(&mut self.i, &mut self.new_i);
         std::mem::swap(&mut self.j, &mut self.new_j);
@@ -186,6 +184,29 @@ impl PairList {
         self.ref_pos.clear();
         self.ref_pos.extend_from_slice(pos);
         self.builds += 1;
+        Ok(())
+    }
+
+    /// An old pair absent from the new list must have moved out of range (a contact that ended
+    /// within the step); a touching pair still within the cut-off would be a search bug.
+    fn check_dropped(
+        &self,
+        o: usize,
+        pos: &[DVec3],
+        radius: &[f64],
+        domain: &Domain,
+        skin: f64,
+    ) -> Result<(), SimError> {
+        if self.touch[o] == 0 {
+            return Ok(());
+        }
+        let (a, b) = (self.i[o] as usize, self.j[o] as usize);
+        let cut = radius[a] + radius[b] + skin;
+        if domain.separation(pos[a], pos[b]).length_squared() < cut * cut {
+            return Err(SimError(format!(
+                "neighbour search missed the touching pair ({a}, {b}) within its cut-off"
+            )));
+        }
         Ok(())
     }
 

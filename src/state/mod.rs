@@ -62,6 +62,8 @@ pub struct State {
     pub fines_mass: f64,
     /// Momentum the fines carried off (kg·m/s).
     pub fines_momentum: DVec3,
+    /// Mass of the feed (kg): particles + fines must always add up to it.
+    pub feed_mass: f64,
     /// The ball, for scenes with one.
     pub ball: Option<crate::strike::Ball>,
     /// Strikes completed.
@@ -73,6 +75,7 @@ pub struct State {
 impl State {
     pub fn new(particles: Particles, dt: f64, seed: u64) -> Self {
         let next_id = particles.id.iter().copied().max().unwrap_or(0) + 1;
+        let feed_mass = particles.total_mass();
         State {
             particles,
             time: 0.0,
@@ -82,6 +85,7 @@ impl State {
             rng: RunRng::seeded(seed),
             fines_mass: 0.0,
             fines_momentum: DVec3::ZERO,
+            feed_mass,
             ball: None,
             impact: 0,
             cycle_start: 0.0,

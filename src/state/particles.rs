@@ -136,6 +136,11 @@ particle_fields! {
     ball_xi: DVec3, "m";
     /// 1 while touching the ball.
     ball_touch: u8, "-";
+    /// Growth rate of the contact radius towards `radius_full` (m/s); 0 once full.
+    grow_rate: f64, "m/s";
+    /// Work done by radius growth on the sphere's contacts, ∫ F_n dR (J), until accounted to
+    /// the breakage that made the fragment.
+    grow_work: f64, "J";
 }
 
 impl Particles {

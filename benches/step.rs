@@ -10,18 +10,14 @@ use std::time::Duration;
 fn step(c: &mut Criterion) {
     for (n, samples) in [(2_500usize, 50usize), (50_000, 10)] {
         let mut group = c.benchmark_group(format!("step/{n}"));
-        group
-            .sample_size(samples)
-            .measurement_time(Duration::from_secs(if n > 10_000 { 20 } else { 8 }));
+        group.sample_size(samples).measurement_time(Duration::from_secs(if n > 10_000 { 20 } else { 8 }));
         group.throughput(Throughput::Elements(n as u64));
         for threads in [1usize, 2] {
             let mut sim = polydisperse_bed(n, 42, threads);
             for _ in 0..200 {
                 sim.step().expect("step");
             }
-            group.bench_function(format!("threads={threads}"), |b| {
-                b.iter(|| sim.step().expect("step"))
-            });
+            group.bench_function(format!("threads={threads}"), |b| b.iter(|| sim.step().expect("step")));
         }
         group.finish();
     }

@@ -68,11 +68,7 @@ mod tests {
 
     #[test]
     fn wrap_and_fold() {
-        let d = Domain {
-            size: Some([1.0, 2.0]),
-            floor: None,
-            gravity: DVec3::ZERO,
-        };
+        let d = Domain { size: Some([1.0, 2.0]), floor: None, gravity: DVec3::ZERO };
         let p = d.wrap(DVec3::new(-1e-300, 2.5, 7.0));
         assert!(p.x >= 0.0 && p.x < 1.0);
         assert_eq!(p.y, 0.5);

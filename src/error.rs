@@ -19,11 +19,7 @@ pub struct InputError {
 
 impl InputError {
     pub fn new(file: impl AsRef<Path>, key: impl Into<String>, reason: impl Into<String>) -> Self {
-        InputError {
-            file: file.as_ref().display().to_string(),
-            key: key.into(),
-            reason: reason.into(),
-        }
+        InputError { file: file.as_ref().display().to_string(), key: key.into(), reason: reason.into() }
     }
 }
 
@@ -55,10 +51,7 @@ impl std::error::Error for SimError {}
 
 /// Exit status for an error chain: 2 when any cause is an [`InputError`], else 1.
 pub fn exit_status(err: &anyhow::Error) -> i32 {
-    if err
-        .chain()
-        .any(|e| e.downcast_ref::<InputError>().is_some())
-    {
+    if err.chain().any(|e| e.downcast_ref::<InputError>().is_some()) {
         2
     } else {
         1

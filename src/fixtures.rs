@@ -17,10 +17,7 @@ pub fn polydisperse_bed(n: usize, seed: u64, threads: usize) -> Simulation {
     let sieve = [1.0, 0.5, 0.25, 0.16, 0.1];
     // Count per class: 80 % in the two smallest, the rest spread over the larger ones.
     let share = [0.02, 0.06, 0.12, 0.3, 0.5];
-    let mut counts: Vec<usize> = share
-        .iter()
-        .map(|s| (s * n as f64).round() as usize)
-        .collect();
+    let mut counts: Vec<usize> = share.iter().map(|s| (s * n as f64).round() as usize).collect();
     let total: usize = counts.iter().sum();
     counts[4] = (counts[4] + n).saturating_sub(total);
     let side = 60.0 * 0.1 * d_feed * (n as f64 / 2500.0).sqrt().max(1.0);
@@ -46,12 +43,7 @@ pub fn polydisperse_bed(n: usize, seed: u64, threads: usize) -> Simulation {
                 ((b as f64 + 0.5) * spacing + jitter(&mut rng)).rem_euclid(side),
                 z + 0.5 * d * 0.995 + layer as f64 * 0.995 * d,
             ];
-            let v = [
-                rng.uniform() - 0.5,
-                rng.uniform() - 0.5,
-                rng.uniform() - 0.5,
-            ]
-            .map(|c| 0.02 * c);
+            let v = [rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5].map(|c| 0.02 * c);
             writeln!(
                 text,
                 "[[particles]]\nmaterial = \"limestone\"\ndiameter = {d:e}\nposition = [{:e}, {:e}, {:e}]\nvelocity = [{:e}, {:e}, {:e}]",
@@ -62,6 +54,5 @@ pub fn polydisperse_bed(n: usize, seed: u64, threads: usize) -> Simulation {
         let layers = count.div_ceil(per_row * per_row);
         z += layers as f64 * 0.995 * d;
     }
-    simulation_from_toml(&text, Path::new("bench-bed"), threads)
-        .expect("the fixture is a valid scene")
+    simulation_from_toml(&text, Path::new("bench-bed"), threads).expect("the fixture is a valid scene")
 }

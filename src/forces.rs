@@ -43,14 +43,12 @@ impl<T> Disjoint<T> {
 
 #[inline(always)]
 fn body(p: &Particles, k: usize) -> Body {
-    Body {
-        radius: p.radius[k],
-        velocity: p.velocity[k],
-        angular_velocity: p.angular_velocity[k],
-    }
+    Body { radius: p.radius[k], velocity: p.velocity[k], angular_velocity: p.angular_velocity[k] }
 }
 
-/// Pass 1 over all pair slots. Returns the deepest overlap over the smaller radius.
+/// Pass 1 over all pair slots. Returns the deepest overlap over the smaller radius. With
+/// `track_openings`, a contact that opens this step stores its normal speed |v_c·n| in
+/// `pairs.opened[slot]` (0 otherwise), for particle–particle breakage.
 pub fn pair_pass(
     p: &Particles,
     pairs: &mut PairList,
@@ -58,31 +56,33 @@ pub fn pair_pass(
     domain: &Domain,
     f: Features,
     dt: f64,
+    track_openings: bool,
 ) -> f64 {
-    match (f.tangential, f.rolling) {
-        (false, false) => pair_pass_impl::<false, false>(p, pairs, table, domain, dt),
-        (true, false) => pair_pass_impl::<true, false>(p, pairs, table, domain, dt),
-        (false, true) => pair_pass_impl::<false, true>(p, pairs, table, domain, dt),
-        (true, true) => pair_pass_impl::<true, true>(p, pairs, table, domain, dt),
+    match (f.tangential, f.rolling, track_openings) {
+        (false, false, false) => pair_pass_impl::<false, false, false>(p, pairs, table, domain, dt),
+        (true, false, false) => pair_pass_impl::<true, false, false>(p, pairs, table, domain, dt),
+        (false, true, false) => pair_pass_impl::<false, true, false>(p, pairs, table, domain, dt),
+        (true, true, false) => pair_pass_impl::<true, true, false>(p, pairs, table, domain, dt),
+        (false, false, true) => pair_pass_impl::<false, false, true>(p, pairs, table, domain, dt),
+        (true, false, true) => pair_pass_impl::<true, false, true>(p, pairs, table, domain, dt),
+        (false, true, true) => pair_pass_impl::<false, true, true>(p, pairs, table, domain, dt),
+        (true, true, true) => pair_pass_impl::<true, true, true>(p, pairs, table, domain, dt),
     }
 }
 
-fn pair_pass_impl<const T: bool, const R: bool>(
+fn pair_pass_impl<const T: bool, const R: bool, const OPEN: bool>(
     p: &Particles,
     pairs: &mut PairList,
     table: &PairTable,
     domain: &Domain,
     dt: f64,
 ) -> f64 {
-    let PairList {
-        i,
-        j,
-        xi,
-        touch,
-        out,
-        ..
-    } = pairs;
+    let PairList { i, j, xi, touch, out, opened, .. } = pairs;
     let (i, j) = (&*i, &*j);
+    if OPEN {
+        opened.resize(out.len(), 0.0);
+    }
+    let opened = Disjoint::new(opened);
     out.par_chunks_mut(PAIR_CHUNK)
         .zip(xi.par_chunks_mut(PAIR_CHUNK))
         .zip(touch.par_chunks_mut(PAIR_CHUNK))
@@ -95,6 +95,11 @@ fn pair_pass_impl<const T: bool, const R: bool>(
                 let d = domain.separation(p.position[a], p.position[b]);
                 match Geometry::spheres(d, &body(p, a), &body(p, b)) {
                     Some(g) => {
+                        if OPEN {
+                            let v_n = if touch[s] == 0 { g.v_c.dot(g.n).abs() } else { 0.0 };
+                            // SAFETY: slot base + s belongs to this chunk only.
+                            unsafe { *opened.at(base + s) = v_n };
+                        }
                         if touch[s] == 0 {
                             touch[s] = 1;
                             xi[s] = DVec3::ZERO;
@@ -104,6 +109,10 @@ fn pair_pass_impl<const T: bool, const R: bool>(
                         deepest = deepest.max(g.delta / p.radius[a].min(p.radius[b]));
                     }
                     None => {
+                        if OPEN {
+                            // SAFETY: as above.
+                            unsafe { *opened.at(base + s) = 0.0 };
+                        }
                         out[s] = ContactOut::default();
                         touch[s] = 0;
                         xi[s] = DVec3::ZERO;
@@ -167,27 +176,17 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
         Disjoint::new(&mut p.velocity),
         Disjoint::new(&mut p.angular_velocity),
     );
-    let (floor_xi, floor_touch) = (
-        Disjoint::new(&mut p.floor_xi),
-        Disjoint::new(&mut p.floor_touch),
-    );
+    let (floor_xi, floor_touch) = (Disjoint::new(&mut p.floor_xi), Disjoint::new(&mut p.floor_touch));
     let grow_work = Disjoint::new(&mut p.grow_work);
-    let (radius, radius_full, mass, material, position, grow_rate) = (
-        &p.radius,
-        &p.radius_full,
-        &p.mass,
-        &p.material,
-        &p.position,
-        &p.grow_rate,
-    );
+    let (radius, radius_full, mass, material, position, grow_rate) =
+        (&p.radius, &p.radius_full, &p.mass, &p.material, &p.position, &p.grow_rate);
     (0..n.div_ceil(PARTICLE_CHUNK))
         .into_par_iter()
         .map(|c| {
             let mut deepest = 0.0f64;
             for k in c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(n) {
                 // SAFETY: particle k is handled by this task only.
-                let (fk, tk, vk, wk) =
-                    unsafe { (force.at(k), torque.at(k), vel.at(k), omega.at(k)) };
+                let (fk, tk, vk, wk) = unsafe { (force.at(k), torque.at(k), vel.at(k), omega.at(k)) };
                 let r = radius[k];
                 let m = mass[k];
                 let mut f = m * gravity;
@@ -213,11 +212,7 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                     }
                 }
                 if FLOOR {
-                    let b = Body {
-                        radius: r,
-                        velocity: *vk,
-                        angular_velocity: *wk,
-                    };
+                    let b = Body { radius: r, velocity: *vk, angular_velocity: *wk };
                     let (xi, touch) = unsafe { (floor_xi.at(k), floor_touch.at(k)) };
                     match Geometry::floor(position[k].z, &b) {
                         Some(g) => {
@@ -290,18 +285,7 @@ pub fn rolling_torque(m_roll: f64, omega: DVec3, t_other: DVec3, inertia: f64, d
 /// (capped at the full radius).
 pub fn kick_drift(p: &mut Particles, domain: &Domain, dt: f64) {
     let half = 0.5 * dt;
-    let Particles {
-        position,
-        velocity,
-        angular_velocity,
-        force,
-        torque,
-        mass,
-        radius_full,
-        radius,
-        grow_rate,
-        ..
-    } = p;
+    let Particles { position, velocity, angular_velocity, force, torque, mass, radius_full, radius, grow_rate, .. } = p;
     position
         .par_iter_mut()
         .zip(velocity.par_iter_mut())

@@ -6,11 +6,7 @@ use dembreak::run::{run_scene, RunOptions};
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(
-    name = "dembreak",
-    version,
-    about = "DEM engine that breaks particles during the simulation"
-)]
+#[command(name = "dembreak", version, about = "DEM engine that breaks particles during the simulation")]
 struct Cli {
     #[command(subcommand)]
     command: Command,

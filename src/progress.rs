@@ -46,11 +46,9 @@ impl Reporter {
         }
         let bar = match total {
             Some(t) => ProgressBar::new(t).with_style(
-                ProgressStyle::with_template(
-                    "{msg:<24} [{bar:30}] {pos}/{len} {per_sec} ETA {eta}",
-                )
-                .expect("valid template")
-                .progress_chars("=> "),
+                ProgressStyle::with_template("{msg:<24} [{bar:30}] {pos}/{len} {per_sec} ETA {eta}")
+                    .expect("valid template")
+                    .progress_chars("=> "),
             ),
             None => ProgressBar::new_spinner(),
         };
@@ -72,12 +70,7 @@ impl Reporter {
                 Some(t) if pos > 0 => {
                     let el = self.started.elapsed().as_secs_f64();
                     let eta = el * (t.saturating_sub(pos)) as f64 / pos as f64;
-                    eprintln!(
-                        "{}: {pos}/{t} ({:.0} %), ETA {:.0} s",
-                        self.label,
-                        100.0 * pos as f64 / t as f64,
-                        eta
-                    );
+                    eprintln!("{}: {pos}/{t} ({:.0} %), ETA {:.0} s", self.label, 100.0 * pos as f64 / t as f64, eta);
                 }
                 _ => eprintln!("{}: {pos}", self.label),
             }

@@ -48,11 +48,7 @@ pub fn build_simulation(scene_path: &Path, threads: usize) -> anyhow::Result<Sim
 }
 
 /// Build a simulation from scene text; `label` names the source in error messages.
-pub fn simulation_from_toml(
-    text: &str,
-    label: &Path,
-    threads: usize,
-) -> anyhow::Result<Simulation> {
+pub fn simulation_from_toml(text: &str, label: &Path, threads: usize) -> anyhow::Result<Simulation> {
     let scene = Scene::from_toml(text, label)?;
     let setup = Setup::from_scene(scene, text.to_string());
     let state = build::initial_state(&setup.scene, &setup, label)?;
@@ -67,13 +63,7 @@ pub fn settle(sim: &mut Simulation, reporter: &mut Reporter) -> Result<u64, SimE
         return Ok(0);
     };
     let g = sim.setup.domain.gravity.length();
-    let top = sim
-        .state
-        .particles
-        .position
-        .iter()
-        .map(|x| x.z)
-        .fold(0.0, f64::max);
+    let top = sim.state.particles.position.iter().map(|x| x.z).fold(0.0, f64::max);
     let t_fall = (2.0 * top / g).sqrt();
     let t0 = sim.state.time;
     let s0 = sim.state.step;
@@ -102,20 +92,12 @@ pub fn settle(sim: &mut Simulation, reporter: &mut Reporter) -> Result<u64, SimE
             )));
         }
     }
-    reporter.finish(&format!(
-        "bed settled after {:.3} s ({} steps)",
-        sim.state.time - t0,
-        sim.state.step - s0
-    ));
+    reporter.finish(&format!("bed settled after {:.3} s ({} steps)", sim.state.time - t0, sim.state.step - s0));
     Ok(sim.state.step - s0)
 }
 
 /// Run `steps_needed` steps of a scene without a ball (`run.duration`).
-fn run_duration(
-    sim: &mut Simulation,
-    duration: f64,
-    reporter: &mut Reporter,
-) -> Result<(), SimError> {
+fn run_duration(sim: &mut Simulation, duration: f64, reporter: &mut Reporter) -> Result<(), SimError> {
     let t_end = sim.state.time + duration;
     let steps = (duration / sim.state.dt).round() as u64;
     reporter.start("running", Some(steps));
@@ -134,26 +116,11 @@ fn run_duration(
 /// Size classes of a scene (sieves of `[breakage]`, or the default sieves, times d_feed).
 pub fn size_classes(scene: &Scene) -> SizeClasses {
     let (sieves, feed) = match &scene.breakage {
-        Some(b) => (
-            b.sieves.clone(),
-            b.feed_diameter.or(scene.bed.as_ref().map(|b| b.diameter)),
-        ),
-        None => (
-            vec![0.5, 0.25, 0.16, 0.1],
-            scene.bed.as_ref().map(|b| b.diameter),
-        ),
+        Some(b) => (b.sieves.clone(), b.feed_diameter.or(scene.bed.as_ref().map(|b| b.diameter))),
+        None => (vec![0.5, 0.25, 0.16, 0.1], scene.bed.as_ref().map(|b| b.diameter)),
     };
-    let feed = feed.unwrap_or_else(|| {
-        scene
-            .particles
-            .iter()
-            .map(|p| p.diameter)
-            .fold(0.0, f64::max)
-    });
-    SizeClasses {
-        sieves,
-        feed_diameter: feed,
-    }
+    let feed = feed.unwrap_or_else(|| scene.particles.iter().map(|p| p.diameter).fold(0.0, f64::max));
+    SizeClasses { sieves, feed_diameter: feed }
 }
 
 /// Run `impacts` strike cycles, writing one `impacts.csv` row per strike (and its events to
@@ -167,13 +134,7 @@ pub fn run_strikes(
 ) -> anyhow::Result<()> {
     let classes = size_classes(&sim.setup.scene);
     let mut csv = CsvOut::open(out, &classes, append).context("cannot open the CSV outputs")?;
-    let period = sim
-        .setup
-        .scene
-        .ball
-        .as_ref()
-        .expect("scene has a ball")
-        .period;
+    let period = sim.setup.scene.ball.as_ref().expect("scene has a ball").period;
     let first = sim.state.impact;
     reporter.start("striking", Some(impacts));
     for n in 0..impacts {
@@ -199,8 +160,7 @@ pub fn run_strikes(
             ));
         }
         let row = impact_row(sim, &classes);
-        csv.write_strike(&row, &sim.strike_events)
-            .context("cannot write the CSV outputs")?;
+        csv.write_strike(&row, &sim.strike_events).context("cannot write the CSV outputs")?;
         reporter.set(n + 1);
         reporter.line(&format!(
             "strike {}: {} collisions, {} breakages, {} particles, top mass {:.4e} kg",
@@ -219,7 +179,7 @@ fn impact_row(sim: &Simulation, classes: &SizeClasses) -> ImpactRow {
         time: sim.state.time,
         particles: p.len(),
         collisions: sim.strike_events.len(),
-        breakages: sim.strike_events.iter().filter(|e| e.broke).count(),
+        breakages: sim.strike_events.iter().filter(|e| e.broke).count() + sim.stats.contact_breakages as usize,
         total_mass: p.total_mass() + sim.state.fines_mass,
         fines_mass: sim.state.fines_mass,
         top_mass: class_mass[0],
@@ -233,24 +193,16 @@ fn impact_row(sim: &Simulation, classes: &SizeClasses) -> ImpactRow {
 pub fn run_scene(scene_path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<RunInfo> {
     let wall = Instant::now();
     let mut sim = build_simulation(scene_path, opts.threads)?;
-    std::fs::create_dir_all(out)
-        .with_context(|| format!("cannot create output folder {}", out.display()))?;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create output folder {}", out.display()))?;
     let mut reporter = Reporter::new(opts.quiet);
     let settle_start = sim.state.time;
     let settle_steps = settle(&mut sim, &mut reporter)?;
     let settle_time = sim.state.time - settle_start;
     sim.canonicalize()?;
     if sim.setup.scene.ball.is_some() {
-        let impacts = opts
-            .impacts
-            .or(sim.setup.scene.run.impacts)
-            .ok_or_else(|| {
-                InputError::new(
-                    scene_path,
-                    "run.impacts",
-                    "required for a scene with [ball] (or pass --impacts)",
-                )
-            })?;
+        let impacts = opts.impacts.or(sim.setup.scene.run.impacts).ok_or_else(|| {
+            InputError::new(scene_path, "run.impacts", "required for a scene with [ball] (or pass --impacts)")
+        })?;
         run_strikes(&mut sim, impacts, out, false, &mut reporter)?;
     } else {
         let duration = sim.setup.scene.run.duration.unwrap_or(0.0);
@@ -263,13 +215,7 @@ pub fn run_scene(scene_path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Re
     Ok(info)
 }
 
-fn run_info(
-    sim: &Simulation,
-    scene_path: &Path,
-    settle_steps: u64,
-    settle_time: f64,
-    wall: Instant,
-) -> RunInfo {
+fn run_info(sim: &Simulation, scene_path: &Path, settle_steps: u64, settle_time: f64, wall: Instant) -> RunInfo {
     let wall_s = wall.elapsed().as_secs_f64();
     let n = sim.state.particles.len();
     RunInfo {

@@ -60,11 +60,7 @@ impl Setup {
         let features = table.features();
         let domain = Domain {
             size: scene.domain.size,
-            floor: scene
-                .domain
-                .floor
-                .as_deref()
-                .and_then(|f| scene.material_index(f)),
+            floor: scene.domain.floor.as_deref().and_then(|f| scene.material_index(f)),
             gravity: DVec3::from_array(scene.domain.gravity),
         };
         let materials = scene
@@ -82,21 +78,8 @@ impl Setup {
             None => StepRule::Rayleigh(scene.time.step_factor.unwrap_or(DEFAULT_STEP_FACTOR)),
         };
         let feed = scene.bed.as_ref().map(|b| b.diameter).unwrap_or(0.0);
-        let breakage = scene
-            .breakage
-            .as_ref()
-            .map(|b| crate::breakage::BreakageLaw::from_cfg(b, feed));
-        Setup {
-            scene,
-            scene_toml,
-            domain,
-            table,
-            features,
-            materials,
-            step_rule,
-            skin_factor: SKIN_FACTOR,
-            breakage,
-        }
+        let breakage = scene.breakage.as_ref().map(|b| crate::breakage::BreakageLaw::from_cfg(b, feed));
+        Setup { scene, scene_toml, domain, table, features, materials, step_rule, skin_factor: SKIN_FACTOR, breakage }
     }
 
     /// dt for the particles present (SPEC §4).
@@ -127,6 +110,8 @@ pub struct Stats {
     pub alpha_clamps: u64,
     /// Breakages not applied because a fragment found no room inside its crushed parent.
     pub placement_skips: u64,
+    /// Breakages from particle–particle contact openings (`breakage.events = "all"`).
+    pub contact_breakages: u64,
 }
 
 /// A simulation: setup, state, workspace and the thread pool.
@@ -188,13 +173,7 @@ impl Simulation {
     /// breakage commit, so that a restarted run takes the same path as a straight one.
     pub fn canonicalize(&mut self) -> Result<(), SimError> {
         let skin = self.skin();
-        let Simulation {
-            pool,
-            pairs,
-            state,
-            setup,
-            ..
-        } = self;
+        let Simulation { pool, pairs, state, setup, .. } = self;
         pool.install(|| -> Result<(), SimError> {
             let p = &mut state.particles;
             pairs.build(&p.position, &p.radius_full, &setup.domain, skin)?;
@@ -208,24 +187,14 @@ impl Simulation {
             pairs.build(&p.position, &p.radius_full, &setup.domain, skin)
         })?;
         self.external.clear();
-        self.external
-            .resize(self.state.particles.len(), ExternalSum::default());
+        self.external.resize(self.state.particles.len(), ExternalSum::default());
         Ok(())
     }
 
     /// Advance one step.
     pub fn step(&mut self) -> Result<(), SimError> {
         let skin = self.skin();
-        let Simulation {
-            pool,
-            pairs,
-            state,
-            setup,
-            stats,
-            external,
-            new_contacts,
-            ..
-        } = self;
+        let Simulation { pool, pairs, state, setup, stats, external, new_contacts, .. } = self;
         let dt = state.dt;
         new_contacts.clear();
         pool.install(|| -> Result<(), SimError> {
@@ -236,41 +205,25 @@ impl Simulation {
             if pairs.needs_rebuild(&p.position, domain) {
                 pairs.build(&p.position, &p.radius_full, domain, skin)?;
             }
-            let deep_pairs = forces::pair_pass(p, pairs, &setup.table, domain, setup.features, dt);
+            let all_events =
+                setup.scene.breakage.as_ref().is_some_and(|b| b.events == crate::scene::BreakageEvents::All);
+            let deep_pairs = forces::pair_pass(p, pairs, &setup.table, domain, setup.features, dt, all_events);
             let mut deep_ball = 0.0;
             let ext = match ball {
                 Some(ball) => {
                     strike::kick_drift(ball, domain, dt);
-                    deep_ball = strike::contacts(
-                        ball,
-                        p,
-                        external,
-                        &setup.table,
-                        domain,
-                        setup.features,
-                        dt,
-                        new_contacts,
-                    );
+                    deep_ball =
+                        strike::contacts(ball, p, external, &setup.table, domain, setup.features, dt, new_contacts);
                     Some(&external[..])
                 }
                 None => None,
             };
-            let ctx = ParticlePassCtx {
-                table: &setup.table,
-                domain,
-                features: setup.features,
-                dt,
-                external: ext,
-            };
+            let ctx = ParticlePassCtx { table: &setup.table, domain, features: setup.features, dt, external: ext };
             let deep_floor = forces::particle_pass(p, pairs, &ctx);
             if let Some(ball) = state.ball.as_mut().filter(|b| b.active) {
                 strike::kick_close(ball, p, dt);
             }
-            stats.max_overlap_ratio = stats
-                .max_overlap_ratio
-                .max(deep_pairs)
-                .max(deep_floor)
-                .max(deep_ball);
+            stats.max_overlap_ratio = stats.max_overlap_ratio.max(deep_pairs).max(deep_floor).max(deep_ball);
             Ok(())
         })?;
         state.time += dt;
@@ -296,6 +249,21 @@ impl Simulation {
                 ..Default::default()
             });
         }
+        let all_events =
+            self.setup.scene.breakage.as_ref().is_some_and(|b| b.events == crate::scene::BreakageEvents::All);
+        if all_events {
+            // Particle–particle openings: each side is tested with W_m = ½ V_n².
+            let p = &self.state.particles;
+            for s in 0..self.pairs.len() {
+                let v_n = self.pairs.opened[s];
+                if v_n > 0.0 {
+                    for k in [self.pairs.i[s] as usize, self.pairs.j[s] as usize] {
+                        let w_m = 0.5 * v_n * v_n;
+                        candidates.push(crate::breakage::commit::Candidate { index: k, id: p.id[k], w_m, event: None });
+                    }
+                }
+            }
+        }
         if let Some(law) = self.setup.breakage.clone() {
             if !candidates.is_empty() {
                 crate::breakage::commit::commit(self, &law, &mut candidates)?;
@@ -307,11 +275,7 @@ impl Simulation {
     /// Add growth work (J) to the injected energy of the breakage of particle `parent_id` in
     /// this cycle, if it broke in this cycle.
     pub fn credit_growth(&mut self, parent_id: u64, work: f64) {
-        if let Some(e) = self
-            .strike_events
-            .iter_mut()
-            .find(|e| e.broke && e.particle_id == parent_id)
-        {
+        if let Some(e) = self.strike_events.iter_mut().find(|e| e.broke && e.particle_id == parent_id) {
             e.injected_energy += work;
         }
     }
@@ -353,11 +317,7 @@ impl Simulation {
             }
         };
         let g = -self.setup.domain.gravity.z;
-        let ball = self
-            .state
-            .ball
-            .as_mut()
-            .expect("a scene with [ball] has a ball");
+        let ball = self.state.ball.as_mut().expect("a scene with [ball] has a ball");
         strike::place(ball, x, y, top, cfg.impact_speed, g);
         self.state.cycle_start = self.state.time;
         self.strike_events.clear();
@@ -371,8 +331,7 @@ impl Simulation {
         let p = &self.state.particles;
         let mut e = p.kinetic_energy();
         if let Some(b) = self.state.ball.filter(|b| b.active) {
-            e += 0.5 * b.mass * b.velocity.length_squared()
-                + 0.5 * b.inertia() * b.angular_velocity.length_squared();
+            e += 0.5 * b.mass * b.velocity.length_squared() + 0.5 * b.inertia() * b.angular_velocity.length_squared();
             e -= b.mass * self.setup.domain.gravity.dot(b.position);
         }
         for k in 0..p.len() {
@@ -380,11 +339,7 @@ impl Simulation {
         }
         for s in 0..self.pairs.len() {
             let (a, b) = (self.pairs.i[s] as usize, self.pairs.j[s] as usize);
-            let d = self
-                .setup
-                .domain
-                .separation(p.position[a], p.position[b])
-                .length();
+            let d = self.setup.domain.separation(p.position[a], p.position[b]).length();
             let delta = p.radius[a] + p.radius[b] - d;
             if delta > 0.0 {
                 let r_eff = p.radius[a] * p.radius[b] / (p.radius[a] + p.radius[b]);
@@ -407,9 +362,7 @@ impl Simulation {
     /// Largest surface speed |v| + R|ω| over all particles (m/s).
     pub fn max_surface_speed(&self) -> f64 {
         let p = &self.state.particles;
-        (0..p.len())
-            .map(|k| p.velocity[k].length() + p.radius[k] * p.angular_velocity[k].length())
-            .fold(0.0, f64::max)
+        (0..p.len()).map(|k| p.velocity[k].length() + p.radius[k] * p.angular_velocity[k].length()).fold(0.0, f64::max)
     }
 }
 
@@ -428,10 +381,7 @@ impl Simulation {
     }
 
     /// The checkpoint of this simulation with the given run progress.
-    pub fn checkpoint(
-        &self,
-        progress: crate::io::checkpoint::Progress,
-    ) -> crate::io::checkpoint::Checkpoint {
+    pub fn checkpoint(&self, progress: crate::io::checkpoint::Progress) -> crate::io::checkpoint::Checkpoint {
         crate::io::checkpoint::Checkpoint {
             scene_toml: self.setup.scene_toml.clone(),
             state: self.state.clone(),
@@ -447,20 +397,12 @@ impl Simulation {
         history: &[crate::io::checkpoint::HistoryEntry],
         threads: usize,
     ) -> Result<Simulation, SimError> {
-        let index: std::collections::HashMap<u64, u32> = state
-            .particles
-            .id
-            .iter()
-            .enumerate()
-            .map(|(k, &id)| (id, k as u32))
-            .collect();
+        let index: std::collections::HashMap<u64, u32> =
+            state.particles.id.iter().enumerate().map(|(k, &id)| (id, k as u32)).collect();
         let mut entries = Vec::with_capacity(history.len());
         for h in history {
             let (Some(&a), Some(&b)) = (index.get(&h.id_i), index.get(&h.id_j)) else {
-                return Err(SimError(format!(
-                    "contact history names unknown particles {} and {}",
-                    h.id_i, h.id_j
-                )));
+                return Err(SimError(format!("contact history names unknown particles {} and {}", h.id_i, h.id_j)));
             };
             let (lo, hi, xi) = if a < b { (a, b, h.xi) } else { (b, a, -h.xi) };
             entries.push((lo, hi, xi, 1u8));

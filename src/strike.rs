@@ -82,9 +82,7 @@ pub fn bed_top(p: &Particles, touching: &[bool]) -> f64 {
 /// Place the ball for a new cycle at (x, y), its lowest point `GAP` above `top`.
 pub fn place(ball: &mut Ball, x: f64, y: f64, top: f64, impact_speed: f64, g: f64) {
     ball.position = DVec3::new(x, y, top + GAP + ball.radius);
-    let v0 = (impact_speed * impact_speed - 2.0 * g * GAP)
-        .max(0.0)
-        .sqrt();
+    let v0 = (impact_speed * impact_speed - 2.0 * g * GAP).max(0.0).sqrt();
     ball.velocity = DVec3::new(0.0, 0.0, -v0);
     ball.angular_velocity = DVec3::ZERO;
     ball.force = ball.mass * DVec3::new(0.0, 0.0, -g);
@@ -117,11 +115,7 @@ pub fn contacts(
     dt: f64,
     events: &mut Vec<(usize, f64)>,
 ) -> f64 {
-    let bb = Body {
-        radius: ball.radius,
-        velocity: ball.velocity,
-        angular_velocity: ball.angular_velocity,
-    };
+    let bb = Body { radius: ball.radius, velocity: ball.velocity, angular_velocity: ball.angular_velocity };
     let mut force = ball.mass * domain.gravity;
     let mut torque = DVec3::ZERO;
     let mut roll = 0.0;
@@ -129,11 +123,7 @@ pub fn contacts(
     for k in 0..p.len() {
         external[k] = ExternalSum::default();
         let d = domain.separation(p.position[k], ball.position);
-        let bk = Body {
-            radius: p.radius[k],
-            velocity: p.velocity[k],
-            angular_velocity: p.angular_velocity[k],
-        };
+        let bk = Body { radius: p.radius[k], velocity: p.velocity[k], angular_velocity: p.angular_velocity[k] };
         match Geometry::spheres(d, &bk, &bb) {
             Some(g) => {
                 if p.ball_touch[k] == 0 {
@@ -143,13 +133,7 @@ pub fn contacts(
                         events.push((k, g.v_c.dot(g.n).abs()));
                     }
                 }
-                let o = evaluate_with(
-                    features,
-                    table.get(p.material[k], ball.material),
-                    &g,
-                    &mut p.ball_xi[k],
-                    dt,
-                );
+                let o = evaluate_with(features, table.get(p.material[k], ball.material), &g, &mut p.ball_xi[k], dt);
                 external[k] = ExternalSum {
                     force: o.force,
                     torque: p.radius[k] * o.n_cross_ft,
@@ -174,13 +158,7 @@ pub fn contacts(
                     ball.floor_touch = 1;
                     ball.floor_xi = DVec3::ZERO;
                 }
-                let o = evaluate_with(
-                    features,
-                    table.get(ball.material, fm),
-                    &g,
-                    &mut ball.floor_xi,
-                    dt,
-                );
+                let o = evaluate_with(features, table.get(ball.material, fm), &g, &mut ball.floor_xi, dt);
                 force += o.force;
                 torque += ball.radius * o.n_cross_ft;
                 roll += ball.radius * o.rolling;

@@ -6,14 +6,8 @@ use std::path::Path;
 use std::process::Command;
 
 fn run(args: &[&str]) -> (i32, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_dembreak"))
-        .args(args)
-        .output()
-        .expect("binary runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stderr).to_string(),
-    )
+    let out = Command::new(env!("CARGO_BIN_EXE_dembreak")).args(args).output().expect("binary runs");
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stderr).to_string())
 }
 
 #[test]
@@ -21,43 +15,17 @@ fn every_bad_scene_is_rejected_with_its_message() {
     let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/bad"));
     let tmp = tempfile::tempdir().unwrap();
     let mut count = 0;
-    let mut files: Vec<_> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
+    let mut files: Vec<_> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).collect();
     files.sort();
-    for path in files
-        .iter()
-        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
-    {
+    for path in files.iter().filter(|p| p.extension().is_some_and(|e| e == "toml")) {
         let text = std::fs::read_to_string(path).unwrap();
-        let expect = text
-            .lines()
-            .next()
-            .and_then(|l| l.strip_prefix("# expect: "))
-            .expect("first line: # expect: …");
-        let (code, err) = run(&[
-            "run",
-            path.to_str().unwrap(),
-            "--out",
-            tmp.path().to_str().unwrap(),
-            "--quiet",
-        ]);
+        let expect = text.lines().next().and_then(|l| l.strip_prefix("# expect: ")).expect("first line: # expect: …");
+        let (code, err) = run(&["run", path.to_str().unwrap(), "--out", tmp.path().to_str().unwrap(), "--quiet"]);
         let name = path.file_name().unwrap().to_str().unwrap();
         assert_eq!(code, 2, "{name}: exit {code}, stderr: {err}");
-        assert_eq!(
-            err.trim_end().lines().count(),
-            1,
-            "{name}: message is not one line: {err}"
-        );
-        assert!(
-            err.contains(name),
-            "{name}: message does not name the file: {err}"
-        );
-        assert!(
-            err.contains(expect),
-            "{name}: expected «{expect}» in: {err}"
-        );
+        assert_eq!(err.trim_end().lines().count(), 1, "{name}: message is not one line: {err}");
+        assert!(err.contains(name), "{name}: message does not name the file: {err}");
+        assert!(err.contains(expect), "{name}: expected «{expect}» in: {err}");
         assert!(!err.contains("panicked"), "{name}: {err}");
         count += 1;
     }

@@ -19,36 +19,16 @@ use std::path::Path;
 #[test]
 fn study_bed_settles_at_rest_in_static_equilibrium() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/data/scenes/bed-settle.toml"
-    ));
-    run_scene(
-        scene,
-        dir.path(),
-        &RunOptions {
-            quiet: true,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let scene = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/scenes/bed-settle.toml"));
+    run_scene(scene, dir.path(), &RunOptions { quiet: true, ..Default::default() }).unwrap();
     let ck = checkpoint::read(&dir.path().join("final.h5")).unwrap();
     let p = &ck.state.particles;
     assert_eq!(p.len(), 50);
-    let domain = Domain {
-        size: Some([0.1016, 0.1016]),
-        floor: Some(0),
-        gravity: DVec3::ZERO,
-    };
+    let domain = Domain { size: Some([0.1016, 0.1016]), floor: Some(0), gravity: DVec3::ZERO };
     let e_star = PairParams::mix([1e7, 1e7], [0.4, 0.4], 0.0, 0.0, 0.0).e_star;
     let (mut deepest, mut floor_force) = (0.0f64, 0.0);
     for k in 0..p.len() {
-        assert!(
-            p.velocity[k].length() < 1e-3,
-            "sphere {} moves at {} m/s",
-            p.id[k],
-            p.velocity[k].length()
-        );
+        assert!(p.velocity[k].length() < 1e-3, "sphere {} moves at {} m/s", p.id[k], p.velocity[k].length());
         let delta = (p.radius[k] - p.position[k].z).max(0.0);
         floor_force += 4.0 / 3.0 * e_star * p.radius[k].sqrt() * delta.powf(1.5);
         deepest = deepest.max(delta / p.radius[k]);
@@ -62,8 +42,5 @@ fn study_bed_settles_at_rest_in_static_equilibrium() {
         "deepest overlap {:.3} % of a radius; floor carries {floor_force:.5} N of {weight:.5} N",
         100.0 * deepest
     );
-    assert!(
-        (floor_force - weight).abs() < 5e-3 * weight,
-        "floor {floor_force} N vs weight {weight} N"
-    );
+    assert!((floor_force - weight).abs() < 5e-3 * weight, "floor {floor_force} N vs weight {weight} N");
 }

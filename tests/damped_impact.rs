@@ -30,8 +30,7 @@ fn damped_sphere_sphere_restitution_and_contact_time() {
     let e_star = PairParams::mix([Y, Y], [NU, NU], 0.0, 0.0, 0.0).e_star;
     let t_c = hertz::contact_time(m_eff, r_eff, e_star, v);
     let dt = t_c / 1000.0;
-    let text =
-        format!(
+    let text = format!(
         "name = \"damped\"\n[domain]\ngravity = [0.0, 0.0, 0.0]\n{}{}{}{}[time]\nstep = {dt:e}\n",
         material("rock", RHO, Y, NU),
         pair("rock", "rock", 0.0, 0.0, GAMMA),
@@ -43,30 +42,17 @@ fn damped_sphere_sphere_restitution_and_contact_time() {
     for _ in 0..(3.0 * t_c / dt) as usize {
         s.step().unwrap();
         let p = &s.state.particles;
-        clock.feed(
-            s.state.time,
-            p.radius[0] + p.radius[1] - (p.position[1] - p.position[0]).length(),
-        );
+        clock.feed(s.state.time, p.radius[0] + p.radius[1] - (p.position[1] - p.position[0]).length());
     }
     let p = &s.state.particles;
     let (a, b) = if p.id[0] == 1 { (0, 1) } else { (1, 0) };
     let e = (p.velocity[b].x - p.velocity[a].x) / v;
     let (t_ref, v_out) = reference_head_on(m_eff, e_star, r_eff, GAMMA, v, 3.0 * t_c, 100_000 * 3);
     let e_ref = v_out / v;
-    eprintln!(
-        "restitution {e:.6} vs {e_ref:.6}; contact {:.6e} vs {t_ref:.6e}",
-        clock.duration()
-    );
-    assert!(
-        e_ref < 0.95,
-        "the damping must matter for the test to mean something (e = {e_ref})"
-    );
+    eprintln!("restitution {e:.6} vs {e_ref:.6}; contact {:.6e} vs {t_ref:.6e}", clock.duration());
+    assert!(e_ref < 0.95, "the damping must matter for the test to mean something (e = {e_ref})");
     assert!(rel(e, e_ref) < 5e-3, "restitution {e} vs reference {e_ref}");
-    assert!(
-        rel(clock.duration(), t_ref) < 5e-3,
-        "contact time {} vs reference {t_ref}",
-        clock.duration()
-    );
+    assert!(rel(clock.duration(), t_ref) < 5e-3, "contact time {} vs reference {t_ref}", clock.duration());
 }
 
 #[test]
@@ -93,20 +79,12 @@ fn sphere_floor_elastic_and_damped() {
         }
         let e = s.state.particles.velocity[0].z / v;
         let (t_ref, v_out) = reference_head_on(m, e_star, r, gamma, v, 3.0 * t_c, 300_000);
-        eprintln!(
-            "gamma {gamma:e}: e {e:.6} vs {:.6}; t_c {:.6e} vs {t_ref:.6e}",
-            v_out / v,
-            clock.duration()
-        );
+        eprintln!("gamma {gamma:e}: e {e:.6} vs {:.6}; t_c {:.6e} vs {t_ref:.6e}", v_out / v, clock.duration());
         assert!(rel(e, v_out / v) < 5e-3);
         assert!(rel(clock.duration(), t_ref) < 5e-3);
         if gamma == 0.0 {
             // Elastic: the closed forms hold for the wall too.
-            assert!(
-                rel(clock.duration(), t_c) < 5e-3,
-                "{} vs {t_c}",
-                clock.duration()
-            );
+            assert!(rel(clock.duration(), t_c) < 5e-3, "{} vs {t_c}", clock.duration());
             assert!(rel(clock.deepest, hertz::max_overlap(m, r, e_star, v)) < 5e-3);
             assert!(rel(e, 1.0) < 1e-4, "elastic rebound {e}");
         }

@@ -29,8 +29,7 @@ fn two_sphere_elastic_impact_matches_hertz() {
     let delta_max = hertz::max_overlap(m_eff, r_eff, e_star, v);
     let dt = t_c / 1000.0;
     let gap = 0.2 * delta_max;
-    let text =
-        format!(
+    let text = format!(
         "name = \"elastic\"\n[domain]\ngravity = [0.0, 0.0, 0.0]\n{}{}{}{}[time]\nstep = {dt:e}\n",
         material("rock", rho, y, nu),
         pair("rock", "rock", 0.0, 0.0, 0.0),
@@ -38,9 +37,7 @@ fn two_sphere_elastic_impact_matches_hertz() {
         particle("rock", d_b, [r_a + r_b + gap, 0.0, 0.0], [v_b, 0.0, 0.0], [0.0; 3]),
     );
     let mut s = sim(&text, 1);
-    let idx = |s: &dembreak::sim::Simulation, id: u64| {
-        s.state.particles.id.iter().position(|&x| x == id).unwrap()
-    };
+    let idx = |s: &dembreak::sim::Simulation, id: u64| s.state.particles.id.iter().position(|&x| x == id).unwrap();
     let overlap = |s: &dembreak::sim::Simulation| {
         let p = &s.state.particles;
         let (a, b) = (idx(s, 1), idx(s, 2));
@@ -49,9 +46,7 @@ fn two_sphere_elastic_impact_matches_hertz() {
     let p0 = s.state.particles.momentum();
     // Momentum scale Σ m|v|: each velocity update rounds at ε relative, so the total drifts as
     // a random walk of about ε Σ m|v| per step. A broken third law would show as F·dt.
-    let scale: f64 = (0..2)
-        .map(|k| s.state.particles.mass[k] * s.state.particles.velocity[k].length())
-        .sum();
+    let scale: f64 = (0..2).map(|k| s.state.particles.mass[k] * s.state.particles.velocity[k].length()).sum();
     let mut steps = 0.0f64;
     let (mut t_in, mut t_out, mut deepest) = (None, None, 0.0f64);
     let mut prev = overlap(&s);
@@ -69,28 +64,14 @@ fn two_sphere_elastic_impact_matches_hertz() {
         prev = now;
         steps += 1.0;
         let dp = (s.state.particles.momentum() - p0).length();
-        assert!(
-            dp <= 10.0 * f64::EPSILON * scale * steps.sqrt(),
-            "momentum drift {dp:e} after {steps} steps"
-        );
+        assert!(dp <= 10.0 * f64::EPSILON * scale * steps.sqrt(), "momentum drift {dp:e} after {steps} steps");
     }
     let measured_tc = t_out.expect("spheres parted") - t_in.expect("spheres met");
-    assert!(
-        rel(measured_tc, t_c) < 5e-3,
-        "contact time {measured_tc:e} vs {t_c:e} ({:.3e})",
-        rel(measured_tc, t_c)
-    );
-    assert!(
-        rel(deepest, delta_max) < 5e-3,
-        "max overlap {deepest:e} vs {delta_max:e}"
-    );
+    assert!(rel(measured_tc, t_c) < 5e-3, "contact time {measured_tc:e} vs {t_c:e} ({:.3e})", rel(measured_tc, t_c));
+    assert!(rel(deepest, delta_max) < 5e-3, "max overlap {deepest:e} vs {delta_max:e}");
     let p = &s.state.particles;
     let rebound = (p.velocity[idx(&s, 2)] - p.velocity[idx(&s, 1)]).dot(DVec3::X);
-    assert!(
-        rel(rebound, v) < 1e-4,
-        "rebound {rebound} vs approach {v} ({:.2e})",
-        rel(rebound, v)
-    );
+    assert!(rel(rebound, v) < 1e-4, "rebound {rebound} vs approach {v} ({:.2e})", rel(rebound, v));
     eprintln!(
         "t_c rel err {:.2e}, delta_max rel err {:.2e}, rebound rel err {:.2e}",
         rel(measured_tc, t_c),

@@ -11,28 +11,14 @@ use dembreak::neighbor::{brute_force_pairs, PairList};
 use dembreak::state::RunRng;
 use glam::DVec3;
 
-fn random_box(
-    rng: &mut RunRng,
-    n: usize,
-    size: Option<[f64; 2]>,
-    r_min: f64,
-    ratio: f64,
-) -> (Vec<DVec3>, Vec<f64>) {
+fn random_box(rng: &mut RunRng, n: usize, size: Option<[f64; 2]>, r_min: f64, ratio: f64) -> (Vec<DVec3>, Vec<f64>) {
     let extent = size.unwrap_or([0.3, 0.3]);
     let mut pos = Vec::new();
     let mut rad = Vec::new();
     for k in 0..n {
         // Log-uniform radii over the whole ratio, plus a few of the largest size.
-        let r = if k % 50 == 0 {
-            r_min * ratio
-        } else {
-            r_min * ratio.powf(rng.uniform())
-        };
-        let mut x = DVec3::new(
-            rng.uniform() * extent[0],
-            rng.uniform() * extent[1],
-            rng.uniform() * 0.1 - 0.02,
-        );
+        let r = if k % 50 == 0 { r_min * ratio } else { r_min * ratio.powf(rng.uniform()) };
+        let mut x = DVec3::new(rng.uniform() * extent[0], rng.uniform() * extent[1], rng.uniform() * 0.1 - 0.02);
         match k % 7 {
             // On the periodic seam (x = 0, y just below L).
             0 => x.x = 0.0,
@@ -50,11 +36,7 @@ fn random_box(
 
 fn check(size: Option<[f64; 2]>, seed: u64) {
     let mut rng = RunRng::seeded(seed);
-    let domain = Domain {
-        size,
-        floor: None,
-        gravity: DVec3::ZERO,
-    };
+    let domain = Domain { size, floor: None, gravity: DVec3::ZERO };
     let (r_min, ratio) = (0.001, 30.0);
     let (mut pos, rad) = random_box(&mut rng, 2000, size, r_min, ratio);
     let skin = 0.5 * r_min;
@@ -64,13 +46,7 @@ fn check(size: Option<[f64; 2]>, seed: u64) {
         let got: Vec<(u32, u32)> = list.i.iter().copied().zip(list.j.iter().copied()).collect();
         let want = brute_force_pairs(&pos, &rad, &domain, skin);
         assert!(!want.is_empty());
-        assert_eq!(
-            got.len(),
-            want.len(),
-            "round {round}: {} pairs vs {} brute force",
-            got.len(),
-            want.len()
-        );
+        assert_eq!(got.len(), want.len(), "round {round}: {} pairs vs {} brute force", got.len(), want.len());
         assert_eq!(got, want, "round {round}");
         // CSR: every particle lists exactly its pairs, in ascending slot order.
         for k in 0..pos.len() {
@@ -84,14 +60,8 @@ fn check(size: Option<[f64; 2]>, seed: u64) {
         }
         // Move everything a little (some across the seam) and rebuild.
         for p in pos.iter_mut() {
-            *p = domain.wrap(
-                *p + DVec3::new(
-                    rng.uniform() - 0.5,
-                    rng.uniform() - 0.5,
-                    rng.uniform() - 0.5,
-                ) * 4.0
-                    * r_min,
-            );
+            *p = domain
+                .wrap(*p + DVec3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5) * 4.0 * r_min);
         }
     }
 }
@@ -114,16 +84,8 @@ fn small_periodic_box_with_few_cells_per_level() {
 
 #[test]
 fn history_survives_a_rebuild() {
-    let domain = Domain {
-        size: Some([0.1, 0.1]),
-        floor: None,
-        gravity: DVec3::ZERO,
-    };
-    let pos = vec![
-        DVec3::new(0.001, 0.05, 0.0),
-        DVec3::new(0.0995, 0.05, 0.0),
-        DVec3::new(0.05, 0.05, 0.0),
-    ];
+    let domain = Domain { size: Some([0.1, 0.1]), floor: None, gravity: DVec3::ZERO };
+    let pos = vec![DVec3::new(0.001, 0.05, 0.0), DVec3::new(0.0995, 0.05, 0.0), DVec3::new(0.05, 0.05, 0.0)];
     let rad = vec![0.001, 0.001, 0.001];
     let mut list = PairList::default();
     list.build(&pos, &rad, &domain, 0.0005).unwrap();

@@ -28,13 +28,7 @@ fn rolling_sphere_stops_at_the_closed_form_time_without_reversing() {
         "name = \"rolling\"\n[domain]\nfloor = \"rock\"\ngravity = [0.0, 0.0, -9.81]\n{}{}{}",
         material("rock", rho, y, nu),
         pair("rock", "rock", mu, mu_r, gamma),
-        particle(
-            "rock",
-            d,
-            [0.0, 0.0, r - delta0],
-            [v0, 0.0, 0.0],
-            [0.0, v0 / r, 0.0]
-        ),
+        particle("rock", d, [0.0, 0.0, r - delta0], [v0, 0.0, 0.0], [0.0, v0 / r, 0.0]),
     );
     let mut s = sim(&text, 1);
     let t_stop = v0 / (5.0 / 7.0 * mu_r * g);
@@ -43,24 +37,13 @@ fn rolling_sphere_stops_at_the_closed_form_time_without_reversing() {
     while s.state.time < 2.0 * t_stop {
         s.step().unwrap();
         let w = s.state.particles.angular_velocity[0].y;
-        assert!(
-            w >= -rest,
-            "spin reversed at t = {}: ω_y = {w:e}",
-            s.state.time
-        );
+        assert!(w >= -rest, "spin reversed at t = {}: ω_y = {w:e}", s.state.time);
         if w.abs() <= rest && stopped_at.is_none() {
             stopped_at = Some(s.state.time);
         }
     }
     let t = stopped_at.expect("the sphere came to rest");
-    eprintln!(
-        "stopped at {t:.5} s, closed form {t_stop:.5} s ({:.2e})",
-        rel(t, t_stop)
-    );
+    eprintln!("stopped at {t:.5} s, closed form {t_stop:.5} s ({:.2e})", rel(t, t_stop));
     assert!(rel(t, t_stop) < 1e-2, "stopping time {t} vs {t_stop}");
-    assert!(
-        s.state.particles.velocity[0].x.abs() < 1e-3 * v0,
-        "v_x {}",
-        s.state.particles.velocity[0].x
-    );
+    assert!(s.state.particles.velocity[0].x.abs() < 1e-3 * v0, "v_x {}", s.state.particles.velocity[0].x);
 }

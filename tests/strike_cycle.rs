@@ -15,10 +15,7 @@ use dembreak::run::{build_simulation, run_scene, settle, RunOptions};
 use std::path::Path;
 
 fn scene() -> &'static Path {
-    Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/data/scenes/paper-run2.toml"
-    ))
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/scenes/paper-run2.toml"))
 }
 
 #[test]
@@ -46,11 +43,7 @@ fn ball_strikes_once_per_cycle_and_only_while_descending() {
                 first.get_or_insert(sim.strike_events[before]);
             }
             if ball.position.z - ball.radius <= top && speed_at_top.is_none() {
-                speed_at_top = Some(if first.is_none() {
-                    ball.velocity.length()
-                } else {
-                    f64::NAN
-                });
+                speed_at_top = Some(if first.is_none() { ball.velocity.length() } else { f64::NAN });
             }
             if !ball.descending {
                 rose = true;
@@ -62,28 +55,15 @@ fn ball_strikes_once_per_cycle_and_only_while_descending() {
                 left = true;
             }
         }
-        assert!(
-            rose && left,
-            "the ball rebounded and left the bed within the cycle"
-        );
+        assert!(rose && left, "the ball rebounded and left the bed within the cycle");
         let first = first.expect("the ball struck the bed");
         let at_top = speed_at_top.expect("the ball reached the bed top");
         if !at_top.is_nan() {
-            assert!(
-                (at_top - v).abs() < 1e-3 * v,
-                "ball reaches the bed top at {at_top} m/s, asked {v}"
-            );
+            assert!((at_top - v).abs() < 1e-3 * v, "ball reaches the bed top at {at_top} m/s, asked {v}");
             checked += 1;
         }
-        assert!(
-            first.normal_speed <= 1.01 * v + 1.0,
-            "normal speed {} m/s",
-            first.normal_speed
-        );
-        assert!(
-            (first.specific_energy - 0.5 * first.normal_speed.powi(2)).abs()
-                < 1e-12 * first.specific_energy
-        );
+        assert!(first.normal_speed <= 1.01 * v + 1.0, "normal speed {} m/s", first.normal_speed);
+        assert!((first.specific_energy - 0.5 * first.normal_speed.powi(2)).abs() < 1e-12 * first.specific_energy);
         sim.state.impact += 1;
     }
     assert!(checked >= 1, "no cycle reached the bed top untouched");
@@ -95,16 +75,7 @@ fn strike_outputs_are_identical_for_one_and_two_threads() {
     let mut files = Vec::new();
     for threads in [1, 2] {
         let out = dir.path().join(format!("t{threads}"));
-        run_scene(
-            scene(),
-            &out,
-            &RunOptions {
-                impacts: Some(2),
-                threads,
-                quiet: true,
-            },
-        )
-        .unwrap();
+        run_scene(scene(), &out, &RunOptions { impacts: Some(2), threads, quiet: true }).unwrap();
         let read = |n: &str| std::fs::read(out.join(n)).unwrap();
         files.push((
             read("impacts.csv"),

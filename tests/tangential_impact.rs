@@ -48,10 +48,7 @@ fn engine(mu: f64, gamma: f64, v_t: f64, v_n: f64) -> (f64, f64, f64) {
         s.step().unwrap();
     }
     let p = &s.state.particles;
-    assert!(
-        p.position[0].z > p.radius[0],
-        "the sphere has left the floor"
-    );
+    assert!(p.position[0].z > p.radius[0], "the sphere has left the floor");
     (p.velocity[0].x, p.velocity[0].z, p.angular_velocity[0].y)
 }
 
@@ -69,17 +66,8 @@ fn gross_sliding_matches_coulomb_impulse() {
             wy * r,
             2.5 * expect
         );
-        assert!(
-            rel(v_t - vx, expect) < 5e-3,
-            "Δv_t {} vs {expect}",
-            v_t - vx
-        );
-        assert!(
-            rel(wy * r, 2.5 * expect) < 5e-3,
-            "ωR {} vs {}",
-            wy * r,
-            2.5 * expect
-        );
+        assert!(rel(v_t - vx, expect) < 5e-3, "Δv_t {} vs {expect}", v_t - vx);
+        assert!(rel(wy * r, 2.5 * expect) < 5e-3, "ωR {} vs {}", wy * r, 2.5 * expect);
         // Still sliding at the end: the contact point has not reached rest.
         assert!(vx - wy * r > 0.0);
     }
@@ -87,13 +75,7 @@ fn gross_sliding_matches_coulomb_impulse() {
 
 /// RK4 of the 2-D sphere–floor impact with the Mindlin spring and Coulomb cap.
 /// State: [z, v_z, v_x, ω_y, ξ]. Returns (v_x, ω_y) after contact.
-fn reference_stick(
-    mu: f64,
-    gamma: f64,
-    v_t: f64,
-    v_n: f64,
-    steps_per_contact: usize,
-) -> (f64, f64) {
+fn reference_stick(mu: f64, gamma: f64, v_t: f64, v_n: f64, steps_per_contact: usize) -> (f64, f64) {
     let (m, e_star, g_star, t_c) = setup(v_n);
     let r = 0.5 * D;
     let inertia = 0.4 * m * r * r;
@@ -112,13 +94,7 @@ fn reference_stick(
     let deriv = |y: &[f64; 5]| -> [f64; 5] {
         let (f_n, f_t) = forces(y);
         let in_contact = r - y[0] > 0.0;
-        [
-            y[1],
-            f_n / m,
-            f_t / m,
-            -r * f_t / inertia,
-            if in_contact { y[2] - r * y[3] } else { 0.0 },
-        ]
+        [y[1], f_n / m, f_t / m, -r * f_t / inertia, if in_contact { y[2] - r * y[3] } else { 0.0 }]
     };
     let mut y = [r, -v_n, v_t, 0.0, 0.0];
     for _ in 0..2 * steps_per_contact {
@@ -160,17 +136,8 @@ fn stick_at_small_angles_matches_reference() {
         let (vx, _, wy) = engine(mu, gamma, v_t, v_n);
         let (vx_ref, wy_ref) = reference_stick(mu, gamma, v_t, v_n, 200_000);
         let r = 0.5 * D;
-        eprintln!(
-            "gamma {gamma:e}: v_x {vx:.6} vs {vx_ref:.6}, wR {:.6} vs {:.6}",
-            wy * r,
-            wy_ref * r
-        );
+        eprintln!("gamma {gamma:e}: v_x {vx:.6} vs {vx_ref:.6}, wR {:.6} vs {:.6}", wy * r, wy_ref * r);
         assert!((vx - vx_ref).abs() < 5e-3 * v_t, "v_x {vx} vs {vx_ref}");
-        assert!(
-            (wy - wy_ref).abs() * r < 5e-3 * v_t,
-            "ωR {} vs {}",
-            wy * r,
-            wy_ref * r
-        );
+        assert!((wy - wy_ref).abs() * r < 5e-3 * v_t, "ωR {} vs {}", wy * r, wy_ref * r);
     }
 }

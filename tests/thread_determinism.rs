@@ -10,11 +10,7 @@ use dembreak::io::checkpoint;
 use dembreak::run::{run_scene, RunOptions};
 
 fn scene() -> String {
-    let base = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/data/scenes/bed-settle.toml"
-    ))
-    .unwrap();
+    let base = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/data/scenes/bed-settle.toml")).unwrap();
     base.replace("size = [0.1016, 0.1016]", "size = [0.3048, 0.3048]")
         .replace("count = 50", "count = 300")
         .replace("name = \"bed-settle\"", "name = \"bed-300\"")
@@ -28,16 +24,7 @@ fn one_and_two_threads_give_identical_snapshots() {
     let mut snaps = Vec::new();
     for threads in [1, 2] {
         let out = dir.path().join(format!("t{threads}"));
-        let info = run_scene(
-            &path,
-            &out,
-            &RunOptions {
-                threads,
-                quiet: true,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let info = run_scene(&path, &out, &RunOptions { threads, quiet: true, ..Default::default() }).unwrap();
         assert_eq!(info.threads, threads);
         snaps.push(checkpoint::read(&out.join("final.h5")).unwrap());
     }

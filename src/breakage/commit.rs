@@ -56,11 +56,7 @@ struct Placed {
 }
 
 /// Apply the step's breakage candidates. Returns the number of particles broken.
-pub fn commit(
-    sim: &mut Simulation,
-    law: &BreakageLaw,
-    candidates: &mut [Candidate],
-) -> Result<usize, SimError> {
+pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candidate]) -> Result<usize, SimError> {
     candidates.sort_by_key(|c| c.id);
     let n_old = sim.state.particles.len();
     let mut keep = vec![true; n_old];
@@ -94,33 +90,18 @@ pub fn commit(
         let mut others: Vec<Placed> = Vec::new();
         for &e in &sim.pairs.entries[sim.pairs.start[k] as usize..sim.pairs.start[k + 1] as usize] {
             let slot = (e >> 1) as usize;
-            let j = if e & 1 == 0 {
-                sim.pairs.j[slot]
-            } else {
-                sim.pairs.i[slot]
-            } as usize;
+            let j = if e & 1 == 0 { sim.pairs.j[slot] } else { sim.pairs.i[slot] } as usize;
             if keep[j] {
-                others.push(Placed {
-                    pos: p.position[j],
-                    radius: p.radius[j],
-                });
+                others.push(Placed { pos: p.position[j], radius: p.radius[j] });
             }
         }
-        others.extend(fresh.iter().map(|f| Placed {
-            pos: f.position,
-            radius: f.radius,
-        }));
+        others.extend(fresh.iter().map(|f| Placed { pos: f.position, radius: f.radius }));
         let ball = sim.state.ball.filter(|b| b.active);
         let domain = sim.setup.domain;
         let overlap_ok = |pos: DVec3, r: f64, others: &[Placed]| {
             let limit = MAX_START_OVERLAP * r;
-            let ball_ok = ball.is_none_or(|b| {
-                b.radius + r - domain.separation(pos, b.position).length() <= limit
-            });
-            ball_ok
-                && others
-                    .iter()
-                    .all(|o| o.radius + r - domain.separation(pos, o.pos).length() <= limit)
+            let ball_ok = ball.is_none_or(|b| b.radius + r - domain.separation(pos, b.position).length() <= limit);
+            ball_ok && others.iter().all(|o| o.radius + r - domain.separation(pos, o.pos).length() <= limit)
         };
         let mut siblings: Vec<Placed> = Vec::new();
         let big_r = parent.radius_full;
@@ -137,9 +118,7 @@ pub fn commit(
                     for _ in 0..TRIES {
                         let u = unit_ball(&mut sim.state.rng);
                         let pos = parent.position + reach * u;
-                        let free = siblings
-                            .iter()
-                            .all(|s| (s.pos - pos).length() >= s.radius + r);
+                        let free = siblings.iter().all(|s| (s.pos - pos).length() >= s.radius + r);
                         if free && overlap_ok(pos, r, &others) {
                             found = Some(pos);
                             break;
@@ -157,11 +136,9 @@ pub fn commit(
                 let rel = placed.pos - parent.position;
                 let mass = parent.mass * (x / d).powi(3);
                 let mpr = &sim.setup.materials[mat];
-                let t_grow = GROW_RAYLEIGH
-                    * rayleigh_time(r_full, mpr.density, mpr.youngs_modulus, mpr.poisson_ratio);
+                let t_grow = GROW_RAYLEIGH * rayleigh_time(r_full, mpr.density, mpr.youngs_modulus, mpr.poisson_ratio);
                 let touches_ball = ball.is_some_and(|b| {
-                    b.radius + placed.radius - domain.separation(placed.pos, b.position).length()
-                        > 0.0
+                    b.radius + placed.radius - domain.separation(placed.pos, b.position).length() > 0.0
                 });
                 records.push(ParticleRecord {
                     id: 0,
@@ -193,19 +170,10 @@ pub fn commit(
         sim.state.fines_mass += fines_mass;
         sim.state.fines_momentum += fines_momentum;
         // Energy injected at the commit: kinetic change and initial elastic energy.
-        let ke = |m: f64, r: f64, v: DVec3, w: DVec3| {
-            0.5 * m * v.length_squared() + 0.2 * m * r * r * w.length_squared()
-        };
-        let ke_parent = ke(
-            parent.mass,
-            parent.radius_full,
-            parent.velocity,
-            parent.angular_velocity,
-        );
-        let mut ke_after: f64 = records
-            .iter()
-            .map(|r| ke(r.mass, r.radius_full, r.velocity, r.angular_velocity))
-            .sum();
+        let ke =
+            |m: f64, r: f64, v: DVec3, w: DVec3| 0.5 * m * v.length_squared() + 0.2 * m * r * r * w.length_squared();
+        let ke_parent = ke(parent.mass, parent.radius_full, parent.velocity, parent.angular_velocity);
+        let mut ke_after: f64 = records.iter().map(|r| ke(r.mass, r.radius_full, r.velocity, r.angular_velocity)).sum();
         if fines_mass > 0.0 {
             ke_after += 0.5 * fines_momentum.length_squared() / fines_mass;
         }
@@ -215,23 +183,14 @@ pub fn commit(
             for o in &others {
                 let delta = o.radius + rec.radius - domain.separation(rec.position, o.pos).length();
                 if delta > 0.0 {
-                    elastic += hertz::energy(
-                        o.radius * rec.radius / (o.radius + rec.radius),
-                        e_star,
-                        delta,
-                    );
+                    elastic += hertz::energy(o.radius * rec.radius / (o.radius + rec.radius), e_star, delta);
                 }
             }
             if let Some(b) = ball {
-                let delta =
-                    b.radius + rec.radius - domain.separation(rec.position, b.position).length();
+                let delta = b.radius + rec.radius - domain.separation(rec.position, b.position).length();
                 if delta > 0.0 {
                     let e_star = sim.setup.table.get(rec.material, b.material).e_star;
-                    elastic += hertz::energy(
-                        b.radius * rec.radius / (b.radius + rec.radius),
-                        e_star,
-                        delta,
-                    );
+                    elastic += hertz::energy(b.radius * rec.radius / (b.radius + rec.radius), e_star, delta);
                 }
             }
         }
@@ -246,11 +205,14 @@ pub fn commit(
         if leftover != 0.0 {
             sim.credit_growth(parent.parent, leftover);
         }
-        if let Some(e) = cand.event {
-            let ev = &mut sim.strike_events[e];
-            ev.broke = true;
-            ev.fragments = count;
-            ev.injected_energy = (ke_after - ke_parent) + elastic;
+        match cand.event {
+            Some(e) => {
+                let ev = &mut sim.strike_events[e];
+                ev.broke = true;
+                ev.fragments = count;
+                ev.injected_energy = (ke_after - ke_parent) + elastic;
+            }
+            None => sim.stats.contact_breakages += 1,
         }
         keep[k] = false;
         broken += 1;
@@ -285,9 +247,7 @@ fn check_invariants(sim: &Simulation) -> Result<(), SimError> {
     let total = sim.state.particles.total_mass() + sim.state.fines_mass;
     let feed = sim.state.feed_mass;
     if (total - feed).abs() > 1e-12 * feed {
-        return Err(SimError(format!(
-            "mass ledger broken: particles + fines = {total:e} kg, feed = {feed:e} kg"
-        )));
+        return Err(SimError(format!("mass ledger broken: particles + fines = {total:e} kg, feed = {feed:e} kg")));
     }
     Ok(())
 }
@@ -295,11 +255,7 @@ fn check_invariants(sim: &Simulation) -> Result<(), SimError> {
 /// A uniform point in the unit ball (rejection from the cube).
 fn unit_ball(rng: &mut crate::state::RunRng) -> DVec3 {
     loop {
-        let v = DVec3::new(
-            2.0 * rng.uniform() - 1.0,
-            2.0 * rng.uniform() - 1.0,
-            2.0 * rng.uniform() - 1.0,
-        );
+        let v = DVec3::new(2.0 * rng.uniform() - 1.0, 2.0 * rng.uniform() - 1.0, 2.0 * rng.uniform() - 1.0);
         if v.length_squared() <= 1.0 {
             return v;
         }

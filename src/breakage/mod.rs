@@ -73,11 +73,7 @@ impl BreakageLaw {
     /// Sieve diameters (m) below a parent of diameter `d`: `s_k d_feed < d` (1e-9 relative
     /// tolerance, so a fragment of exactly `s_k d_feed` is not split into its own size).
     pub fn sieves_below(&self, d: f64) -> Vec<f64> {
-        self.sieves
-            .iter()
-            .map(|s| s * self.feed_diameter)
-            .filter(|&x| x < d * (1.0 - 1e-9))
-            .collect()
+        self.sieves.iter().map(|s| s * self.feed_diameter).filter(|&x| x < d * (1.0 - 1e-9)).collect()
     }
 
     /// Can a particle of diameter `d` break? Not when no sieve lies below it (the smallest class).
@@ -106,12 +102,7 @@ impl BreakageLaw {
             carry = retained + carry - n * unit;
             classes.push((x, n as u32));
         }
-        Fragments {
-            classes,
-            fines_fraction: above + carry,
-            alpha,
-            clamped,
-        }
+        Fragments { classes, fines_fraction: above + carry, alpha, clamped }
     }
 }
 
@@ -179,29 +170,15 @@ mod tests {
         for (got, want) in diam.iter().zip([0.5, 0.25, 0.16, 0.1]) {
             assert!((got - want).abs() < 1e-12);
         }
-        assert!(
-            (f.fines_fraction - 0.016502).abs() < 2e-6,
-            "{}",
-            f.fines_fraction
-        );
+        assert!((f.fines_fraction - 0.016502).abs() < 2e-6, "{}", f.fines_fraction);
     }
 
     #[test]
     fn fragments_plus_fines_are_the_parent_mass() {
         let law = study();
-        for &(d, v) in &[
-            (0.0254, 10.8),
-            (0.0254, 3.5),
-            (0.0127, 7.7),
-            (0.00635, 10.8),
-            (0.004064, 4.7),
-        ] {
+        for &(d, v) in &[(0.0254, 10.8), (0.0254, 3.5), (0.0127, 7.7), (0.00635, 10.8), (0.004064, 4.7)] {
             let f = law.fragments(d, 0.5 * v * v);
-            let frag: f64 = f
-                .classes
-                .iter()
-                .map(|&(x, n)| n as f64 * (x / d).powi(3))
-                .sum();
+            let frag: f64 = f.classes.iter().map(|&(x, n)| n as f64 * (x / d).powi(3)).sum();
             let total = frag + f.fines_fraction;
             assert!((total - 1.0).abs() < 1e-12, "d {d}, v {v}: {total}");
             assert!(f.fines_fraction >= 0.0);

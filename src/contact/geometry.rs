@@ -35,14 +35,8 @@ impl Geometry {
         }
         let dist = dist2.sqrt();
         let n = d / dist;
-        let v_c = i.velocity - j.velocity
-            + (i.radius * i.angular_velocity + j.radius * j.angular_velocity).cross(n);
-        Some(Geometry {
-            n,
-            delta: sum - dist,
-            r_eff: i.radius * j.radius / sum,
-            v_c,
-        })
+        let v_c = i.velocity - j.velocity + (i.radius * i.angular_velocity + j.radius * j.angular_velocity).cross(n);
+        Some(Geometry { n, delta: sum - dist, r_eff: i.radius * j.radius / sum, v_c })
     }
 
     /// A sphere of centre height `z` against the floor plane z = 0 (infinite mass and radius,
@@ -55,11 +49,6 @@ impl Geometry {
         }
         let n = DVec3::NEG_Z;
         let v_c = i.velocity + (i.radius * i.angular_velocity).cross(n);
-        Some(Geometry {
-            n,
-            delta,
-            r_eff: i.radius,
-            v_c,
-        })
+        Some(Geometry { n, delta, r_eff: i.radius, v_c })
     }
 }

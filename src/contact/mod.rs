@@ -30,23 +30,10 @@ pub struct PairParams {
 
 impl PairParams {
     /// Mix two materials (Y in Pa, ν) with the pair's μ, μ_r, γ_n.
-    pub fn mix(
-        y: [f64; 2],
-        nu: [f64; 2],
-        friction: f64,
-        rolling_friction: f64,
-        damping: f64,
-    ) -> Self {
+    pub fn mix(y: [f64; 2], nu: [f64; 2], friction: f64, rolling_friction: f64, damping: f64) -> Self {
         let inv_e = (1.0 - nu[0] * nu[0]) / y[0] + (1.0 - nu[1] * nu[1]) / y[1];
-        let inv_g =
-            2.0 * (2.0 - nu[0]) * (1.0 + nu[0]) / y[0] + 2.0 * (2.0 - nu[1]) * (1.0 + nu[1]) / y[1];
-        PairParams {
-            e_star: 1.0 / inv_e,
-            g_star: 1.0 / inv_g,
-            friction,
-            rolling_friction,
-            damping,
-        }
+        let inv_g = 2.0 * (2.0 - nu[0]) * (1.0 + nu[0]) / y[0] + 2.0 * (2.0 - nu[1]) * (1.0 + nu[1]) / y[1];
+        PairParams { e_star: 1.0 / inv_e, g_star: 1.0 / inv_g, friction, rolling_friction, damping }
     }
 }
 
@@ -142,21 +129,14 @@ pub fn evaluate<const TANG: bool, const ROLL: bool>(
     let two_e_sqrt_rd = 2.0 * p.e_star * sqrt_rd;
     // (4/3) E* √R* δ^{3/2} = (2/3) · (2 E* √(R* δ)) · δ
     let f_n = (two_e_sqrt_rd * ((2.0 / 3.0) * g.delta + p.damping * delta_dot)).max(0.0);
-    let mut out = ContactOut {
-        force: -f_n * g.n,
-        ..Default::default()
-    };
+    let mut out = ContactOut { force: -f_n * g.n, ..Default::default() };
     if TANG {
         let v_t = g.v_c - delta_dot * g.n;
         let len2 = xi.length_squared();
         if len2 > 0.0 {
             let proj = *xi - xi.dot(g.n) * g.n;
             let plen2 = proj.length_squared();
-            *xi = if plen2 > 0.0 {
-                proj * (len2 / plen2).sqrt()
-            } else {
-                DVec3::ZERO
-            };
+            *xi = if plen2 > 0.0 { proj * (len2 / plen2).sqrt() } else { DVec3::ZERO };
         }
         *xi += v_t * dt;
         let k_t = 8.0 * p.g_star * sqrt_rd;
@@ -179,13 +159,7 @@ pub fn evaluate<const TANG: bool, const ROLL: bool>(
 
 /// [`evaluate`] with the slots chosen at run time (for the few wall-like contacts of the ball).
 #[inline]
-pub fn evaluate_with(
-    f: Features,
-    p: &PairParams,
-    g: &Geometry,
-    xi: &mut DVec3,
-    dt: f64,
-) -> ContactOut {
+pub fn evaluate_with(f: Features, p: &PairParams, g: &Geometry, xi: &mut DVec3, dt: f64) -> ContactOut {
     match (f.tangential, f.rolling) {
         (false, false) => evaluate::<false, false>(p, g, xi, dt),
         (true, false) => evaluate::<true, false>(p, g, xi, dt),
@@ -233,17 +207,10 @@ mod tests {
         // The elastic force is the derivative of the stored energy: F = dU/dδ.
         let p = PairParams::mix([1e7, 2e7], [0.3, 0.25], 0.0, 0.0, 0.0);
         let (r_eff, delta, h) = (0.004, 1e-4, 1e-9);
-        let g = Geometry {
-            n: DVec3::Z,
-            delta,
-            r_eff,
-            v_c: DVec3::ZERO,
-        };
+        let g = Geometry { n: DVec3::Z, delta, r_eff, v_c: DVec3::ZERO };
         let mut xi = DVec3::ZERO;
         let f = evaluate::<false, false>(&p, &g, &mut xi, 1e-6).force;
-        let du = (hertz::energy(r_eff, p.e_star, delta + h)
-            - hertz::energy(r_eff, p.e_star, delta - h))
-            / (2.0 * h);
+        let du = (hertz::energy(r_eff, p.e_star, delta + h) - hertz::energy(r_eff, p.e_star, delta - h)) / (2.0 * h);
         assert!((f.z + du).abs() < 1e-7 * du, "{} vs {}", f.z, du);
         let closed = 4.0 / 3.0 * p.e_star * r_eff.sqrt() * delta.powf(1.5);
         assert!((f.z + closed).abs() < 1e-12 * closed);
@@ -253,12 +220,7 @@ mod tests {
     fn tension_is_clamped() {
         let p = PairParams::mix([1e7, 1e7], [0.4, 0.4], 0.5, 0.0, 1e-3);
         // Separating fast: damping would pull; the normal force clamps at zero, so does F_t.
-        let g = Geometry {
-            n: DVec3::X,
-            delta: 1e-6,
-            r_eff: 0.01,
-            v_c: DVec3::new(-10.0, 1.0, 0.0),
-        };
+        let g = Geometry { n: DVec3::X, delta: 1e-6, r_eff: 0.01, v_c: DVec3::new(-10.0, 1.0, 0.0) };
         let mut xi = DVec3::ZERO;
         let out = evaluate::<true, true>(&p, &g, &mut xi, 1e-6);
         assert_eq!(out.force, DVec3::ZERO);

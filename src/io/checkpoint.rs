@@ -46,10 +46,7 @@ impl Progress {
         self.ints.iter().find(|(n, _)| n == name).map(|(_, v)| *v)
     }
     pub fn vector(&self, name: &str) -> Option<DVec3> {
-        self.vectors
-            .iter()
-            .find(|(n, _)| n == name)
-            .map(|(_, v)| *v)
+        self.vectors.iter().find(|(n, _)| n == name).map(|(_, v)| *v)
     }
 }
 
@@ -64,17 +61,11 @@ pub struct Checkpoint {
 
 struct Writer<'a>(&'a hdf5::Group, Option<hdf5::Error>);
 impl FieldVisitor for Writer<'_> {
-    fn visit<T: FieldValue + H5Field>(
-        &mut self,
-        name: &'static str,
-        unit: &'static str,
-        data: &[T],
-    ) {
+    fn visit<T: FieldValue + H5Field>(&mut self, name: &'static str, unit: &'static str, data: &[T]) {
         if self.1.is_some() {
             return;
         }
-        let r = T::write(self.0, name, data)
-            .and_then(|_| h5::attr_str(&*self.0.dataset(name)?, "unit", unit));
+        let r = T::write(self.0, name, data).and_then(|_| h5::attr_str(&*self.0.dataset(name)?, "unit", unit));
         if let Err(e) = r {
             self.1 = Some(e);
         }
@@ -96,16 +87,9 @@ impl FieldVisitorMut for Reader<'_> {
 
 /// Write a checkpoint atomically to `path`.
 pub fn write(path: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let name = path
-        .file_name()
-        .context("checkpoint path has no file name")?
-        .to_string_lossy()
-        .to_string();
+    let name = path.file_name().context("checkpoint path has no file name")?.to_string_lossy().to_string();
     let tmp: PathBuf = dir.join(format!(".{name}.tmp-{}", std::process::id()));
     let result = write_file(&tmp, ck).and_then(|_| {
         std::fs::File::open(&tmp)?.sync_all()?;
@@ -122,9 +106,7 @@ pub fn write(path: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
 }
 
 fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
-    let file = hdf5::File::with_options()
-        .with_fapl(|p| p.fclose_degree(FileCloseDegree::Strong))
-        .create(tmp)?;
+    let file = hdf5::File::with_options().with_fapl(|p| p.fclose_degree(FileCloseDegree::Strong)).create(tmp)?;
     let s = &ck.state;
     h5::attr_str(&file, "format", FORMAT)?;
     h5::attr(&file, "version", VERSION)?;
@@ -145,21 +127,13 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
         return Err(e.into());
     }
     let bg = file.create_group("breakage")?;
-    bg.new_dataset::<f64>()
-        .create("fines_mass")?
-        .write_scalar(&s.fines_mass)?;
+    bg.new_dataset::<f64>().create("fines_mass")?.write_scalar(&s.fines_mass)?;
     h5::write_vec3(&bg, "fines_momentum", &[s.fines_momentum])?;
     let rg = file.create_group("rng")?;
-    rg.new_dataset::<u64>()
-        .shape(4)
-        .create("state")?
-        .write_raw(&s.rng.words())?;
+    rg.new_dataset::<u64>().shape(4).create("state")?.write_raw(&s.rng.words())?;
     let cg = file.create_group("contacts")?;
     let ids: Vec<u64> = ck.history.iter().flat_map(|h| [h.id_i, h.id_j]).collect();
-    let ds = cg
-        .new_dataset::<u64>()
-        .shape((ck.history.len(), 2))
-        .create("ids")?;
+    let ds = cg.new_dataset::<u64>().shape((ck.history.len(), 2)).create("ids")?;
     if !ids.is_empty() {
         ds.write_raw(&ids)?;
     }
@@ -174,10 +148,7 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
         h5::attr(&bg, "descending", b.descending as u8)?;
         h5::attr(&bg, "floor_touch", b.floor_touch)?;
         for (n, v) in ball_vectors(b) {
-            bg.new_attr::<f64>()
-                .shape(3)
-                .create(n)?
-                .write_raw(&v.to_array())?;
+            bg.new_attr::<f64>().shape(3).create(n)?.write_raw(&v.to_array())?;
         }
     }
     let run = file.create_group("run")?;
@@ -188,10 +159,7 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
         h5::attr(&run, n, *v)?;
     }
     for (n, v) in &ck.progress.vectors {
-        run.new_attr::<f64>()
-            .shape(3)
-            .create(n.as_str())?
-            .write_raw(&v.to_array())?;
+        run.new_attr::<f64>().shape(3).create(n.as_str())?.write_raw(&v.to_array())?;
     }
     file.close()?;
     Ok(())
@@ -204,30 +172,21 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         return Err(bad("", "no such file".into()));
     }
     hdf5::silence_errors(true);
-    let file =
-        hdf5::File::open(path).map_err(|_| bad("", "not an HDF5 file, or truncated".into()))?;
-    let format = h5::read_attr_str(&file, "format").map_err(|_| {
-        bad(
-            "/ format",
-            "not a dembreak checkpoint (no format attribute)".into(),
-        )
-    })?;
+    let file = hdf5::File::open(path).map_err(|_| bad("", "not an HDF5 file, or truncated".into()))?;
+    let format = h5::read_attr_str(&file, "format")
+        .map_err(|_| bad("/ format", "not a dembreak checkpoint (no format attribute)".into()))?;
     if format != FORMAT {
-        return Err(bad(
-            "/ format",
-            format!("not a dembreak checkpoint (format \"{format}\")"),
-        ));
+        return Err(bad("/ format", format!("not a dembreak checkpoint (format \"{format}\")")));
     }
-    let version: u32 =
-        h5::read_attr(&file, "version").map_err(|e| bad("/ version", e.to_string()))?;
+    let version: u32 = h5::read_attr(&file, "version").map_err(|e| bad("/ version", e.to_string()))?;
     if version > VERSION {
-        return Err(bad("/ version", format!("written by a newer dembreak (format version {version}; this one reads up to {VERSION})")));
-    }
-    if version < 1 {
         return Err(bad(
             "/ version",
-            format!("unknown format version {version}"),
+            format!("written by a newer dembreak (format version {version}; this one reads up to {VERSION})"),
         ));
+    }
+    if version < 1 {
+        return Err(bad("/ version", format!("unknown format version {version}")));
     }
     let ra = |name: &str| -> Result<f64, InputError> {
         h5::read_attr(&file, name).map_err(|e| bad(&format!("/ {name}"), e.to_string()))
@@ -239,9 +198,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         .group("scene")
         .and_then(|g| h5::read_attr_str(&g, "toml"))
         .map_err(|e| bad("/scene toml", e.to_string()))?;
-    let pg = file
-        .group("particles")
-        .map_err(|e| bad("/particles", e.to_string()))?;
+    let pg = file.group("particles").map_err(|e| bad("/particles", e.to_string()))?;
     let mut particles = Particles::default();
     let mut r = Reader(&pg, None);
     particles.visit_mut(&mut r);
@@ -252,10 +209,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         return Err(bad("/particles", "datasets have different lengths".into()));
     }
     if ru("particle_count")? != particles.len() as u64 {
-        return Err(bad(
-            "/particles",
-            "particle count disagrees with the root attribute particle_count".into(),
-        ));
+        return Err(bad("/particles", "particle count disagrees with the root attribute particle_count".into()));
     }
     let fines_mass = file
         .dataset("breakage/fines_mass")
@@ -265,74 +219,45 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         .group("breakage")
         .and_then(|g| h5::read_vec3(&g, "fines_momentum"))
         .map_err(|e| bad("/breakage/fines_momentum", e.to_string()))?;
-    let words = file
-        .dataset("rng/state")
-        .and_then(|d| d.read_raw::<u64>())
-        .map_err(|e| bad("/rng/state", e.to_string()))?;
-    let words: [u64; 4] = words
-        .try_into()
-        .map_err(|_| bad("/rng/state", "expected 4 words".into()))?;
-    let cg = file
-        .group("contacts")
-        .map_err(|e| bad("/contacts", e.to_string()))?;
-    let ids_ds = cg
-        .dataset("ids")
-        .map_err(|e| bad("/contacts/ids", e.to_string()))?;
+    let words =
+        file.dataset("rng/state").and_then(|d| d.read_raw::<u64>()).map_err(|e| bad("/rng/state", e.to_string()))?;
+    let words: [u64; 4] = words.try_into().map_err(|_| bad("/rng/state", "expected 4 words".into()))?;
+    let cg = file.group("contacts").map_err(|e| bad("/contacts", e.to_string()))?;
+    let ids_ds = cg.dataset("ids").map_err(|e| bad("/contacts/ids", e.to_string()))?;
     let ids: Vec<u64> = if ids_ds.size() == 0 {
         Vec::new()
     } else {
-        ids_ds
-            .read_raw()
-            .map_err(|e| bad("/contacts/ids", e.to_string()))?
+        ids_ds.read_raw().map_err(|e| bad("/contacts/ids", e.to_string()))?
     };
     let xi = h5::read_vec3(&cg, "xi").map_err(|e| bad("/contacts/xi", e.to_string()))?;
     if ids.len() != 2 * xi.len() {
         return Err(bad("/contacts", "ids and xi disagree in length".into()));
     }
-    let history = xi
-        .iter()
-        .enumerate()
-        .map(|(k, &xi)| HistoryEntry {
-            id_i: ids[2 * k],
-            id_j: ids[2 * k + 1],
-            xi,
-        })
-        .collect();
+    let history =
+        xi.iter().enumerate().map(|(k, &xi)| HistoryEntry { id_i: ids[2 * k], id_j: ids[2 * k + 1], xi }).collect();
     let run = file.group("run").map_err(|e| bad("/run", e.to_string()))?;
     let mut progress = Progress::default();
     for name in run.attr_names().map_err(|e| bad("/run", e.to_string()))? {
-        let a = run
-            .attr(&name)
-            .map_err(|e| bad(&format!("/run {name}"), e.to_string()))?;
-        let dtype = a
-            .dtype()
-            .map_err(|e| bad(&format!("/run {name}"), e.to_string()))?;
+        let a = run.attr(&name).map_err(|e| bad(&format!("/run {name}"), e.to_string()))?;
+        let dtype = a.dtype().map_err(|e| bad(&format!("/run {name}"), e.to_string()))?;
         if a.size() == 3 {
-            let v: Vec<f64> = a
-                .read_raw()
-                .map_err(|e| bad(&format!("/run {name}"), e.to_string()))?;
+            let v: Vec<f64> = a.read_raw().map_err(|e| bad(&format!("/run {name}"), e.to_string()))?;
             progress.vectors.push((name, DVec3::new(v[0], v[1], v[2])));
         } else if dtype.is::<f64>() {
-            progress.reals.push((
-                name.clone(),
-                a.read_scalar()
-                    .map_err(|e| bad(&format!("/run {name}"), e.to_string()))?,
-            ));
+            progress
+                .reals
+                .push((name.clone(), a.read_scalar().map_err(|e| bad(&format!("/run {name}"), e.to_string()))?));
         } else {
-            progress.ints.push((
-                name.clone(),
-                a.read_scalar()
-                    .map_err(|e| bad(&format!("/run {name}"), e.to_string()))?,
-            ));
+            progress
+                .ints
+                .push((name.clone(), a.read_scalar().map_err(|e| bad(&format!("/run {name}"), e.to_string()))?));
         }
     }
     progress.reals.sort_by(|a, b| a.0.cmp(&b.0));
     progress.ints.sort_by(|a, b| a.0.cmp(&b.0));
     progress.vectors.sort_by(|a, b| a.0.cmp(&b.0));
     let ball = if file.link_exists("ball") {
-        let bg = file
-            .group("ball")
-            .map_err(|e| bad("/ball", e.to_string()))?;
+        let bg = file.group("ball").map_err(|e| bad("/ball", e.to_string()))?;
         let f = |n: &str| -> Result<f64, InputError> {
             h5::read_attr(&bg, n).map_err(|e| bad(&format!("/ball {n}"), e.to_string()))
         };
@@ -340,17 +265,14 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
             h5::read_attr(&bg, n).map_err(|e| bad(&format!("/ball {n}"), e.to_string()))
         };
         let v = |n: &str| -> Result<DVec3, InputError> {
-            let a: Vec<f64> = bg
-                .attr(n)
-                .and_then(|a| a.read_raw())
-                .map_err(|e| bad(&format!("/ball {n}"), e.to_string()))?;
+            let a: Vec<f64> =
+                bg.attr(n).and_then(|a| a.read_raw()).map_err(|e| bad(&format!("/ball {n}"), e.to_string()))?;
             (a.len() == 3)
                 .then(|| DVec3::new(a[0], a[1], a[2]))
                 .ok_or_else(|| bad(&format!("/ball {n}"), "expected 3 values".into()))
         };
         Some(crate::strike::Ball {
-            material: h5::read_attr(&bg, "material")
-                .map_err(|e| bad("/ball material", e.to_string()))?,
+            material: h5::read_attr(&bg, "material").map_err(|e| bad("/ball material", e.to_string()))?,
             radius: f("radius")?,
             mass: f("mass")?,
             position: v("position")?,
@@ -380,12 +302,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         fines_mass,
         fines_momentum: fines_momentum.first().copied().unwrap_or_default(),
     };
-    Ok(Checkpoint {
-        scene_toml,
-        state,
-        history,
-        progress,
-    })
+    Ok(Checkpoint { scene_toml, state, history, progress })
 }
 
 fn ball_vectors(b: &crate::strike::Ball) -> [(&'static str, DVec3); 6] {

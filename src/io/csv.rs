@@ -25,10 +25,7 @@ impl SizeClasses {
     /// Class index of a diameter (0 = top size). Edges carry a 1e-9 relative tolerance so a
     /// fragment of exactly `s_k d_feed` falls in the class below sieve k.
     pub fn class_of(&self, d: f64) -> usize {
-        self.sieves
-            .iter()
-            .position(|s| d > s * self.feed_diameter * (1.0 + 1e-9))
-            .unwrap_or(self.sieves.len())
+        self.sieves.iter().position(|s| d > s * self.feed_diameter * (1.0 + 1e-9)).unwrap_or(self.sieves.len())
     }
 
     /// Mass per class (kg).
@@ -68,12 +65,7 @@ impl CsvOut {
         let open = |name: &str| -> std::io::Result<(BufWriter<File>, bool)> {
             let path = dir.join(name);
             let fresh = !append || !path.exists();
-            let f = std::fs::OpenOptions::new()
-                .create(true)
-                .append(!fresh)
-                .write(true)
-                .truncate(fresh)
-                .open(path)?;
+            let f = std::fs::OpenOptions::new().create(true).append(!fresh).write(true).truncate(fresh).open(path)?;
             Ok((BufWriter::new(f), fresh))
         };
         let (mut impacts, fresh_i) = open("impacts.csv")?;
@@ -86,12 +78,12 @@ impl CsvOut {
             )?;
         }
         if fresh_c {
-            writeln!(collisions, "impact,time,particle_id,diameter,normal_speed,specific_energy,energy,broke,fragments,injected_energy")?;
+            writeln!(
+                collisions,
+                "impact,time,particle_id,diameter,normal_speed,specific_energy,energy,broke,fragments,injected_energy"
+            )?;
         }
-        Ok(CsvOut {
-            impacts,
-            collisions,
-        })
+        Ok(CsvOut { impacts, collisions })
     }
 
     /// Write one strike's rows and flush both files.

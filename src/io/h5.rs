@@ -24,11 +24,7 @@ fn write_1d<T: H5Type + Copy>(group: &Group, name: &str, data: &[T]) -> hdf5::Re
 fn read_1d<T: H5Type + Copy>(group: &Group, name: &str) -> hdf5::Result<Vec<T>> {
     let ds = group.dataset(name)?;
     if ds.ndim() != 1 {
-        return Err(format!(
-            "{name}: expected a 1-D dataset, found shape {:?}",
-            ds.shape()
-        )
-        .into());
+        return Err(format!("{name}: expected a 1-D dataset, found shape {:?}", ds.shape()).into());
     }
     if ds.size() == 0 {
         return Ok(Vec::new());
@@ -70,10 +66,7 @@ impl H5Field for DVec3 {
 /// Write `&[DVec3]` as an `f64[N,3]` dataset.
 pub fn write_vec3(group: &Group, name: &str, data: &[DVec3]) -> hdf5::Result<()> {
     let flat: &[f64] = bytemuck::cast_slice(data);
-    let ds = group
-        .new_dataset::<f64>()
-        .shape((data.len(), 3))
-        .create(name)?;
+    let ds = group.new_dataset::<f64>().shape((data.len(), 3)).create(name)?;
     if !data.is_empty() {
         ds.write_raw(flat)?;
     }
@@ -91,10 +84,7 @@ pub fn read_vec3(group: &Group, name: &str) -> hdf5::Result<Vec<DVec3>> {
         return Ok(Vec::new());
     }
     let flat = ds.read_raw::<f64>()?;
-    Ok(flat
-        .chunks_exact(3)
-        .map(|c| DVec3::new(c[0], c[1], c[2]))
-        .collect())
+    Ok(flat.chunks_exact(3).map(|c| DVec3::new(c[0], c[1], c[2])).collect())
 }
 
 /// Write a scalar attribute.
@@ -104,12 +94,9 @@ pub fn attr<T: H5Type>(loc: &hdf5::Location, name: &str, value: T) -> hdf5::Resu
 
 /// Write a string attribute (variable-length UTF-8).
 pub fn attr_str(loc: &hdf5::Location, name: &str, value: &str) -> hdf5::Result<()> {
-    let v: hdf5::types::VarLenUnicode = value
-        .parse()
-        .map_err(|e| hdf5::Error::from(format!("attribute {name}: {e}")))?;
-    loc.new_attr::<hdf5::types::VarLenUnicode>()
-        .create(name)?
-        .write_scalar(&v)
+    let v: hdf5::types::VarLenUnicode =
+        value.parse().map_err(|e| hdf5::Error::from(format!("attribute {name}: {e}")))?;
+    loc.new_attr::<hdf5::types::VarLenUnicode>().create(name)?.write_scalar(&v)
 }
 
 /// Read a scalar attribute.

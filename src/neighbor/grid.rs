@@ -56,10 +56,7 @@ pub struct Grid {
 #[inline]
 fn pack(level: usize, c: [i64; 3]) -> u64 {
     let f = |v: i64| ((v + COORD_OFFSET) as u64) & COORD_MASK;
-    ((level as u64) << (3 * COORD_BITS))
-        | (f(c[2]) << (2 * COORD_BITS))
-        | (f(c[1]) << COORD_BITS)
-        | f(c[0])
+    ((level as u64) << (3 * COORD_BITS)) | (f(c[2]) << (2 * COORD_BITS)) | (f(c[1]) << COORD_BITS) | f(c[0])
 }
 
 #[inline]
@@ -69,13 +66,7 @@ fn hash(key: u64, mask: usize) -> usize {
 
 impl Grid {
     /// Bin the particles. `radius` is each sphere's contact radius; `skin` the list's margin.
-    pub fn build(
-        &mut self,
-        pos: &[DVec3],
-        radius: &[f64],
-        domain: &Domain,
-        skin: f64,
-    ) -> Result<(), SimError> {
+    pub fn build(&mut self, pos: &[DVec3], radius: &[f64], domain: &Domain, skin: f64) -> Result<(), SimError> {
         let n = pos.len();
         self.skin = skin;
         self.level_of.clear();
@@ -99,16 +90,11 @@ impl Grid {
             self.level_of.push(l as u8);
         }
         if max_level > 15 {
-            return Err(SimError(
-                "neighbour grid: the size ratio exceeds 2^15".into(),
-            ));
+            return Err(SimError("neighbour grid: the size ratio exceeds 2^15".into()));
         }
         for l in 0..=max_level {
             let h = h0 * (1u64 << l) as f64;
-            let mut level = Level {
-                w: [h; 3],
-                n: [0, 0],
-            };
+            let mut level = Level { w: [h; 3], n: [0, 0] };
             if let Some(size) = domain.size {
                 for a in 0..2 {
                     let cells = ((size[a] / h).floor() as i64).max(1);
@@ -133,14 +119,7 @@ impl Grid {
         let cells = 1 + self.sorted.windows(2).filter(|w| w[0].0 != w[1].0).count();
         let cap = (2 * cells).next_power_of_two().max(16);
         self.table.clear();
-        self.table.resize(
-            cap,
-            Slot {
-                key: EMPTY,
-                start: 0,
-                len: 0,
-            },
-        );
+        self.table.resize(cap, Slot { key: EMPTY, start: 0, len: 0 });
         self.mask = cap - 1;
         let mut s = 0usize;
         while s < n {
@@ -153,11 +132,7 @@ impl Grid {
             while self.table[h].key != EMPTY {
                 h = (h + 1) & self.mask;
             }
-            self.table[h] = Slot {
-                key,
-                start: s as u32,
-                len: (e - s) as u32,
-            };
+            self.table[h] = Slot { key, start: s as u32, len: (e - s) as u32 };
             s = e;
         }
         Ok(())

@@ -35,6 +35,9 @@ pub struct PairList {
     pub touch: Vec<u8>,
     /// Per-pair results of the last force evaluation.
     pub out: Vec<ContactOut>,
+    /// Normal speed of contacts that opened in the last evaluation, 0 otherwise (only filled
+    /// when the scene tests particle–particle openings for breakage).
+    pub opened: Vec<f64>,
     /// CSR: particle k's entries are `entries[start[k]..start[k+1]]`, each `slot << 1 | side`
     /// with side 0 when k is the pair's i, 1 when it is j.
     pub start: Vec<u32>,
@@ -94,13 +97,7 @@ impl PairList {
     /// both lists (pair indices must refer to the current particle order: see [`remap`]).
     ///
     /// [`remap`]: PairList::remap
-    pub fn build(
-        &mut self,
-        pos: &[DVec3],
-        radius: &[f64],
-        domain: &Domain,
-        skin: f64,
-    ) -> Result<(), SimError> {
+    pub fn build(&mut self, pos: &[DVec3], radius: &[f64], domain: &Domain, skin: f64) -> Result<(), SimError> {
         let n = pos.len();
         self.grid.build(pos, radius, domain, skin)?;
         self.skin = skin;
@@ -108,21 +105,18 @@ impl PairList {
         let chunks = n.div_ceil(BUILD_CHUNK).max(1);
         self.chunk_pairs.resize_with(chunks, Vec::new);
         let grid = &self.grid;
-        self.chunk_pairs
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(c, buf)| {
-                buf.clear();
-                for i in c * BUILD_CHUNK..((c + 1) * BUILD_CHUNK).min(n) {
-                    let (pi, ri) = (pos[i], radius[i]);
-                    grid.for_each_candidate(i, pi, |j| {
-                        let cut = ri + radius[j] + skin;
-                        if domain.separation(pi, pos[j]).length_squared() < cut * cut {
-                            buf.push((i.min(j) as u32, i.max(j) as u32));
-                        }
-                    });
-                }
-            });
+        self.chunk_pairs.par_iter_mut().enumerate().for_each(|(c, buf)| {
+            buf.clear();
+            for i in c * BUILD_CHUNK..((c + 1) * BUILD_CHUNK).min(n) {
+                let (pi, ri) = (pos[i], radius[i]);
+                grid.for_each_candidate(i, pi, |j| {
+                    let cut = ri + radius[j] + skin;
+                    if domain.separation(pi, pos[j]).length_squared() < cut * cut {
+                        buf.push((i.min(j) as u32, i.max(j) as u32));
+                    }
+                });
+            }
+        });
         // Counting sort by i, then sort each bucket by j: sorted (i, j) in O(P).
         self.bucket.clear();
         self.bucket.resize(n + 1, 0);
@@ -203,9 +197,7 @@ impl PairList {
         let (a, b) = (self.i[o] as usize, self.j[o] as usize);
         let cut = radius[a] + radius[b] + skin;
         if domain.separation(pos[a], pos[b]).length_squared() < cut * cut {
-            return Err(SimError(format!(
-                "neighbour search missed the touching pair ({a}, {b}) within its cut-off"
-            )));
+            return Err(SimError(format!("neighbour search missed the touching pair ({a}, {b}) within its cut-off")));
         }
         Ok(())
     }
@@ -246,11 +238,7 @@ impl PairList {
                 continue;
             }
             // ξ is a vector seen from i; swapping sides flips the contact normal and ξ with it.
-            let (lo, hi, xi) = if a < b {
-                (a, b, self.xi[s])
-            } else {
-                (b, a, -self.xi[s])
-            };
+            let (lo, hi, xi) = if a < b { (a, b, self.xi[s]) } else { (b, a, -self.xi[s]) };
             kept.push((lo, hi, xi, self.touch[s]));
         }
         kept.sort_unstable_by_key(|&(a, b, _, _)| (a, b));
@@ -282,12 +270,7 @@ impl PairList {
 
 /// Brute force reference: every pair i < j closer than `R_i + R_j + skin` (minimum image),
 /// sorted by (i, j). O(N²).
-pub fn brute_force_pairs(
-    pos: &[DVec3],
-    radius: &[f64],
-    domain: &Domain,
-    skin: f64,
-) -> Vec<(u32, u32)> {
+pub fn brute_force_pairs(pos: &[DVec3], radius: &[f64], domain: &Domain, skin: f64) -> Vec<(u32, u32)> {
     let mut out = Vec::new();
     for i in 0..pos.len() {
         for j in i + 1..pos.len() {

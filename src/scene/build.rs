@@ -44,14 +44,8 @@ pub fn initial_state(scene: &Scene, setup: &Setup, file: &Path) -> Result<State,
         let size = scene.domain.size.expect("validated: a bed has a box");
         let m = scene.material_index(&bed.material).expect("validated");
         let rho = scene.materials[&bed.material].density;
-        let centres =
-            place_bed(&p, size, bed.count as usize, bed.diameter, bed.seed).ok_or_else(|| {
-                InputError::new(
-                    file,
-                    "bed.count",
-                    "cannot place this many spheres without overlap",
-                )
-            })?;
+        let centres = place_bed(&p, size, bed.count as usize, bed.diameter, bed.seed)
+            .ok_or_else(|| InputError::new(file, "bed.count", "cannot place this many spheres without overlap"))?;
         for x in centres {
             p.push(sphere(next_id, m, bed.diameter, rho, x));
             next_id += 1;
@@ -81,13 +75,7 @@ pub fn initial_state(scene: &Scene, setup: &Setup, file: &Path) -> Result<State,
 /// Random sequential placement of `count` spheres of diameter `d` in the box, above the
 /// floor and clear of `existing` spheres, in a column whose height gives a solid fraction of
 /// [`LOOSE_PACKING`]; the column grows when a placement keeps failing. `None` if hopeless.
-fn place_bed(
-    existing: &Particles,
-    size: [f64; 2],
-    count: usize,
-    d: f64,
-    seed: u64,
-) -> Option<Vec<DVec3>> {
+fn place_bed(existing: &Particles, size: [f64; 2], count: usize, d: f64, seed: u64) -> Option<Vec<DVec3>> {
     let mut rng = RunRng::seeded(seed);
     let r = 0.5 * d;
     let volume = count as f64 * PI / 6.0 * d * d * d;
@@ -100,19 +88,12 @@ fn place_bed(
         v
     };
     let clear = |x: DVec3, placed: &[DVec3]| {
-        placed
-            .iter()
-            .all(|q| fold(*q - x).length_squared() >= d * d)
-            && (0..existing.len())
-                .all(|k| fold(existing.position[k] - x).length() >= r + existing.radius[k])
+        placed.iter().all(|q| fold(*q - x).length_squared() >= d * d)
+            && (0..existing.len()).all(|k| fold(existing.position[k] - x).length() >= r + existing.radius[k])
     };
     let mut failures = 0usize;
     while placed.len() < count {
-        let x = DVec3::new(
-            rng.uniform() * size[0],
-            rng.uniform() * size[1],
-            r + rng.uniform() * height,
-        );
+        let x = DVec3::new(rng.uniform() * size[0], rng.uniform() * size[1], r + rng.uniform() * height);
         if clear(x, &placed) {
             placed.push(x);
             failures = 0;

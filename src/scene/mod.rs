@@ -52,11 +52,7 @@ fn default_gravity() -> [f64; 3] {
 
 impl Default for DomainCfg {
     fn default() -> Self {
-        DomainCfg {
-            size: None,
-            floor: None,
-            gravity: default_gravity(),
-        }
+        DomainCfg { size: None, floor: None, gravity: default_gravity() }
     }
 }
 
@@ -216,9 +212,7 @@ impl Scene {
     /// Parse and validate scene text. `file` names the source in error messages.
     pub fn from_toml(text: &str, file: &Path) -> Result<Scene, InputError> {
         let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
-            let line = e
-                .span()
-                .map(|s| 1 + text[..s.start.min(text.len())].matches('\n').count());
+            let line = e.span().map(|s| 1 + text[..s.start.min(text.len())].matches('\n').count());
             let key = line.map(|l| format!("line {l}")).unwrap_or_default();
             InputError::new(file, key, e.message().to_string())
         })?;
@@ -233,8 +227,8 @@ impl Scene {
 
     /// Read, parse and validate a scene file.
     pub fn load(path: &Path) -> Result<Scene, InputError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| InputError::new(path, "", format!("cannot read scene: {e}")))?;
+        let text =
+            std::fs::read_to_string(path).map_err(|e| InputError::new(path, "", format!("cannot read scene: {e}")))?;
         Scene::from_toml(&text, path)
     }
 
@@ -245,17 +239,13 @@ impl Scene {
 
     /// Index of a material by name.
     pub fn material_index(&self, name: &str) -> Option<u32> {
-        self.materials
-            .keys()
-            .position(|k| k == name)
-            .map(|i| i as u32)
+        self.materials.keys().position(|k| k == name).map(|i| i as u32)
     }
 
     /// The pair entry for two materials, in either order.
     pub fn pair(&self, a: &str, b: &str) -> Option<&PairCfg> {
-        self.pairs.iter().find(|p| {
-            (p.materials[0] == a && p.materials[1] == b)
-                || (p.materials[0] == b && p.materials[1] == a)
-        })
+        self.pairs
+            .iter()
+            .find(|p| (p.materials[0] == a && p.materials[1] == b) || (p.materials[0] == b && p.materials[1] == a))
     }
 }

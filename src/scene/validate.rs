@@ -24,10 +24,7 @@ impl Scene {
             positive(file, &k("density"), m.density)?;
             positive(file, &k("youngs_modulus"), m.youngs_modulus)?;
             if !(m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5) {
-                return err(
-                    &k("poisson_ratio"),
-                    format!("must lie in (-1, 0.5), got {}", m.poisson_ratio),
-                );
+                return err(&k("poisson_ratio"), format!("must lie in (-1, 0.5), got {}", m.poisson_ratio));
             }
         }
         let known = |key: &str, name: &str| -> Check {
@@ -57,10 +54,7 @@ impl Scene {
             non_negative(file, &k("friction"), p.friction)?;
             non_negative(file, &k("rolling_friction"), p.rolling_friction)?;
             non_negative(file, &k("normal_damping"), p.normal_damping)?;
-            if self.pairs[..i]
-                .iter()
-                .any(|q| same_pair(&q.materials, &p.materials))
-            {
+            if self.pairs[..i].iter().any(|q| same_pair(&q.materials, &p.materials)) {
                 return err(&k("materials"), format!("duplicate pair {:?}", p.materials));
             }
         }
@@ -80,10 +74,7 @@ impl Scene {
                 return err("bed", "a bed settles on the floor: set domain.floor".into());
             }
             if self.domain.gravity[2] >= 0.0 {
-                return err(
-                    "domain.gravity",
-                    "a bed settles under gravity along -z".into(),
-                );
+                return err("domain.gravity", "a bed settles under gravity along -z".into());
             }
         }
         // Ball.
@@ -93,16 +84,10 @@ impl Scene {
             positive(file, "ball.impact_speed", b.impact_speed)?;
             positive(file, "ball.period", b.period)?;
             if self.bed.is_none() && self.particles.is_empty() {
-                return err(
-                    "ball",
-                    "a ball needs a bed to strike: add [bed] or [[particles]]".into(),
-                );
+                return err("ball", "a ball needs a bed to strike: add [bed] or [[particles]]".into());
             }
             if self.domain.gravity[2] >= 0.0 {
-                return err(
-                    "domain.gravity",
-                    "the ball falls under gravity along -z".into(),
-                );
+                return err("domain.gravity", "the ball falls under gravity along -z".into());
             }
         }
         // Breakage.
@@ -117,10 +102,7 @@ impl Scene {
             }
             for (i, s) in b.sieves.iter().enumerate() {
                 if !(*s > 0.0 && *s < 1.0) {
-                    return err(
-                        "breakage.sieves",
-                        format!("sieve {i} must lie in (0, 1), got {s}"),
-                    );
+                    return err("breakage.sieves", format!("sieve {i} must lie in (0, 1), got {s}"));
                 }
                 if i > 0 && *s >= b.sieves[i - 1] {
                     return err("breakage.sieves", "must be strictly decreasing".into());
@@ -129,12 +111,7 @@ impl Scene {
             match (b.feed_diameter, &self.bed) {
                 (Some(d), _) => positive(file, "breakage.feed_diameter", d)?,
                 (None, Some(_)) => {}
-                (None, None) => {
-                    return err(
-                        "breakage.feed_diameter",
-                        "required when there is no [bed]".into(),
-                    )
-                }
+                (None, None) => return err("breakage.feed_diameter", "required when there is no [bed]".into()),
             }
         }
         // Explicit particles.
@@ -142,11 +119,9 @@ impl Scene {
             let k = |f: &str| format!("particles[{i}].{f}");
             known(&k("material"), &p.material)?;
             positive(file, &k("diameter"), p.diameter)?;
-            for (name, v) in [
-                ("position", p.position),
-                ("velocity", p.velocity),
-                ("angular_velocity", p.angular_velocity),
-            ] {
+            for (name, v) in
+                [("position", p.position), ("velocity", p.velocity), ("angular_velocity", p.angular_velocity)]
+            {
                 if v.iter().any(|c| !c.is_finite()) {
                     return err(&k(name), "must be finite".into());
                 }
@@ -162,10 +137,7 @@ impl Scene {
                 }
             }
             if self.domain.floor.is_some() && p.position[2] < 0.25 * p.diameter {
-                return err(
-                    &k("position"),
-                    "sinks into the floor by more than half its radius".into(),
-                );
+                return err(&k("position"), "sinks into the floor by more than half its radius".into());
             }
         }
         if let Some((i, j)) = deep_overlap(&self.particles, self.domain.size) {
@@ -187,10 +159,7 @@ impl Scene {
         }
         for (a, b) in needed {
             if self.pair(a, b).is_none() {
-                return err(
-                    "pairs",
-                    format!("no [[pairs]] entry for materials [\"{a}\", \"{b}\"]"),
-                );
+                return err("pairs", format!("no [[pairs]] entry for materials [\"{a}\", \"{b}\"]"));
             }
         }
         // Time.
@@ -231,7 +200,10 @@ impl Scene {
             if b.period < MIN_PERIOD_STEPS * dt {
                 return err(
                     "ball.period",
-                    format!("{} s is too short for the step {dt:.3e} s (needs at least {MIN_PERIOD_STEPS} steps)", b.period),
+                    format!(
+                        "{} s is too short for the step {dt:.3e} s (needs at least {MIN_PERIOD_STEPS} steps)",
+                        b.period
+                    ),
                 );
             }
         }
@@ -243,11 +215,7 @@ impl Scene {
         let mut used: Vec<&str> = self.particles.iter().map(|p| p.material.as_str()).collect();
         used.extend(self.bed.iter().map(|b| b.material.as_str()));
         used.extend(self.ball.iter().map(|b| b.material.as_str()));
-        self.materials
-            .keys()
-            .filter(|k| used.contains(&k.as_str()))
-            .cloned()
-            .collect()
+        self.materials.keys().filter(|k| used.contains(&k.as_str())).cloned().collect()
     }
 
     /// Radii of the spheres a scene starts with (bed, explicit particles, ball).
@@ -295,11 +263,7 @@ fn positive(file: &Path, key: &str, v: f64) -> Check {
     if v > 0.0 && v.is_finite() {
         Ok(())
     } else {
-        Err(InputError::new(
-            file,
-            key,
-            format!("must be positive and finite, got {v}"),
-        ))
+        Err(InputError::new(file, key, format!("must be positive and finite, got {v}")))
     }
 }
 
@@ -307,11 +271,7 @@ fn non_negative(file: &Path, key: &str, v: f64) -> Check {
     if v >= 0.0 && v.is_finite() {
         Ok(())
     } else {
-        Err(InputError::new(
-            file,
-            key,
-            format!("must be non-negative and finite, got {v}"),
-        ))
+        Err(InputError::new(file, key, format!("must be non-negative and finite, got {v}")))
     }
 }
 

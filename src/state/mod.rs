@@ -30,9 +30,7 @@ impl RunRng {
             s: [u64; 4],
         }
         let v = serde_json::to_value(&self.0).expect("xoshiro state serialises");
-        serde_json::from_value::<S>(v)
-            .expect("xoshiro state has s[4]")
-            .s
+        serde_json::from_value::<S>(v).expect("xoshiro state has s[4]").s
     }
 
     /// Restore from the four state words (the exact stream continues).
@@ -111,11 +109,7 @@ mod tests {
     fn permute_and_retain_follow_the_field_list() {
         let mut p = Particles::default();
         for k in 0..4u64 {
-            p.push(ParticleRecord {
-                id: k + 1,
-                radius: k as f64,
-                ..Default::default()
-            });
+            p.push(ParticleRecord { id: k + 1, radius: k as f64, ..Default::default() });
         }
         p.permute(&[3, 1, 2, 0]);
         assert_eq!(p.id, vec![4, 2, 3, 1]);

@@ -16,21 +16,12 @@ impl FieldValue for DVec3 {}
 
 /// Visitor over every field (read-only), used by the checkpoint writer.
 pub trait FieldVisitor {
-    fn visit<T: FieldValue + crate::io::h5::H5Field>(
-        &mut self,
-        name: &'static str,
-        unit: &'static str,
-        data: &[T],
-    );
+    fn visit<T: FieldValue + crate::io::h5::H5Field>(&mut self, name: &'static str, unit: &'static str, data: &[T]);
 }
 
 /// Visitor over every field (mutable), used by the checkpoint reader.
 pub trait FieldVisitorMut {
-    fn visit<T: FieldValue + crate::io::h5::H5Field>(
-        &mut self,
-        name: &'static str,
-        data: &mut Vec<T>,
-    );
+    fn visit<T: FieldValue + crate::io::h5::H5Field>(&mut self, name: &'static str, data: &mut Vec<T>);
 }
 
 macro_rules! particle_fields {
@@ -165,11 +156,7 @@ impl Particles {
 
     /// Linear momentum (kg·m/s).
     pub fn momentum(&self) -> DVec3 {
-        self.mass
-            .iter()
-            .zip(&self.velocity)
-            .map(|(m, v)| *m * *v)
-            .sum()
+        self.mass.iter().zip(&self.velocity).map(|(m, v)| *m * *v).sum()
     }
 
     /// Kinetic energy, translation + rotation (J).
@@ -184,10 +171,7 @@ impl Particles {
 
     /// Smallest full radius present (m); infinity when empty.
     pub fn min_radius(&self) -> f64 {
-        self.radius_full
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min)
+        self.radius_full.iter().copied().fold(f64::INFINITY, f64::min)
     }
 
     /// Largest full radius present (m); 0 when empty.

@@ -7,15 +7,12 @@ use std::path::Path;
 
 /// Build a simulation from scene text (panics with the error message on bad input).
 pub fn sim(text: &str, threads: usize) -> Simulation {
-    simulation_from_toml(text, Path::new("test-scene.toml"), threads)
-        .unwrap_or_else(|e| panic!("{e:#}"))
+    simulation_from_toml(text, Path::new("test-scene.toml"), threads).unwrap_or_else(|e| panic!("{e:#}"))
 }
 
 /// A material block `[materials.NAME]`.
 pub fn material(name: &str, density: f64, y: f64, nu: f64) -> String {
-    format!(
-        "[materials.{name}]\ndensity = {density:e}\nyoungs_modulus = {y:e}\npoisson_ratio = {nu}\n"
-    )
+    format!("[materials.{name}]\ndensity = {density:e}\nyoungs_modulus = {y:e}\npoisson_ratio = {nu}\n")
 }
 
 /// A pair block.
@@ -58,12 +55,7 @@ pub fn reference_head_on(
     steps: usize,
 ) -> (f64, f64) {
     let h = t_span / steps as f64;
-    let f = |y: [f64; 2]| {
-        [
-            y[1],
-            -normal_force(e_star, r_eff, gamma, y[0], y[1]) / m_eff,
-        ]
-    };
+    let f = |y: [f64; 2]| [y[1], -normal_force(e_star, r_eff, gamma, y[0], y[1]) / m_eff];
     let mut y = [0.0, v];
     let mut t = 0.0;
     for _ in 0..steps {

@@ -1,0 +1,108 @@
+//! Breakage by replacement inside a run (SPEC §6), on a small bed struck at 10.8 m/s.
+//!
+//! Every commit checks its own invariants and fails the run if one breaks (mass of particles
+//! + fines equals the feed within 1e-12, momentum with the fines' share unchanged to rounding,
+//! no fresh fragment overlapping the ball or a non-sibling by more than 1 % of its radius).
+//! This test checks what the outputs must show: particles broke, fragments carry fresh unique
+//! ids and their parent's id, their sizes are sieve sizes, `total_mass` stays the feed mass,
+//! and the per-event records agree with the particle list.
+
+use dembreak::io::checkpoint;
+use dembreak::run::{run_scene, RunOptions};
+use std::collections::HashSet;
+use std::path::Path;
+
+#[test]
+fn a_strike_breaks_particles_into_sieve_sized_fragments() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/scenes/small-strike.toml"));
+    run_scene(scene, dir.path(), &RunOptions { impacts: Some(1), quiet: true, ..Default::default() }).unwrap();
+    let ck = checkpoint::read(&dir.path().join("final.h5")).unwrap();
+    let p = &ck.state.particles;
+    let d_feed = 0.0254;
+    // Mass ledger.
+    let total = p.total_mass() + ck.state.fines_mass;
+    assert!((total - ck.state.feed_mass).abs() < 1e-12 * ck.state.feed_mass);
+    assert!(ck.state.fines_mass > 0.0);
+    // Ids: unique, fragments newer than the feed, parents are feed or earlier fragments.
+    let ids: HashSet<u64> = p.id.iter().copied().collect();
+    assert_eq!(ids.len(), p.len());
+    let fragments: Vec<usize> = (0..p.len()).filter(|&k| p.parent[k] != 0).collect();
+    assert!(!fragments.is_empty(), "the strike broke something");
+    for &k in &fragments {
+        assert!(p.id[k] > 8 && p.parent[k] < p.id[k]);
+        assert!(!ids.contains(&p.parent[k]), "a broken parent is removed");
+        let s = 2.0 * p.radius_full[k] / d_feed;
+        assert!([0.5, 0.25, 0.16, 0.1].iter().any(|x| (s - x).abs() < 1e-12), "fragment size {s} d_feed");
+        assert!(p.radius[k] <= p.radius_full[k]);
+    }
+    // CSV records.
+    let impacts = std::fs::read_to_string(dir.path().join("impacts.csv")).unwrap();
+    let row: Vec<&str> = impacts.lines().nth(1).unwrap().split(',').collect();
+    let total_mass: f64 = row[5].parse().unwrap();
+    assert!((total_mass - ck.state.feed_mass).abs() < 1e-12 * ck.state.feed_mass);
+    assert_eq!(row[2].parse::<usize>().unwrap(), p.len());
+    let collisions = std::fs::read_to_string(dir.path().join("collisions.csv")).unwrap();
+    let broke: Vec<Vec<&str>> =
+        collisions.lines().skip(1).map(|l| l.split(',').collect::<Vec<_>>()).filter(|c| c[7] == "1").collect();
+    assert_eq!(broke.len().to_string(), row[4], "breakages column");
+    for c in &broke {
+        let id: u64 = c[2].parse().unwrap();
+        assert!(!ids.contains(&id), "particle {id} is recorded as broken but still present");
+        assert!(c[8].parse::<u32>().unwrap() > 0);
+    }
+}
+
+/// `breakage.events = "all"`: particle–particle contact openings are tested too. Two feed
+/// spheres meeting head-on at 10 m/s relative speed see W_m = ½·10² = 50 J/kg, so
+/// S = 1 − exp(−9.24·0.0254·(50 − 0.84)) ≈ 1 − 1e-5: both break (the draw would have to
+/// exceed S), and the fragments and fines hold the feed mass.
+#[test]
+fn particle_particle_openings_break_with_events_all() {
+    let text = r#"
+name = "pp-breakage"
+[domain]
+gravity = [0.0, 0.0, 0.0]
+[materials.limestone]
+density = 2580.0
+youngs_modulus = 1.0e7
+poisson_ratio = 0.4
+[[pairs]]
+materials = ["limestone", "limestone"]
+friction = 0.75
+rolling_friction = 0.02
+normal_damping = 3.0e-5
+[[particles]]
+material = "limestone"
+diameter = 0.0254
+position = [0.0, 0.0, 0.0]
+velocity = [5.0, 0.0, 0.0]
+[[particles]]
+material = "limestone"
+diameter = 0.0254
+position = [0.0256, 0.0, 0.0]
+velocity = [-5.0, 0.0, 0.0]
+[breakage]
+f_mat = 9.24
+d_w_min = 0.0214
+alpha = [-0.353, 1.93]
+feed_diameter = 0.0254
+events = "all"
+"#;
+    let mut sim = dembreak::run::simulation_from_toml(text, Path::new("pp.toml"), 1).unwrap();
+    for _ in 0..20 {
+        sim.step().unwrap();
+    }
+    let p = &sim.state.particles;
+    assert!(p.id.iter().all(|&id| id > 2), "both feed spheres broke");
+    assert!(p.parent.iter().all(|&q| q == 1 || q == 2));
+    assert!(p.parent.contains(&1) && p.parent.contains(&2));
+    let total = p.total_mass() + sim.state.fines_mass;
+    assert!((total - sim.state.feed_mass).abs() < 1e-12 * sim.state.feed_mass);
+    // Momentum: the pair had zero total momentum; fragments plus fines still do.
+    let pm = p.momentum() + sim.state.fines_momentum;
+    assert!(pm.length() < 1e-12 * sim.state.feed_mass * 5.0, "momentum {pm}");
+    // Fragments follow the fragment size distribution: 60 per parent at this energy is the
+    // hand-worked count at 58 J/kg; at 50 J/kg α is slightly larger and counts similar.
+    assert!(p.len() > 80, "{} fragments", p.len());
+}

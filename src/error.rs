@@ -49,9 +49,27 @@ impl fmt::Display for SimError {
 
 impl std::error::Error for SimError {}
 
-/// Exit status for an error chain: 2 when any cause is an [`InputError`], else 1.
+/// The run was interrupted (SIGINT or SIGTERM) and a checkpoint was written. Exit 130.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Interrupted {
+    /// The checkpoint written.
+    pub checkpoint: String,
+}
+
+impl fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "interrupted; wrote checkpoint {} (continue with `dembreak extend`)", self.checkpoint)
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
+/// Exit status for an error chain: 130 when interrupted, 2 when any cause is an
+/// [`InputError`], else 1.
 pub fn exit_status(err: &anyhow::Error) -> i32 {
-    if err.chain().any(|e| e.downcast_ref::<InputError>().is_some()) {
+    if err.chain().any(|e| e.downcast_ref::<Interrupted>().is_some()) {
+        130
+    } else if err.chain().any(|e| e.downcast_ref::<InputError>().is_some()) {
         2
     } else {
         1

@@ -1,8 +1,9 @@
-//! `dembreak`: the command line (SPEC §9). Exit status 0 done, 2 bad input, 1 other failure.
+//! `dembreak`: the command line (SPEC §9). Exit status 0 done, 2 bad input, 1 other failure,
+//! 130 interrupted (after writing a checkpoint).
 
 use clap::{Parser, Subcommand};
 use dembreak::error::exit_status;
-use dembreak::run::{run_scene, RunOptions};
+use dembreak::run::{extend, request_stop, run_scene, RunInfo, RunOptions};
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -31,26 +32,62 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Restart from a checkpoint and run N more strikes (finishing an interrupted one first).
+    Extend {
+        /// Checkpoint (HDF5) written by run or extend.
+        checkpoint: PathBuf,
+        /// Strikes to add.
+        #[arg(long)]
+        impacts: u64,
+        /// Output folder (CSV rows are appended there).
+        #[arg(long)]
+        out: PathBuf,
+        /// Worker threads (default: all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Print what a checkpoint holds, in words.
+    Inspect {
+        /// Checkpoint (HDF5).
+        file: PathBuf,
+    },
+}
+
+fn report(info: &RunInfo, out: &std::path::Path, quiet: bool) {
+    if !quiet {
+        eprintln!(
+            "done: {} strikes, {} particles, {} steps (dt now {:.3e} s), {:.1} s wall, {:.3e} particle-steps/s; wrote {}",
+            info.impacts,
+            info.particles,
+            info.steps,
+            info.dt,
+            info.wall_time_s,
+            info.particle_steps_per_s,
+            out.display()
+        );
+    }
 }
 
 fn main() {
     let cli = Cli::parse();
+    if matches!(cli.command, Command::Run { .. } | Command::Extend { .. }) {
+        // Ctrl-C and SIGTERM: finish the step, write a checkpoint, exit 130.
+        if let Err(e) = ctrlc::set_handler(request_stop) {
+            eprintln!("dembreak: warning: cannot install the interrupt handler: {e}");
+        }
+    }
     let result = match cli.command {
         Command::Run { scene, out, impacts, threads, quiet } => {
-            run_scene(&scene, &out, &RunOptions { impacts, threads, quiet }).map(|info| {
-                if !quiet {
-                    eprintln!(
-                        "done: {} particles, {} steps of {:.3e} s, {:.1} s wall, {:.3e} particle-steps/s; wrote {}",
-                        info.particles,
-                        info.steps,
-                        info.dt,
-                        info.wall_time_s,
-                        info.particle_steps_per_s,
-                        out.display()
-                    );
-                }
-            })
+            run_scene(&scene, &out, &RunOptions { impacts, threads, quiet }).map(|i| report(&i, &out, quiet))
         }
+        Command::Extend { checkpoint, impacts, out, threads, quiet } => {
+            extend(&checkpoint, &out, &RunOptions { impacts: Some(impacts), threads, quiet })
+                .map(|i| report(&i, &out, quiet))
+        }
+        Command::Inspect { file } => dembreak::io::inspect::describe(&file).map(|s| print!("{s}")).map_err(Into::into),
     };
     if let Err(e) = result {
         // One line: the outermost context and its root cause.

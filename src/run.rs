@@ -1,21 +1,39 @@
-//! The run driver behind `dembreak run`: build the scene, settle the bed, run (a duration, or
-//! strike cycles), and write the outputs: `final.h5` (a full checkpoint) and `run.json`.
+//! The run driver behind `dembreak run` and `dembreak extend`: build the scene (or restore a
+//! checkpoint), settle the bed, run (a duration, or strike cycles), and write the outputs:
+//! `impacts.csv` and `collisions.csv` per strike, `checkpoints/impact-NNNNNN.h5` every
+//! `run.checkpoint_every` strikes, `final.h5`, `particles.xdmf` and `run.json`.
+//!
+//! SIGINT and SIGTERM set a flag ([`request_stop`]); the loops finish the current step, write
+//! `interrupted.h5` and return [`Interrupted`] (exit 130). `extend` continues from it exactly.
 
-use crate::error::{InputError, SimError};
-use crate::io::checkpoint::{self, Progress};
+use crate::error::{InputError, Interrupted, SimError};
+use crate::io::checkpoint;
 use crate::io::csv::{CsvOut, ImpactRow, SizeClasses};
+use crate::io::xdmf;
 use crate::progress::Reporter;
 use crate::scene::{build, Scene};
 use crate::sim::{Setup, Simulation};
 use anyhow::Context;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Ask the running loops to stop after the current step (signal handlers call this).
+pub fn request_stop() {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+fn stop_requested() -> bool {
+    STOP.load(Ordering::Relaxed)
+}
 
 /// Options of `dembreak run` / `extend`.
 #[derive(Debug, Clone, Default)]
 pub struct RunOptions {
-    /// Strikes to run (overrides `run.impacts`).
+    /// Strikes to run (overrides `run.impacts`; for `extend`, strikes to add).
     pub impacts: Option<u64>,
     /// Worker threads (0 = all cores).
     pub threads: usize,
@@ -30,12 +48,14 @@ pub struct RunInfo {
     pub scene: String,
     pub threads: usize,
     pub particles: usize,
+    pub impacts: u64,
     pub steps: u64,
     pub dt: f64,
     pub simulated_time: f64,
     pub settle_steps: u64,
     pub settle_time: f64,
     pub wall_time_s: f64,
+    /// Particle-steps per second of wall time over this invocation's steps.
     pub particle_steps_per_s: f64,
     pub neighbour_builds: u64,
 }
@@ -53,6 +73,28 @@ pub fn simulation_from_toml(text: &str, label: &Path, threads: usize) -> anyhow:
     let setup = Setup::from_scene(scene, text.to_string());
     let state = build::initial_state(&setup.scene, &setup, label)?;
     Ok(Simulation::new(setup, state, threads)?)
+}
+
+/// Write a snapshot (a full checkpoint plus the size-class view) and refresh the XDMF.
+fn snapshot(sim: &Simulation, out: &Path, name: &str) -> anyhow::Result<PathBuf> {
+    let classes = size_classes(&sim.setup.scene);
+    let p = &sim.state.particles;
+    let view: Vec<u8> = p.radius_full.iter().map(|r| classes.class_of(2.0 * r) as u8).collect();
+    let path = out.join(name);
+    checkpoint::write(&path, &sim.checkpoint(view))?;
+    xdmf::update(out).with_context(|| format!("cannot write {}", out.join("particles.xdmf").display()))?;
+    Ok(path)
+}
+
+/// Stop now: write `interrupted.h5` and return the [`Interrupted`] error.
+fn interrupt(sim: &Simulation, out: &Path) -> anyhow::Error {
+    let path = out.join("interrupted.h5");
+    let classes = size_classes(&sim.setup.scene);
+    let view: Vec<u8> = sim.state.particles.radius_full.iter().map(|r| classes.class_of(2.0 * r) as u8).collect();
+    match checkpoint::write(&path, &sim.checkpoint(view)) {
+        Ok(()) => Interrupted { checkpoint: path.display().to_string() }.into(),
+        Err(e) => e.context("interrupted, and the checkpoint could not be written"),
+    }
 }
 
 /// Settle the bed under gravity: step until every sphere's surface speed |v| + R|ω| is below
@@ -73,6 +115,9 @@ pub fn settle(sim: &mut Simulation, reporter: &mut Reporter) -> Result<u64, SimE
     loop {
         for _ in 0..check_every {
             sim.step()?;
+            if stop_requested() {
+                return Err(SimError("interrupted".into()));
+            }
         }
         let t = sim.state.time - t0;
         let speed = sim.max_surface_speed();
@@ -92,18 +137,22 @@ pub fn settle(sim: &mut Simulation, reporter: &mut Reporter) -> Result<u64, SimE
             )));
         }
     }
+    sim.state.settled = true;
     reporter.finish(&format!("bed settled after {:.3} s ({} steps)", sim.state.time - t0, sim.state.step - s0));
     Ok(sim.state.step - s0)
 }
 
-/// Run `steps_needed` steps of a scene without a ball (`run.duration`).
-fn run_duration(sim: &mut Simulation, duration: f64, reporter: &mut Reporter) -> Result<(), SimError> {
+/// Run a scene without a ball for `duration` seconds.
+fn run_duration(sim: &mut Simulation, duration: f64, out: &Path, reporter: &mut Reporter) -> anyhow::Result<()> {
     let t_end = sim.state.time + duration;
     let steps = (duration / sim.state.dt).round() as u64;
     reporter.start("running", Some(steps));
     let mut done = 0u64;
     while sim.state.time < t_end - 0.5 * sim.state.dt {
         sim.step()?;
+        if stop_requested() {
+            return Err(interrupt(sim, out));
+        }
         done += 1;
         if done % 256 == 0 {
             reporter.set(done);
@@ -123,11 +172,12 @@ pub fn size_classes(scene: &Scene) -> SizeClasses {
     SizeClasses { sieves, feed_diameter: feed }
 }
 
-/// Run `impacts` strike cycles, writing one `impacts.csv` row per strike (and its events to
-/// `collisions.csv`) when the strike's cycle ends.
+/// Run strike cycles until `target` strikes are complete (finishing a cycle in progress
+/// first), writing one `impacts.csv` row per strike (and its events to `collisions.csv`) when
+/// its cycle ends, and a snapshot every `run.checkpoint_every` strikes.
 pub fn run_strikes(
     sim: &mut Simulation,
-    impacts: u64,
+    target: u64,
     out: &Path,
     append: bool,
     reporter: &mut Reporter,
@@ -135,16 +185,23 @@ pub fn run_strikes(
     let classes = size_classes(&sim.setup.scene);
     let mut csv = CsvOut::open(out, &classes, append).context("cannot open the CSV outputs")?;
     let period = sim.setup.scene.ball.as_ref().expect("scene has a ball").period;
+    let every = sim.setup.scene.run.checkpoint_every;
     let first = sim.state.impact;
-    reporter.start("striking", Some(impacts));
-    for n in 0..impacts {
-        sim.start_cycle()?;
+    reporter.start("striking", Some(target.saturating_sub(first)));
+    while sim.state.impact < target {
+        if !sim.state.in_cycle {
+            sim.start_cycle()?;
+        }
         let end = sim.state.cycle_start + period;
         while sim.state.time < end - 0.5 * sim.state.dt {
             sim.step()?;
+            if stop_requested() {
+                return Err(interrupt(sim, out));
+            }
         }
         sim.account_growth();
         sim.state.impact += 1;
+        sim.state.in_cycle = false;
         if sim.stats.alpha_clamps > 0 {
             reporter.line(&format!(
                 "warning: strike {}: α = A ln(d W_m) + B fell below {} in {} breakages and was clamped",
@@ -161,7 +218,11 @@ pub fn run_strikes(
         }
         let row = impact_row(sim, &classes);
         csv.write_strike(&row, &sim.strike_events).context("cannot write the CSV outputs")?;
-        reporter.set(n + 1);
+        sim.strike_events.clear();
+        if every.is_some_and(|n| sim.state.impact % n == 0) {
+            snapshot(sim, out, &format!("checkpoints/impact-{:06}.h5", sim.state.impact))?;
+        }
+        reporter.set(sim.state.impact - first);
         reporter.line(&format!(
             "strike {}: {} collisions, {} breakages, {} particles, top mass {:.4e} kg",
             row.impact, row.collisions, row.breakages, row.particles, row.top_mass
@@ -193,49 +254,90 @@ fn impact_row(sim: &Simulation, classes: &SizeClasses) -> ImpactRow {
 pub fn run_scene(scene_path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<RunInfo> {
     let wall = Instant::now();
     let mut sim = build_simulation(scene_path, opts.threads)?;
+    let impacts = match &sim.setup.scene.ball {
+        Some(_) => Some(opts.impacts.or(sim.setup.scene.run.impacts).ok_or_else(|| {
+            InputError::new(scene_path, "run.impacts", "required for a scene with [ball] (or pass --impacts)")
+        })?),
+        None => None,
+    };
     std::fs::create_dir_all(out).with_context(|| format!("cannot create output folder {}", out.display()))?;
     let mut reporter = Reporter::new(opts.quiet);
     let settle_start = sim.state.time;
-    let settle_steps = settle(&mut sim, &mut reporter)?;
+    let settle_steps = match settle(&mut sim, &mut reporter) {
+        Err(e) if stop_requested() => return Err(interrupt(&sim, out).context(e)),
+        r => r?,
+    };
     let settle_time = sim.state.time - settle_start;
     sim.canonicalize()?;
-    if sim.setup.scene.ball.is_some() {
-        let impacts = opts.impacts.or(sim.setup.scene.run.impacts).ok_or_else(|| {
-            InputError::new(scene_path, "run.impacts", "required for a scene with [ball] (or pass --impacts)")
-        })?;
-        run_strikes(&mut sim, impacts, out, false, &mut reporter)?;
-    } else {
-        let duration = sim.setup.scene.run.duration.unwrap_or(0.0);
-        run_duration(&mut sim, duration, &mut reporter)?;
+    let (steps0, wall0) = (sim.state.step, Instant::now());
+    match impacts {
+        Some(n) => run_strikes(&mut sim, n, out, false, &mut reporter)?,
+        None => {
+            let duration = sim.setup.scene.run.duration.unwrap_or(0.0);
+            run_duration(&mut sim, duration, out, &mut reporter)?
+        }
     }
-    let progress = Progress::default();
-    checkpoint::write(&out.join("final.h5"), &sim.checkpoint(progress))?;
-    let info = run_info(&sim, scene_path, settle_steps, settle_time, wall);
-    write_json(&out.join("run.json"), &info)?;
-    Ok(info)
+    finish(&sim, scene_path, out, settle_steps, settle_time, wall, (steps0, wall0))
 }
 
-fn run_info(sim: &Simulation, scene_path: &Path, settle_steps: u64, settle_time: f64, wall: Instant) -> RunInfo {
-    let wall_s = wall.elapsed().as_secs_f64();
+/// `dembreak extend CHECKPOINT.h5 --impacts N --out DIR`: continue a strike run exactly.
+pub fn extend(path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<RunInfo> {
+    let wall = Instant::now();
+    let ck = checkpoint::read(path)?;
+    let mut sim = Simulation::from_checkpoint(ck, path, opts.threads)?;
+    if sim.setup.scene.ball.is_none() {
+        return Err(
+            InputError::new(path, "/scene toml", "the scene has no [ball]: extend continues strike runs").into()
+        );
+    }
+    if !sim.state.settled {
+        return Err(
+            InputError::new(path, "/ settled", "written while the bed was settling: run the scene again").into()
+        );
+    }
+    let n = opts.impacts.ok_or_else(|| InputError::new(path, "--impacts", "extend needs --impacts N"))?;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create output folder {}", out.display()))?;
+    let mut reporter = Reporter::new(opts.quiet);
+    let (steps0, wall0) = (sim.state.step, Instant::now());
+    let target = sim.state.impact + n;
+    run_strikes(&mut sim, target, out, true, &mut reporter)?;
+    finish(&sim, path, out, 0, 0.0, wall, (steps0, wall0))
+}
+
+/// Write `final.h5`, the XDMF and `run.json`.
+fn finish(
+    sim: &Simulation,
+    source: &Path,
+    out: &Path,
+    settle_steps: u64,
+    settle_time: f64,
+    wall: Instant,
+    (steps0, wall0): (u64, Instant),
+) -> anyhow::Result<RunInfo> {
+    snapshot(sim, out, "final.h5")?;
     let n = sim.state.particles.len();
-    RunInfo {
+    let run_s = wall0.elapsed().as_secs_f64().max(1e-9);
+    let info = RunInfo {
         version: env!("CARGO_PKG_VERSION"),
-        scene: scene_path.display().to_string(),
+        scene: source.display().to_string(),
         threads: sim.threads(),
         particles: n,
+        impacts: sim.state.impact,
         steps: sim.state.step,
         dt: sim.state.dt,
         simulated_time: sim.state.time,
         settle_steps,
         settle_time,
-        wall_time_s: wall_s,
-        particle_steps_per_s: n as f64 * sim.state.step as f64 / wall_s.max(1e-9),
+        wall_time_s: wall.elapsed().as_secs_f64(),
+        particle_steps_per_s: n as f64 * (sim.state.step - steps0) as f64 / run_s,
         neighbour_builds: sim.pairs().builds(),
-    }
+    };
+    write_json(&out.join("run.json"), &info)?;
+    Ok(info)
 }
 
 /// Write a JSON file (pretty, newline-terminated).
-pub fn write_json<T: Serialize>(path: &PathBuf, value: &T) -> anyhow::Result<()> {
+pub fn write_json<T: Serialize>(path: &Path, value: &T) -> anyhow::Result<()> {
     let mut s = serde_json::to_string_pretty(value)?;
     s.push('\n');
     std::fs::write(path, s).with_context(|| format!("cannot write {}", path.display()))

@@ -131,7 +131,9 @@ pub struct Simulation {
 impl Simulation {
     /// A simulation on `threads` worker threads (0 = rayon's default).
     pub fn new(setup: Setup, state: State, threads: usize) -> Result<Simulation, SimError> {
-        Simulation::restore(setup, state, &[], threads)
+        let mut sim = Simulation::restore(setup, state, &[], threads)?;
+        sim.canonicalize()?;
+        Ok(sim)
     }
 
     pub fn threads(&self) -> usize {
@@ -166,6 +168,17 @@ impl Simulation {
         } else {
             0.0
         }
+    }
+
+    /// Rebuild the neighbour structures for the current order (no reorder).
+    pub fn rebuild(&mut self) -> Result<(), SimError> {
+        let skin = self.skin();
+        let Simulation { pool, pairs, state, setup, .. } = self;
+        let p = &state.particles;
+        pool.install(|| pairs.build(&p.position, &p.radius_full, &setup.domain, skin))?;
+        self.external.clear();
+        self.external.resize(self.state.particles.len(), ExternalSum::default());
+        Ok(())
     }
 
     /// Canonical point: reorder particles along the grid cells (ties by id) and rebuild every
@@ -320,6 +333,7 @@ impl Simulation {
         let ball = self.state.ball.as_mut().expect("a scene with [ball] has a ball");
         strike::place(ball, x, y, top, cfg.impact_speed, g);
         self.state.cycle_start = self.state.time;
+        self.state.in_cycle = true;
         self.strike_events.clear();
         self.stats = Stats::default();
         Ok(())
@@ -380,17 +394,47 @@ impl Simulation {
             .collect()
     }
 
-    /// The checkpoint of this simulation with the given run progress.
-    pub fn checkpoint(&self, progress: crate::io::checkpoint::Progress) -> crate::io::checkpoint::Checkpoint {
+    /// The checkpoint of this simulation; `size_class` is the per-particle view for ParaView.
+    pub fn checkpoint(&self, size_class: Vec<u8>) -> crate::io::checkpoint::Checkpoint {
         crate::io::checkpoint::Checkpoint {
             scene_toml: self.setup.scene_toml.clone(),
             state: self.state.clone(),
             history: self.contact_history(),
-            progress,
+            events: self.strike_events.clone(),
+            stats: self.stats,
+            size_class,
         }
     }
 
-    /// Rebuild a simulation from a checkpoint's state and contact histories.
+    /// A simulation continuing exactly from a checkpoint read from `path` (named in errors).
+    pub fn from_checkpoint(
+        ck: crate::io::checkpoint::Checkpoint,
+        path: &std::path::Path,
+        threads: usize,
+    ) -> anyhow::Result<Simulation> {
+        let scene = Scene::from_toml(&ck.scene_toml, path).map_err(|e| {
+            crate::error::InputError::new(path, "/scene toml", format!("the stored scene is invalid: {}", e.reason))
+        })?;
+        let setup = Setup::from_scene(scene, ck.scene_toml.clone());
+        let n_mat = setup.materials.len() as u32;
+        if ck.state.particles.material.iter().any(|&m| m >= n_mat) {
+            return Err(crate::error::InputError::new(
+                path,
+                "/particles/material",
+                "index beyond the scene's materials",
+            )
+            .into());
+        }
+        let mut sim = Simulation::restore(setup, ck.state, &ck.history, threads)?;
+        sim.strike_events = ck.events;
+        sim.stats = ck.stats;
+        Ok(sim)
+    }
+
+    /// A simulation from a state and contact histories, with the particles in their stored
+    /// order (no reorder: a restart mid-cycle must take the same path as the straight run; the
+    /// rebuilt pair list differs from the straight run's only in non-touching pairs, whose
+    /// contributions are exact zeros).
     pub fn restore(
         setup: Setup,
         state: State,
@@ -426,7 +470,7 @@ impl Simulation {
             threads,
             stats: Stats::default(),
         };
-        sim.canonicalize()?;
+        sim.rebuild()?;
         Ok(sim)
     }
 }

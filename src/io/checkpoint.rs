@@ -2,14 +2,17 @@
 //!
 //! A checkpoint is the whole restartable state: the scene text, every particle field of the
 //! field list, contact histories keyed by particle id, the RNG words, the clock, the id
-//! counter, the fines ledger and the run's progress (strike cycle, output counters).
+//! counter, the fines ledger, the ball and the strike cycle's phase, with the records and
+//! diagnostics of a cycle in progress (so an interrupted strike can be finished exactly).
 //! Writes are atomic: a temporary file in the same folder, strong close, fsync, rename,
 //! fsync of the folder. A reader refuses foreign, truncated and newer-version files with an
 //! [`InputError`] (exit 2).
 
 use super::h5::{self, H5Field};
 use crate::error::InputError;
+use crate::sim::Stats;
 use crate::state::{FieldValue, FieldVisitor, FieldVisitorMut, Particles, RunRng, State};
+use crate::strike::StrikeEvent;
 use anyhow::Context;
 use glam::DVec3;
 use hdf5::file::FileCloseDegree;
@@ -26,37 +29,18 @@ pub struct HistoryEntry {
     pub xi: DVec3,
 }
 
-/// The run's progress beyond the physics state: named values stored as attributes of
-/// `/run` (see the schema).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Progress {
-    /// Named floating-point values (strike-cycle phase, ball state, …).
-    pub reals: Vec<(String, f64)>,
-    /// Named integer values (counters).
-    pub ints: Vec<(String, u64)>,
-    /// Named vectors.
-    pub vectors: Vec<(String, DVec3)>,
-}
-
-impl Progress {
-    pub fn real(&self, name: &str) -> Option<f64> {
-        self.reals.iter().find(|(n, _)| n == name).map(|(_, v)| *v)
-    }
-    pub fn int(&self, name: &str) -> Option<u64> {
-        self.ints.iter().find(|(n, _)| n == name).map(|(_, v)| *v)
-    }
-    pub fn vector(&self, name: &str) -> Option<DVec3> {
-        self.vectors.iter().find(|(n, _)| n == name).map(|(_, v)| *v)
-    }
-}
-
 /// Everything a checkpoint holds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Checkpoint {
     pub scene_toml: String,
     pub state: State,
     pub history: Vec<HistoryEntry>,
-    pub progress: Progress,
+    /// Strike events of the cycle in progress (empty at a strike boundary).
+    pub events: Vec<StrikeEvent>,
+    /// Diagnostics of the cycle in progress.
+    pub stats: Stats,
+    /// Size class of each particle (0 = top size), for viewing; derived, not read back.
+    pub size_class: Vec<u8>,
 }
 
 struct Writer<'a>(&'a hdf5::Group, Option<hdf5::Error>);
@@ -115,6 +99,8 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     h5::attr(&file, "impact", s.impact)?;
     h5::attr(&file, "cycle_start", s.cycle_start)?;
     h5::attr(&file, "feed_mass", s.feed_mass)?;
+    h5::attr(&file, "in_cycle", s.in_cycle as u8)?;
+    h5::attr(&file, "settled", s.settled as u8)?;
     h5::attr(&file, "dt", s.dt)?;
     h5::attr(&file, "next_id", s.next_id)?;
     h5::attr(&file, "particle_count", s.particles.len() as u64)?;
@@ -152,15 +138,24 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
         }
     }
     let run = file.create_group("run")?;
-    for (n, v) in &ck.progress.reals {
-        h5::attr(&run, n, *v)?;
-    }
-    for (n, v) in &ck.progress.ints {
-        h5::attr(&run, n, *v)?;
-    }
-    for (n, v) in &ck.progress.vectors {
-        run.new_attr::<f64>().shape(3).create(n.as_str())?.write_raw(&v.to_array())?;
-    }
+    h5::attr(&run, "max_overlap_ratio", ck.stats.max_overlap_ratio)?;
+    h5::attr(&run, "alpha_clamps", ck.stats.alpha_clamps)?;
+    h5::attr(&run, "placement_skips", ck.stats.placement_skips)?;
+    h5::attr(&run, "contact_breakages", ck.stats.contact_breakages)?;
+    let eg = run.create_group("strike_events")?;
+    let ev = &ck.events;
+    u64::write(&eg, "impact", &ev.iter().map(|e| e.impact).collect::<Vec<_>>())?;
+    f64::write(&eg, "time", &ev.iter().map(|e| e.time).collect::<Vec<_>>())?;
+    u64::write(&eg, "particle_id", &ev.iter().map(|e| e.particle_id).collect::<Vec<_>>())?;
+    f64::write(&eg, "diameter", &ev.iter().map(|e| e.diameter).collect::<Vec<_>>())?;
+    f64::write(&eg, "normal_speed", &ev.iter().map(|e| e.normal_speed).collect::<Vec<_>>())?;
+    f64::write(&eg, "specific_energy", &ev.iter().map(|e| e.specific_energy).collect::<Vec<_>>())?;
+    f64::write(&eg, "energy", &ev.iter().map(|e| e.energy).collect::<Vec<_>>())?;
+    u8::write(&eg, "broke", &ev.iter().map(|e| e.broke as u8).collect::<Vec<_>>())?;
+    u32::write(&eg, "fragments", &ev.iter().map(|e| e.fragments).collect::<Vec<_>>())?;
+    f64::write(&eg, "injected_energy", &ev.iter().map(|e| e.injected_energy).collect::<Vec<_>>())?;
+    let view = file.create_group("view")?;
+    u8::write(&view, "size_class", &ck.size_class)?;
     file.close()?;
     Ok(())
 }
@@ -236,26 +231,54 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     let history =
         xi.iter().enumerate().map(|(k, &xi)| HistoryEntry { id_i: ids[2 * k], id_j: ids[2 * k + 1], xi }).collect();
     let run = file.group("run").map_err(|e| bad("/run", e.to_string()))?;
-    let mut progress = Progress::default();
-    for name in run.attr_names().map_err(|e| bad("/run", e.to_string()))? {
-        let a = run.attr(&name).map_err(|e| bad(&format!("/run {name}"), e.to_string()))?;
-        let dtype = a.dtype().map_err(|e| bad(&format!("/run {name}"), e.to_string()))?;
-        if a.size() == 3 {
-            let v: Vec<f64> = a.read_raw().map_err(|e| bad(&format!("/run {name}"), e.to_string()))?;
-            progress.vectors.push((name, DVec3::new(v[0], v[1], v[2])));
-        } else if dtype.is::<f64>() {
-            progress
-                .reals
-                .push((name.clone(), a.read_scalar().map_err(|e| bad(&format!("/run {name}"), e.to_string()))?));
-        } else {
-            progress
-                .ints
-                .push((name.clone(), a.read_scalar().map_err(|e| bad(&format!("/run {name}"), e.to_string()))?));
-        }
+    let rf = |n: &str| -> Result<f64, InputError> {
+        h5::read_attr(&run, n).map_err(|e| bad(&format!("/run {n}"), e.to_string()))
+    };
+    let rn = |n: &str| -> Result<u64, InputError> {
+        h5::read_attr(&run, n).map_err(|e| bad(&format!("/run {n}"), e.to_string()))
+    };
+    let stats = Stats {
+        max_overlap_ratio: rf("max_overlap_ratio")?,
+        alpha_clamps: rn("alpha_clamps")?,
+        placement_skips: rn("placement_skips")?,
+        contact_breakages: rn("contact_breakages")?,
+    };
+    let eg = run.group("strike_events").map_err(|e| bad("/run/strike_events", e.to_string()))?;
+    let col = |n: &str| -> Result<Vec<f64>, InputError> {
+        f64::read(&eg, n).map_err(|e| bad(&format!("/run/strike_events/{n}"), e.to_string()))
+    };
+    let ucol = |n: &str| -> Result<Vec<u64>, InputError> {
+        u64::read(&eg, n).map_err(|e| bad(&format!("/run/strike_events/{n}"), e.to_string()))
+    };
+    let (impact, time, pid) = (ucol("impact")?, col("time")?, ucol("particle_id")?);
+    let (diam, speed, spec, energy, inj) =
+        (col("diameter")?, col("normal_speed")?, col("specific_energy")?, col("energy")?, col("injected_energy")?);
+    let broke = u8::read(&eg, "broke").map_err(|e| bad("/run/strike_events/broke", e.to_string()))?;
+    let frags = u32::read(&eg, "fragments").map_err(|e| bad("/run/strike_events/fragments", e.to_string()))?;
+    let n_ev = impact.len();
+    if [time.len(), pid.len(), diam.len(), speed.len(), spec.len(), energy.len(), inj.len(), broke.len(), frags.len()]
+        .iter()
+        .any(|&l| l != n_ev)
+    {
+        return Err(bad("/run/strike_events", "columns differ in length".into()));
     }
-    progress.reals.sort_by(|a, b| a.0.cmp(&b.0));
-    progress.ints.sort_by(|a, b| a.0.cmp(&b.0));
-    progress.vectors.sort_by(|a, b| a.0.cmp(&b.0));
+    let events = (0..n_ev)
+        .map(|k| StrikeEvent {
+            impact: impact[k],
+            time: time[k],
+            particle_id: pid[k],
+            diameter: diam[k],
+            normal_speed: speed[k],
+            specific_energy: spec[k],
+            energy: energy[k],
+            broke: broke[k] != 0,
+            fragments: frags[k],
+            injected_energy: inj[k],
+        })
+        .collect();
+    let flag = |n: &str| -> Result<bool, InputError> {
+        h5::read_attr::<u8>(&file, n).map(|v| v != 0).map_err(|e| bad(&format!("/ {n}"), e.to_string()))
+    };
     let ball = if file.link_exists("ball") {
         let bg = file.group("ball").map_err(|e| bad("/ball", e.to_string()))?;
         let f = |n: &str| -> Result<f64, InputError> {
@@ -293,6 +316,8 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         impact: ru("impact")?,
         cycle_start: ra("cycle_start")?,
         feed_mass: ra("feed_mass")?,
+        in_cycle: flag("in_cycle")?,
+        settled: flag("settled")?,
         particles,
         time: ra("time")?,
         step: ru("step")?,
@@ -302,7 +327,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         fines_mass,
         fines_momentum: fines_momentum.first().copied().unwrap_or_default(),
     };
-    Ok(Checkpoint { scene_toml, state, history, progress })
+    Ok(Checkpoint { scene_toml, state, history, events, stats, size_class: Vec::new() })
 }
 
 fn ball_vectors(b: &crate::strike::Ball) -> [(&'static str, DVec3); 6] {

@@ -1,5 +1,8 @@
-//! Files: HDF5 checkpoints (`checkpoint`, typed datasets in `h5`).
+//! Files: HDF5 checkpoints (`checkpoint`, typed datasets in `h5`), CSV outputs, the XDMF view,
+//! and `inspect`.
 
 pub mod checkpoint;
 pub mod csv;
 pub mod h5;
+pub mod inspect;
+pub mod xdmf;

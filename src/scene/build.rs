@@ -58,6 +58,7 @@ pub fn initial_state(scene: &Scene, setup: &Setup, file: &Path) -> Result<State,
     let dt = setup.dt_for(&p.radius_full, &p.material);
     let mut state = State::new(p, dt, scene.run.seed);
     state.next_id = next_id;
+    state.settled = scene.bed.is_none();
     if let Some(bc) = &scene.ball {
         let mat = scene.material_index(&bc.material).expect("validated");
         let rho = scene.materials[&bc.material].density;

@@ -68,6 +68,10 @@ pub struct State {
     pub impact: u64,
     /// Start time of the current strike cycle (s).
     pub cycle_start: f64,
+    /// A strike cycle is in progress (started, not yet ended).
+    pub in_cycle: bool,
+    /// The bed has settled (always true for scenes without a bed).
+    pub settled: bool,
 }
 
 impl State {
@@ -87,6 +91,8 @@ impl State {
             ball: None,
             impact: 0,
             cycle_start: 0.0,
+            in_cycle: false,
+            settled: true,
         }
     }
 }

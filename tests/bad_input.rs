@@ -42,3 +42,29 @@ fn missing_scene_and_bad_arguments_exit_2() {
     let (code, _) = run(&["frobnicate"]);
     assert_eq!(code, 2);
 }
+
+/// Bad checkpoints (`data/bad/checkpoints/`, made by `scripts/make-bad-checkpoints.py`): a
+/// text file, a truncated checkpoint, a foreign HDF5 file, a newer format version, a missing
+/// dataset and datasets of different lengths. `inspect` and `extend` must both exit 2 with a
+/// one-line message naming the file and the expected reason, never panic.
+#[test]
+fn every_bad_checkpoint_is_refused_by_inspect_and_extend() {
+    let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/bad/checkpoints"));
+    let expect = std::fs::read_to_string(dir.join("EXPECT")).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let mut count = 0;
+    for line in expect.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty()) {
+        let (name, want) = line.split_once(": ").unwrap();
+        let file = dir.join(name);
+        let f = file.to_str().unwrap();
+        for args in [vec!["inspect", f], vec!["extend", f, "--impacts", "1", "--out", tmp.path().to_str().unwrap()]] {
+            let (code, err) = run(&args);
+            assert_eq!(code, 2, "{name} ({}): exit {code}: {err}", args[0]);
+            assert_eq!(err.trim_end().lines().count(), 1, "{name}: not one line: {err}");
+            assert!(err.contains(name) && err.contains(want), "{name}: expected «{want}» in: {err}");
+        }
+        count += 1;
+    }
+    assert_eq!(count, 6);
+    assert!(!tmp.path().join("final.h5").exists(), "nothing was written");
+}

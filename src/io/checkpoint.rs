@@ -56,7 +56,7 @@ impl FieldVisitor for Writer<'_> {
     }
 }
 
-struct Reader<'a>(&'a hdf5::Group, Option<String>);
+struct Reader<'a>(&'a hdf5::Group, Option<(String, String)>);
 impl FieldVisitorMut for Reader<'_> {
     fn visit<T: FieldValue + H5Field>(&mut self, name: &'static str, data: &mut Vec<T>) {
         if self.1.is_some() {
@@ -64,7 +64,7 @@ impl FieldVisitorMut for Reader<'_> {
         }
         match T::read(self.0, name) {
             Ok(v) => *data = v,
-            Err(e) => self.1 = Some(format!("/particles/{name}: {e}")),
+            Err(e) => self.1 = Some((format!("/particles/{name}"), e.to_string())),
         }
     }
 }
@@ -197,8 +197,8 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     let mut particles = Particles::default();
     let mut r = Reader(&pg, None);
     particles.visit_mut(&mut r);
-    if let Some(e) = r.1 {
-        return Err(bad("/particles", e));
+    if let Some((key, e)) = r.1 {
+        return Err(bad(&key, e));
     }
     if !particles.is_consistent() {
         return Err(bad("/particles", "datasets have different lengths".into()));

@@ -19,7 +19,11 @@ fn checkpoint_io(c: &mut Criterion) {
     group.throughput(Throughput::Elements(n as u64));
     group.bench_function("write", |b| b.iter(|| checkpoint::write(&path, &ck).expect("write")));
     checkpoint::write(&path, &ck).expect("write");
-    eprintln!("file size: {:.1} MB, {} touching contacts", std::fs::metadata(&path).unwrap().len() as f64 / 1e6, ck.history.len());
+    eprintln!(
+        "file size: {:.1} MB, {} touching contacts",
+        std::fs::metadata(&path).unwrap().len() as f64 / 1e6,
+        ck.history.len()
+    );
     group.bench_function("read", |b| b.iter(|| checkpoint::read(&path).expect("read")));
     group.finish();
 }

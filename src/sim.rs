@@ -17,8 +17,25 @@ use crate::state::State;
 use crate::strike;
 use glam::DVec3;
 
-/// Default skin of the pair list, as a fraction of the smallest contact radius present.
+/// Default skin of the pair list, as a fraction of the smallest full radius present: every
+/// sphere's margin is at least half of it.
 pub const SKIN_FACTOR: f64 = 0.5;
+/// A moving sphere's margin covers this many steps of its current speed (capped at
+/// [`MARGIN_CAP`] radii), so spheres in fast flight do not force a rebuild every few steps.
+pub const MARGIN_STEPS: f64 = 20.0;
+/// Largest margin, in radii of the sphere.
+pub const MARGIN_CAP: f64 = 8.0;
+
+/// Per-sphere margins of the pair list: `s_i = clamp(MARGIN_STEPS·|v_i|·dt, s_min, MARGIN_CAP·R_i)`.
+fn margins(p: &crate::state::Particles, s_min: f64, dt: f64) -> Vec<f64> {
+    use rayon::prelude::*;
+    p.velocity
+        .par_iter()
+        .zip(p.radius_full.par_iter())
+        .with_min_len(4096)
+        .map(|(v, r)| (MARGIN_STEPS * v.length() * dt).min(MARGIN_CAP * r).max(s_min))
+        .collect()
+}
 
 /// Material properties by material index.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -145,26 +162,12 @@ impl Simulation {
         &self.pairs
     }
 
-    /// Skin for the current particles: `skin_factor` × smallest full radius, reduced if
-    /// needed so that no cut-off exceeds half the periodic box (minimum image).
+    /// Smallest margin of the pair list: half of `skin_factor` × the smallest full radius.
     fn skin(&self) -> f64 {
-        let p = &self.state.particles;
-        let r_min = p.min_radius();
-        let mut skin = self.setup.skin_factor * r_min;
-        if let Some([lx, ly]) = self.setup.domain.size {
-            let mut top = [0.0f64; 2];
-            for &r in &p.radius_full {
-                if r > top[0] {
-                    top = [r, top[0]];
-                } else if r > top[1] {
-                    top[1] = r;
-                }
-            }
-            let range = if p.len() > 1 { top[0] + top[1] } else { 0.0 };
-            skin = skin.min(0.5 * lx.min(ly) - range).max(0.0);
-        }
-        if skin.is_finite() {
-            skin
+        let r_min = self.state.particles.min_radius();
+        let s = 0.5 * self.setup.skin_factor * r_min;
+        if s.is_finite() {
+            s
         } else {
             0.0
         }
@@ -175,7 +178,8 @@ impl Simulation {
         let skin = self.skin();
         let Simulation { pool, pairs, state, setup, .. } = self;
         let p = &state.particles;
-        pool.install(|| pairs.build(&p.position, &p.radius_full, &setup.domain, skin))?;
+        let dt = state.dt;
+        pool.install(|| pairs.build_with_margins(&p.position, &p.radius_full, margins(p, skin, dt), &setup.domain))?;
         self.external.clear();
         self.external.resize(self.state.particles.len(), ExternalSum::default());
         Ok(())
@@ -189,7 +193,7 @@ impl Simulation {
         let Simulation { pool, pairs, state, setup, .. } = self;
         pool.install(|| -> Result<(), SimError> {
             let p = &mut state.particles;
-            pairs.build(&p.position, &p.radius_full, &setup.domain, skin)?;
+            pairs.build_with_margins(&p.position, &p.radius_full, margins(p, skin, state.dt), &setup.domain)?;
             let order = pairs.grid().canonical_order(&p.id);
             let mut new_index = vec![0u32; p.len()];
             for (new, &old) in order.iter().enumerate() {
@@ -197,7 +201,7 @@ impl Simulation {
             }
             p.permute(&order);
             pairs.remap(&new_index);
-            pairs.build(&p.position, &p.radius_full, &setup.domain, skin)
+            pairs.build_with_margins(&p.position, &p.radius_full, margins(p, skin, state.dt), &setup.domain)
         })?;
         self.external.clear();
         self.external.resize(self.state.particles.len(), ExternalSum::default());
@@ -216,7 +220,7 @@ impl Simulation {
             let ball = state.ball.as_mut().filter(|b| b.active);
             forces::kick_drift(p, domain, dt);
             if pairs.needs_rebuild(&p.position, domain) {
-                pairs.build(&p.position, &p.radius_full, domain, skin)?;
+                pairs.build_with_margins(&p.position, &p.radius_full, margins(p, skin, dt), domain)?;
             }
             let all_events =
                 setup.scene.breakage.as_ref().is_some_and(|b| b.events == crate::scene::BreakageEvents::All);

@@ -1,13 +1,14 @@
 //! The strike cycle (SPEC §5): the ball arrives at the bed top with the requested speed,
 //! strikes only while descending, and never strikes twice in a cycle; outputs are
-//! byte-identical for one and two threads.
+//! byte-identical for one and two threads, with breakage on.
 //!
 //! The ball is placed a gap above the bed top with `v₀ = √(V² − 2 g·gap)` downward, so it
 //! reaches the bed top with speed V: the test checks the ball's speed at the step its lowest
 //! point first passes the bed-top height, within 1e-3 (one step of free fall changes it by
 //! g·dt ≈ 1e-3 m/s), in every cycle where no sphere in free flight met the ball first (the
 //! first cycle, on a bed at rest, always qualifies). The contact's normal
-//! speed is V·cos θ for a glancing touch, so it is only bounded by the relative speed. Once the
+//! speed is V·cos θ for a glancing touch on a sphere at rest, and anything for one still in
+//! flight from the last strike, so only W_m = ½ V_n² is checked for it. Once the
 //! ball's vertical velocity turns upward no event may be recorded, and once it
 //! has left every particle it stays out of play until the cycle ends.
 
@@ -15,7 +16,12 @@ use dembreak::run::{build_simulation, run_scene, settle, RunOptions};
 use std::path::Path;
 
 fn scene() -> &'static Path {
-    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/scenes/paper-run2.toml"))
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/scenes/small-strike-slow.toml"))
+}
+
+/// The study's 10.8 m/s strike on the 8-sphere bed: breakage cascades in the first strike.
+fn breaking_scene() -> &'static Path {
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/scenes/small-strike.toml"))
 }
 
 #[test]
@@ -62,7 +68,6 @@ fn ball_strikes_once_per_cycle_and_only_while_descending() {
             assert!((at_top - v).abs() < 1e-3 * v, "ball reaches the bed top at {at_top} m/s, asked {v}");
             checked += 1;
         }
-        assert!(first.normal_speed <= 1.01 * v + 1.0, "normal speed {} m/s", first.normal_speed);
         assert!((first.specific_energy - 0.5 * first.normal_speed.powi(2)).abs() < 1e-12 * first.specific_energy);
         sim.state.impact += 1;
     }
@@ -75,7 +80,7 @@ fn strike_outputs_are_identical_for_one_and_two_threads() {
     let mut files = Vec::new();
     for threads in [1, 2] {
         let out = dir.path().join(format!("t{threads}"));
-        run_scene(scene(), &out, &RunOptions { impacts: Some(2), threads, quiet: true }).unwrap();
+        run_scene(breaking_scene(), &out, &RunOptions { impacts: Some(1), threads, quiet: true }).unwrap();
         let read = |n: &str| std::fs::read(out.join(n)).unwrap();
         files.push((
             read("impacts.csv"),
@@ -89,5 +94,7 @@ fn strike_outputs_are_identical_for_one_and_two_threads() {
     assert_eq!(format!("{a:?}"), format!("{b:?}"));
     assert_eq!(files[0].2.state.ball, files[1].2.state.ball);
     let rows = String::from_utf8(files[0].0.clone()).unwrap();
-    assert_eq!(rows.lines().count(), 3, "header + one row per strike");
+    assert_eq!(rows.lines().count(), 2, "header + one row per strike");
+    let breakages: usize = rows.lines().nth(1).unwrap().split(',').nth(4).unwrap().parse().unwrap();
+    assert!(breakages > 0, "breakage was on and happened");
 }

@@ -22,6 +22,8 @@ const COORD_BITS: u32 = 19;
 const COORD_OFFSET: i64 = 1 << (COORD_BITS - 1);
 const COORD_MASK: u64 = (1 << COORD_BITS) - 1;
 const EMPTY: u64 = u64::MAX;
+/// Levels with at most this many spheres are scanned directly instead of by cells.
+const DIRECT_SCAN: usize = 48;
 
 #[derive(Debug, Clone, Copy, Default)]
 struct Level {
@@ -47,6 +49,10 @@ pub struct Grid {
     pub(crate) level_of: Vec<u8>,
     /// Cell key of each particle.
     key_of: Vec<u64>,
+    /// Number of particles at each level (empty levels are not searched).
+    level_count: Vec<u32>,
+    /// Start of each level's particles in `sorted` (keys are level-major).
+    level_start: Vec<u32>,
     /// (cell key, particle index), sorted: particles of one cell are contiguous.
     sorted: Vec<(u64, u32)>,
     table: Vec<Slot>,
@@ -59,9 +65,18 @@ fn pack(level: usize, c: [i64; 3]) -> u64 {
     ((level as u64) << (3 * COORD_BITS)) | (f(c[2]) << (2 * COORD_BITS)) | (f(c[1]) << COORD_BITS) | f(c[0])
 }
 
+/// A full 64-bit mix (the splitmix64 / MurmurHash3 finaliser): cell keys are highly
+/// structured (neighbouring cells differ in a few low bits of each coordinate field), and a
+/// plain multiplicative hash clusters them into long linear-probe chains.
 #[inline]
 fn hash(key: u64, mask: usize) -> usize {
-    (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 29) as usize & mask
+    let mut h = key;
+    h ^= h >> 33;
+    h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
+    h ^= h >> 33;
+    h = h.wrapping_mul(0xc4ce_b9fe_1a85_ec53);
+    h ^= h >> 33;
+    h as usize & mask
 }
 
 impl Grid {
@@ -92,6 +107,11 @@ impl Grid {
         if max_level > 15 {
             return Err(SimError("neighbour grid: the size ratio exceeds 2^15".into()));
         }
+        self.level_count.clear();
+        self.level_count.resize(max_level + 1, 0);
+        for &l in &self.level_of {
+            self.level_count[l as usize] += 1;
+        }
         for l in 0..=max_level {
             let h = h0 * (1u64 << l) as f64;
             let mut level = Level { w: [h; 3], n: [0, 0] };
@@ -115,6 +135,12 @@ impl Grid {
             self.sorted.push((pack(l, c), k as u32));
         }
         self.sorted.sort_unstable();
+        self.level_start.clear();
+        let mut acc = 0u32;
+        for &c in &self.level_count {
+            self.level_start.push(acc);
+            acc += c;
+        }
         // Cell table.
         let cells = 1 + self.sorted.windows(2).filter(|w| w[0].0 != w[1].0).count();
         let cap = (2 * cells).next_power_of_two().max(16);
@@ -177,6 +203,21 @@ impl Grid {
     pub fn for_each_candidate(&self, i: usize, p: DVec3, mut f: impl FnMut(usize)) {
         let li = self.level_of[i] as usize;
         for l in li..self.levels.len() {
+            let count = self.level_count[l] as usize;
+            if count == 0 {
+                continue;
+            }
+            if count <= DIRECT_SCAN {
+                // A sparse level: testing its few spheres beats probing 27 cells.
+                let s = self.level_start[l] as usize;
+                for &(_, j) in &self.sorted[s..s + count] {
+                    let j = j as usize;
+                    if l > li || j > i {
+                        f(j);
+                    }
+                }
+                continue;
+            }
             let c = self.coords(l, p).expect("position was binned");
             let lv = self.levels[l];
             let (xs, nx) = stencil(c[0], lv.n[0]);

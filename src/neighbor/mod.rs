@@ -1,8 +1,9 @@
 //! Who touches whom: the multilevel cell [`grid`], the skin-padded pair list with contact
 //! history, and a brute-force reference used by the tests.
 //!
-//! The pair list holds every pair (i, j), i < j, closer than `R_i + R_j + skin`, sorted by
-//! (i, j). It is rebuilt only when some sphere has moved more than half the skin since the
+//! The pair list holds every pair (i, j), i < j, closer than `R_i + R_j + s_i + s_j`, sorted
+//! by (i, j), where s_i is sphere i's margin (half the skin when uniform). It is rebuilt only
+//! when some sphere has moved more than its own margin since the
 //! last build. Each pair carries its contact history (tangential spring ξ and a touching
 //! flag); a rebuild carries history over by merging the old and new sorted lists, O(P).
 //! When particle indices change (a reorder or a breakage commit), [`PairList::remap`] first
@@ -50,6 +51,10 @@ pub struct PairList {
     new_j: Vec<u32>,
     new_xi: Vec<DVec3>,
     new_touch: Vec<u8>,
+    /// Margin of each sphere at the last build (m).
+    margin: Vec<f64>,
+    /// Reach r + s of each sphere (workspace).
+    reach: Vec<f64>,
     /// Positions at the last build (for the skin criterion).
     ref_pos: Vec<DVec3>,
     skin: f64,
@@ -88,9 +93,17 @@ impl PairList {
             .sqrt()
     }
 
-    /// Must the list be rebuilt? True when a sphere has moved more than half the skin.
+    /// Must the list be rebuilt? True when some sphere has moved more than its margin: a pair
+    /// not listed was farther than R_i + R_j + s_i + s_j apart, so it cannot touch before one
+    /// of them has moved more than its own margin.
     pub fn needs_rebuild(&self, pos: &[DVec3], domain: &Domain) -> bool {
-        self.max_displacement(pos, domain) > 0.5 * self.skin
+        if pos.len() != self.ref_pos.len() {
+            return true;
+        }
+        pos.par_iter()
+            .zip(self.ref_pos.par_iter().zip(self.margin.par_iter()))
+            .with_min_len(4096)
+            .any(|(p, (r, m))| domain.separation(*r, *p).length_squared() > m * m)
     }
 
     /// Rebuild the list for the current positions, keeping the history of pairs present in
@@ -98,9 +111,30 @@ impl PairList {
     ///
     /// [`remap`]: PairList::remap
     pub fn build(&mut self, pos: &[DVec3], radius: &[f64], domain: &Domain, skin: f64) -> Result<(), SimError> {
+        let margin = std::mem::take(&mut self.margin);
+        let mut margin = margin;
+        margin.clear();
+        margin.resize(pos.len(), 0.5 * skin);
+        self.build_with_margins(pos, radius, margin, domain)
+    }
+
+    /// [`build`](PairList::build) with a margin per sphere (m): pairs closer than
+    /// `R_i + R_j + s_i + s_j` are listed, and the list stays valid while every sphere has
+    /// moved less than its own margin. Takes the margins' buffer to reuse it.
+    pub fn build_with_margins(
+        &mut self,
+        pos: &[DVec3],
+        radius: &[f64],
+        margin: Vec<f64>,
+        domain: &Domain,
+    ) -> Result<(), SimError> {
         let n = pos.len();
-        self.grid.build(pos, radius, domain, skin)?;
-        self.skin = skin;
+        self.margin = margin;
+        self.reach.clear();
+        self.reach.extend(radius.iter().zip(&self.margin).map(|(r, s)| r + s));
+        self.grid.build(pos, &self.reach, domain, 0.0)?;
+        self.skin = 2.0 * self.margin.iter().copied().fold(f64::INFINITY, f64::min).min(f64::MAX);
+        let reach = &self.reach;
         // Candidate pairs, per chunk of particles, in parallel.
         let chunks = n.div_ceil(BUILD_CHUNK).max(1);
         self.chunk_pairs.resize_with(chunks, Vec::new);
@@ -108,9 +142,9 @@ impl PairList {
         self.chunk_pairs.par_iter_mut().enumerate().for_each(|(c, buf)| {
             buf.clear();
             for i in c * BUILD_CHUNK..((c + 1) * BUILD_CHUNK).min(n) {
-                let (pi, ri) = (pos[i], radius[i]);
+                let (pi, ri) = (pos[i], reach[i]);
                 grid.for_each_candidate(i, pi, |j| {
-                    let cut = ri + radius[j] + skin;
+                    let cut = ri + reach[j];
                     if domain.separation(pi, pos[j]).length_squared() < cut * cut {
                         buf.push((i.min(j) as u32, i.max(j) as u32));
                     }
@@ -156,7 +190,7 @@ impl PairList {
         for s in 0..total {
             let key = (self.new_i[s], self.new_j[s]);
             while o < self.i.len() && (self.i[o], self.j[o]) < key {
-                self.check_dropped(o, pos, radius, domain, skin)?;
+                self.check_dropped(o, pos, domain)?;
                 o += 1;
             }
             if o < self.i.len() && (self.i[o], self.j[o]) == key {
@@ -166,7 +200,7 @@ impl PairList {
             }
         }
         for o in o..self.i.len() {
-            self.check_dropped(o, pos, radius, domain, skin)?;
+            self.check_dropped(o, pos, domain)?;
         }
         std::mem::swap(&mut self.i, &mut self.new_i);
         std::mem::swap(&mut self.j, &mut self.new_j);
@@ -183,19 +217,12 @@ impl PairList {
 
     /// An old pair absent from the new list must have moved out of range (a contact that ended
     /// within the step); a touching pair still within the cut-off would be a search bug.
-    fn check_dropped(
-        &self,
-        o: usize,
-        pos: &[DVec3],
-        radius: &[f64],
-        domain: &Domain,
-        skin: f64,
-    ) -> Result<(), SimError> {
+    fn check_dropped(&self, o: usize, pos: &[DVec3], domain: &Domain) -> Result<(), SimError> {
         if self.touch[o] == 0 {
             return Ok(());
         }
         let (a, b) = (self.i[o] as usize, self.j[o] as usize);
-        let cut = radius[a] + radius[b] + skin;
+        let cut = self.reach[a] + self.reach[b];
         if domain.separation(pos[a], pos[b]).length_squared() < cut * cut {
             return Err(SimError(format!("neighbour search missed the touching pair ({a}, {b}) within its cut-off")));
         }

@@ -75,11 +75,24 @@ pub fn simulation_from_toml(text: &str, label: &Path, threads: usize) -> anyhow:
     Ok(Simulation::new(setup, state, threads)?)
 }
 
+/// Size class of each particle (0 = top size).
+fn size_class_view(sim: &Simulation) -> Vec<u8> {
+    let classes = size_classes(&sim.setup.scene);
+    sim.state.particles.radius_full.iter().map(|r| classes.class_of(2.0 * r) as u8).collect()
+}
+
+/// Write a light frame `frames/frame-KKKKKKKK.h5` (K = time / interval) and refresh
+/// `frames.xdmf`.
+fn light_frame(sim: &Simulation, out: &Path, k: u64) -> anyhow::Result<()> {
+    let path = out.join(format!("frames/frame-{k:08}.h5"));
+    xdmf::write_frame(&path, sim.state.time, &sim.state.particles, &size_class_view(sim))
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    xdmf::update_frames(out).with_context(|| format!("cannot write {}", out.join("frames.xdmf").display()))
+}
+
 /// Write a snapshot (a full checkpoint plus the size-class view) and refresh the XDMF.
 fn snapshot(sim: &Simulation, out: &Path, name: &str) -> anyhow::Result<PathBuf> {
-    let classes = size_classes(&sim.setup.scene);
-    let p = &sim.state.particles;
-    let view: Vec<u8> = p.radius_full.iter().map(|r| classes.class_of(2.0 * r) as u8).collect();
+    let view = size_class_view(sim);
     let path = out.join(name);
     checkpoint::write(&path, &sim.checkpoint(view))?;
     xdmf::update(out).with_context(|| format!("cannot write {}", out.join("particles.xdmf").display()))?;
@@ -89,9 +102,7 @@ fn snapshot(sim: &Simulation, out: &Path, name: &str) -> anyhow::Result<PathBuf>
 /// Stop now: write `interrupted.h5` and return the [`Interrupted`] error.
 fn interrupt(sim: &Simulation, out: &Path) -> anyhow::Error {
     let path = out.join("interrupted.h5");
-    let classes = size_classes(&sim.setup.scene);
-    let view: Vec<u8> = sim.state.particles.radius_full.iter().map(|r| classes.class_of(2.0 * r) as u8).collect();
-    match checkpoint::write(&path, &sim.checkpoint(view)) {
+    match checkpoint::write(&path, &sim.checkpoint(size_class_view(sim))) {
         Ok(()) => Interrupted { checkpoint: path.display().to_string() }.into(),
         Err(e) => e.context("interrupted, and the checkpoint could not be written"),
     }
@@ -186,6 +197,7 @@ pub fn run_strikes(
     let mut csv = CsvOut::open(out, &classes, append).context("cannot open the CSV outputs")?;
     let period = sim.setup.scene.ball.as_ref().expect("scene has a ball").period;
     let every = sim.setup.scene.run.checkpoint_every;
+    let frame_dt = sim.setup.scene.output.as_ref().and_then(|o| o.frame_interval);
     let first = sim.state.impact;
     reporter.start("striking", Some(target.saturating_sub(first)));
     while sim.state.impact < target {
@@ -194,9 +206,17 @@ pub fn run_strikes(
         }
         let end = sim.state.cycle_start + period;
         while sim.state.time < end - 0.5 * sim.state.dt {
+            let before = sim.state.time;
             sim.step()?;
             if stop_requested() {
                 return Err(interrupt(sim, out));
+            }
+            // Light frames at multiples of the interval, while the ball is in play.
+            if let Some(f) = frame_dt {
+                let k = (sim.state.time / f).floor() as u64;
+                if k > (before / f).floor() as u64 && sim.state.ball.is_some_and(|b| b.active) {
+                    light_frame(sim, out, k)?;
+                }
             }
         }
         sim.account_growth();

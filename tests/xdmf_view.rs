@@ -1,15 +1,14 @@
 //! The ParaView view (`particles.xdmf`) references only datasets that exist, with the declared
 //! dimensions, one frame per snapshot in time order, and the frame times are the snapshots'.
+//! The light frames of `[output] frame_interval` (`frames.xdmf`) are checked the same way.
 
 use dembreak::run::{run_scene, RunOptions};
 use std::path::Path;
 
-#[test]
-fn xdmf_references_existing_datasets_with_declared_shapes() {
-    let dir = tempfile::tempdir().unwrap();
-    let scene = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/scenes/small-strike-slow.toml"));
-    run_scene(scene, dir.path(), &RunOptions { impacts: Some(2), threads: 0, quiet: true }).unwrap();
-    let text = std::fs::read_to_string(dir.path().join("particles.xdmf")).unwrap();
+/// Check one XDMF file: well-formed tags, every DataItem names an existing dataset with the
+/// declared dimensions. Returns (data items, frame times).
+fn check(dir: &Path, name: &str) -> (usize, Vec<f64>) {
+    let text = std::fs::read_to_string(dir.join(name)).unwrap();
     assert!(text.starts_with("<?xml") && text.trim_end().ends_with("</Xdmf>"));
     // Balanced tags (a light well-formedness check).
     for tag in ["Xdmf", "Domain", "Grid", "Geometry", "Attribute", "DataItem"] {
@@ -31,17 +30,36 @@ fn xdmf_references_existing_datasets_with_declared_shapes() {
             .map(|d| d.parse().unwrap())
             .collect();
         let (file, ds) = reference.split_once(':').unwrap();
-        let f = hdf5::File::open(dir.path().join(file)).unwrap_or_else(|e| panic!("{file}: {e}"));
+        let f = hdf5::File::open(dir.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"));
         let d = f.dataset(ds).unwrap_or_else(|e| panic!("{file}:{ds}: {e}"));
         assert_eq!(d.shape(), dims, "{reference}");
         items += 1;
     }
-    // Two strike snapshots (checkpoint_every = 1); final.h5 has the same time as the second.
     let times: Vec<f64> =
         text.split("<Time Value=\"").skip(1).map(|c| c.split('"').next().unwrap().parse().unwrap()).collect();
+    (items, times)
+}
+
+#[test]
+fn xdmf_references_existing_datasets_with_declared_shapes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/data/scenes/small-strike-slow.toml")).unwrap();
+    let scene = tmp.path().join("scene.toml");
+    std::fs::write(&scene, format!("{base}\n[output]\nframe_interval = 0.002\n")).unwrap();
+    let dir = tmp.path().join("out");
+    run_scene(&scene, &dir, &RunOptions { impacts: Some(2), threads: 0, quiet: true }).unwrap();
+    let (items, times) = check(&dir, "particles.xdmf");
+    // Two strike snapshots (checkpoint_every = 1); final.h5 has the same time as the second.
     assert_eq!(times.len(), 2);
     assert!(times[0] < times[1]);
     assert_eq!(items, 2 * 5);
-    let f = hdf5::File::open(dir.path().join("checkpoints/impact-000002.h5")).unwrap();
+    let f = hdf5::File::open(dir.join("checkpoints/impact-000002.h5")).unwrap();
     assert_eq!(f.attr("time").unwrap().read_scalar::<f64>().unwrap(), times[1]);
+    // Light frames while the ball is in play: at multiples of 2 ms, in order, inside the strikes.
+    let (items, frames) = check(&dir, "frames.xdmf");
+    assert!(frames.len() >= 4, "{} frames", frames.len());
+    assert_eq!(items, 5 * frames.len());
+    assert!(frames.windows(2).all(|w| w[0] < w[1]));
+    assert!(frames.iter().all(|&t| t <= times[1]));
 }

@@ -17,13 +17,23 @@ pub struct Frame {
 
 /// Snapshots in `dir`: `checkpoints/impact-*.h5` and `final.h5`, ordered by time.
 pub fn frames(dir: &Path) -> Vec<Frame> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir.join("checkpoints"))
-        .map(|rd| rd.filter_map(|e| e.ok().map(|e| e.path())).collect())
-        .unwrap_or_default();
-    files.retain(|p| {
-        p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("impact-") && n.ends_with(".h5"))
-    });
+    let mut files = listing(&dir.join("checkpoints"), "impact-");
     files.push(dir.join("final.h5"));
+    frames_of(dir, files)
+}
+
+/// `.h5` files in `folder` whose names start with `prefix`.
+fn listing(folder: &Path, prefix: &str) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> =
+        std::fs::read_dir(folder).map(|rd| rd.filter_map(|e| e.ok().map(|e| e.path())).collect()).unwrap_or_default();
+    files.retain(|p| {
+        p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with(prefix) && n.ends_with(".h5"))
+    });
+    files
+}
+
+/// Frames of the given files (those that open), relative to `dir`, ordered by time.
+fn frames_of(dir: &Path, files: Vec<PathBuf>) -> Vec<Frame> {
     let mut out: Vec<Frame> = files
         .iter()
         .filter_map(|p| {
@@ -78,8 +88,43 @@ pub fn document(frames: &[Frame]) -> String {
 
 /// Regenerate `dir/particles.xdmf` from the snapshots on disk.
 pub fn update(dir: &Path) -> std::io::Result<()> {
-    let text = document(&frames(dir));
-    let tmp = dir.join(".particles.xdmf.tmp");
+    write_atomic(dir, "particles.xdmf", &document(&frames(dir)))
+}
+
+/// Regenerate `dir/frames.xdmf` from the light frames in `dir/frames/`.
+pub fn update_frames(dir: &Path) -> std::io::Result<()> {
+    let files = listing(&dir.join("frames"), "frame-");
+    write_atomic(dir, "frames.xdmf", &document(&frames_of(dir, files)))
+}
+
+fn write_atomic(dir: &Path, name: &str, text: &str) -> std::io::Result<()> {
+    let tmp = dir.join(format!(".{name}.tmp"));
     std::fs::write(&tmp, text)?;
-    std::fs::rename(tmp, dir.join("particles.xdmf"))
+    std::fs::rename(tmp, dir.join(name))
+}
+
+/// Write a light frame for viewing: `/particles/{position, radius_full, velocity, id}`,
+/// `/view/size_class` and root attributes `format = "dembreak-frame"`, `time`,
+/// `particle_count`. Not a checkpoint: `extend` cannot start from it.
+pub fn write_frame(path: &Path, time: f64, p: &crate::state::Particles, size_class: &[u8]) -> anyhow::Result<()> {
+    use super::h5::H5Field;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir)?;
+    let tmp = dir.join(format!(".{}.tmp", path.file_name().and_then(|n| n.to_str()).unwrap_or("frame")));
+    {
+        let f = hdf5::File::create(&tmp)?;
+        h5::attr_str(&f, "format", "dembreak-frame")?;
+        h5::attr(&f, "time", time)?;
+        h5::attr(&f, "particle_count", p.len() as u64)?;
+        let g = f.create_group("particles")?;
+        glam::DVec3::write(&g, "position", &p.position)?;
+        f64::write(&g, "radius_full", &p.radius_full)?;
+        glam::DVec3::write(&g, "velocity", &p.velocity)?;
+        u64::write(&g, "id", &p.id)?;
+        let v = f.create_group("view")?;
+        u8::write(&v, "size_class", size_class)?;
+        f.close()?;
+    }
+    std::fs::rename(&tmp, path)?;
+    Ok(())
 }

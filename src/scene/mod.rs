@@ -32,6 +32,17 @@ pub struct Scene {
     pub time: TimeCfg,
     #[serde(default)]
     pub run: RunCfg,
+    pub output: Option<OutputCfg>,
+}
+
+/// `[output]` (dembreak's own section): extra output for watching impacts.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct OutputCfg {
+    /// Write a light frame (positions, radii, velocities, ids, size classes) every this many
+    /// seconds of simulated time while the ball is in play, into `frames/` with
+    /// `frames.xdmf`; omitted = none.
+    pub frame_interval: Option<f64>,
 }
 
 /// `[domain]`: the box. `size` = periodic extent in x and y (m); omitted = unbounded.

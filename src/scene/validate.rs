@@ -176,6 +176,9 @@ impl Scene {
         if self.run.checkpoint_every == Some(0) {
             return err("run.checkpoint_every", "must be at least 1".into());
         }
+        if let Some(f) = self.output.as_ref().and_then(|o| o.frame_interval) {
+            positive(file, "output.frame_interval", f)?;
+        }
         // Minimum image: no sphere may touch two images of another.
         if let Some(size) = self.domain.size {
             let mut radii = self.radii_present();

@@ -44,7 +44,6 @@ struct Slot {
 #[derive(Debug, Default, Clone)]
 pub struct Grid {
     levels: Vec<Level>,
-    skin: f64,
     /// Level of each particle.
     pub(crate) level_of: Vec<u8>,
     /// Cell key of each particle.
@@ -80,10 +79,10 @@ fn hash(key: u64, mask: usize) -> usize {
 }
 
 impl Grid {
-    /// Bin the particles. `radius` is each sphere's contact radius; `skin` the list's margin.
+    /// Bin the particles. `radius` is each sphere's search radius (the pair list passes its
+    /// reach R + s, with `skin` 0); pairs are candidates within `r_i + r_j + skin`.
     pub fn build(&mut self, pos: &[DVec3], radius: &[f64], domain: &Domain, skin: f64) -> Result<(), SimError> {
         let n = pos.len();
-        self.skin = skin;
         self.level_of.clear();
         self.key_of.clear();
         self.sorted.clear();
@@ -242,11 +241,6 @@ impl Grid {
         let mut order: Vec<usize> = (0..self.key_of.len()).collect();
         order.sort_unstable_by_key(|&k| (self.key_of[k], ids[k]));
         order
-    }
-
-    /// Skin of the last build (m).
-    pub fn skin(&self) -> f64 {
-        self.skin
     }
 }
 

@@ -57,7 +57,6 @@ pub struct PairList {
     reach: Vec<f64>,
     /// Positions at the last build (for the skin criterion).
     ref_pos: Vec<DVec3>,
-    skin: f64,
     builds: u64,
 }
 
@@ -73,24 +72,6 @@ impl PairList {
     /// Number of builds so far.
     pub fn builds(&self) -> u64 {
         self.builds
-    }
-
-    /// Skin used by the last build (m).
-    pub fn skin(&self) -> f64 {
-        self.skin
-    }
-
-    /// Largest displacement of any sphere since the last build (m).
-    pub fn max_displacement(&self, pos: &[DVec3], domain: &Domain) -> f64 {
-        if pos.len() != self.ref_pos.len() {
-            return f64::INFINITY;
-        }
-        pos.par_iter()
-            .zip(self.ref_pos.par_iter())
-            .with_min_len(4096)
-            .map(|(p, r)| domain.separation(*r, *p).length_squared())
-            .reduce(|| 0.0, f64::max)
-            .sqrt()
     }
 
     /// Must the list be rebuilt? True when some sphere has moved more than its margin: a pair
@@ -133,7 +114,6 @@ impl PairList {
         self.reach.clear();
         self.reach.extend(radius.iter().zip(&self.margin).map(|(r, s)| r + s));
         self.grid.build(pos, &self.reach, domain, 0.0)?;
-        self.skin = 2.0 * self.margin.iter().copied().fold(f64::INFINITY, f64::min).min(f64::MAX);
         let reach = &self.reach;
         // Candidate pairs, per chunk of particles, in parallel.
         let chunks = n.div_ceil(BUILD_CHUNK).max(1);

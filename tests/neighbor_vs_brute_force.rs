@@ -96,3 +96,34 @@ fn history_survives_a_rebuild() {
     assert_eq!(list.touch[0], 1);
     assert_eq!(list.xi[0], DVec3::new(0.0, 1e-6, 0.0));
 }
+
+#[test]
+fn per_particle_margins_match_brute_force() {
+    // Pairs closer than R_i + R_j + s_i + s_j, with margins spread over two decades (fast
+    // fragments get large margins, resting ones the minimum).
+    let mut rng = RunRng::seeded(5);
+    let size = Some([0.2, 0.2]);
+    let domain = Domain { size, floor: None, gravity: DVec3::ZERO };
+    let (pos, rad) = random_box(&mut rng, 2000, size, 0.001, 30.0);
+    let margin: Vec<f64> = rad.iter().map(|r| 0.00025 * (1.0 + 99.0 * rng.uniform()).min(8.0 * r / 0.00025)).collect();
+    let mut list = PairList::default();
+    list.build_with_margins(&pos, &rad, margin.clone(), &domain).unwrap();
+    let got: Vec<(u32, u32)> = list.i.iter().copied().zip(list.j.iter().copied()).collect();
+    let mut want = Vec::new();
+    for i in 0..pos.len() {
+        for j in i + 1..pos.len() {
+            let cut = rad[i] + rad[j] + margin[i] + margin[j];
+            if domain.separation(pos[i], pos[j]).length_squared() < cut * cut {
+                want.push((i as u32, j as u32));
+            }
+        }
+    }
+    assert!(want.len() > 1000);
+    assert_eq!(got, want);
+    // Valid until some sphere moves more than its own margin.
+    let mut moved = pos.clone();
+    moved[7] += DVec3::new(0.9 * margin[7], 0.0, 0.0);
+    assert!(!list.needs_rebuild(&moved, &domain));
+    moved[7] = pos[7] + DVec3::new(1.1 * margin[7], 0.0, 0.0);
+    assert!(list.needs_rebuild(&moved, &domain));
+}

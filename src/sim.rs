@@ -22,9 +22,12 @@ use glam::DVec3;
 pub const SKIN_FACTOR: f64 = 0.5;
 /// A moving sphere's margin covers this many steps of its current speed (capped at
 /// [`MARGIN_CAP`] radii), so spheres in fast flight do not force a rebuild every few steps.
+/// A fast sphere with a large margin moves to a coarse, sparse grid level that is scanned
+/// directly, so the cap can be generous: fragments squeezed out of a crushed bed fly at up to
+/// hundreds of m/s.
 pub const MARGIN_STEPS: f64 = 20.0;
 /// Largest margin, in radii of the sphere.
-pub const MARGIN_CAP: f64 = 8.0;
+pub const MARGIN_CAP: f64 = 64.0;
 
 /// Per-sphere margins of the pair list: `s_i = clamp(MARGIN_STEPS·|v_i|·dt, s_min, MARGIN_CAP·R_i)`.
 fn margins(p: &crate::state::Particles, s_min: f64, dt: f64) -> Vec<f64> {

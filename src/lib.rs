@@ -10,19 +10,21 @@
 //! | [`scene`] | the scene file: parsing, validation (errors name the key), building the initial state |
 //! | [`state`] | the restartable state: SoA particle store (one field list), RNG, clock, ledgers |
 //! | [`domain`] | periodic box: wrap, minimum image, floor |
-//! | [`neighbor`] | multilevel cell grid, skin-padded pair list with contact history, CSR index |
+//! | [`neighbor`] | multilevel cell grid, pair list with per-sphere margins and contact history, CSR index |
 //! | [`contact`] | pair table, shared geometry, normal / tangential / rolling slots |
 //! | [`forces`] | the deterministic parallel force loop and the velocity-Verlet kicks |
 //! | [`sim`] | the pipeline: one step, canonical reorders, energy diagnostics |
-//! | [`breakage`] | Vogel–Peukert probability and fragment sizes (the commit phase is still to come) |
+//! | [`breakage`] | Vogel–Peukert probability, fragment sizes, and the serial commit phase |
 //! | [`strike`] | the ball, its strike cycle and strike events |
-//! | [`run`] | the driver behind `dembreak run`: settle, run, write outputs |
-//! | [`io`] | HDF5 checkpoints |
+//! | [`run`] | the driver behind `dembreak run` / `extend`: settle, strike cycles, outputs, interrupts |
+//! | [`io`] | HDF5 checkpoints, CSV outputs, XDMF views, `inspect` |
 //!
-//! A step: half-kick + drift ([`forces::kick_drift`]) → pair-list rebuild if a sphere moved
-//! more than half the skin ([`neighbor::PairList::build`]) → per-pair contact pass
-//! ([`forces::pair_pass`]) → per-particle sums, walls, gravity, rolling limiter and closing
-//! half-kick ([`forces::particle_pass`]).
+//! A step: half-kick + drift and fragment growth ([`forces::kick_drift`]) → pair-list rebuild
+//! if a sphere moved more than its margin ([`neighbor::PairList::build_with_margins`]) →
+//! per-pair contact pass ([`forces::pair_pass`]) → ball contacts and strike events
+//! ([`strike::contacts`]) → per-particle sums, walls, gravity, rolling limiter and closing
+//! half-kick ([`forces::particle_pass`]) → breakage commit of the step's strike events
+//! ([`breakage::commit`]), which ends at a canonical point ([`sim::Simulation::canonicalize`]).
 //!
 //! Determinism: every floating-point sum has a fixed order (per-particle sums over the CSR
 //! index in slot order), so results are bit-identical for any thread count.

@@ -192,23 +192,17 @@ impl Simulation {
     /// neighbour structure. Called at the start, at each strike-cycle start and after each
     /// breakage commit, so that a restarted run takes the same path as a straight one.
     pub fn canonicalize(&mut self) -> Result<(), SimError> {
-        let skin = self.skin();
-        let Simulation { pool, pairs, state, setup, .. } = self;
-        pool.install(|| -> Result<(), SimError> {
-            let p = &mut state.particles;
-            pairs.build_with_margins(&p.position, &p.radius_full, margins(p, skin, state.dt), &setup.domain)?;
-            let order = pairs.grid().canonical_order(&p.id);
-            let mut new_index = vec![0u32; p.len()];
-            for (new, &old) in order.iter().enumerate() {
-                new_index[old] = new as u32;
-            }
-            p.permute(&order);
-            pairs.remap(&new_index);
-            pairs.build_with_margins(&p.position, &p.radius_full, margins(p, skin, state.dt), &setup.domain)
-        })?;
-        self.external.clear();
-        self.external.resize(self.state.particles.len(), ExternalSum::default());
-        Ok(())
+        // Merge the current history into a list for the current positions, then reorder
+        // along the cells (ties by id), rename the history and build again.
+        self.rebuild()?;
+        let order = self.pairs.grid().canonical_order(&self.state.particles.id);
+        let mut new_index = vec![0u32; order.len()];
+        for (new, &old) in order.iter().enumerate() {
+            new_index[old] = new as u32;
+        }
+        self.state.particles.permute(&order);
+        self.pairs.remap(&new_index);
+        self.rebuild()
     }
 
     /// Advance one step.

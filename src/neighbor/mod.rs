@@ -1,4 +1,4 @@
-//! Who touches whom: the multilevel cell [`grid`], the skin-padded pair list with contact
+//! Who touches whom: the multilevel cell [`grid`], the margin-padded pair list with contact
 //! history, and a brute-force reference used by the tests.
 //!
 //! The pair list holds every pair (i, j), i < j, closer than `R_i + R_j + s_i + s_j`, sorted

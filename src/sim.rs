@@ -72,6 +72,8 @@ pub struct Setup {
     pub skin_factor: f64,
     /// Breakage law, for scenes with `[breakage]`.
     pub breakage: Option<crate::breakage::BreakageLaw>,
+    /// Particle–particle contact openings are tested for breakage (`breakage.events = "all"`).
+    pub contact_events: bool,
 }
 
 impl Setup {
@@ -99,7 +101,19 @@ impl Setup {
         };
         let feed = scene.bed.as_ref().map(|b| b.diameter).unwrap_or(0.0);
         let breakage = scene.breakage.as_ref().map(|b| crate::breakage::BreakageLaw::from_cfg(b, feed));
-        Setup { scene, scene_toml, domain, table, features, materials, step_rule, skin_factor: SKIN_FACTOR, breakage }
+        let contact_events = scene.breakage.as_ref().is_some_and(|b| b.events == crate::scene::BreakageEvents::All);
+        Setup {
+            scene,
+            scene_toml,
+            domain,
+            table,
+            features,
+            materials,
+            step_rule,
+            skin_factor: SKIN_FACTOR,
+            breakage,
+            contact_events,
+        }
     }
 
     /// dt for the particles present (SPEC §4).
@@ -219,14 +233,13 @@ impl Simulation {
             if pairs.needs_rebuild(&p.position, domain) {
                 pairs.build_with_margins(&p.position, &p.radius_full, margins(p, skin, dt), domain)?;
             }
-            let all_events =
-                setup.scene.breakage.as_ref().is_some_and(|b| b.events == crate::scene::BreakageEvents::All);
-            let deep_pairs = forces::pair_pass(p, pairs, &setup.table, domain, setup.features, dt, all_events);
-            let mut deep_ball = 0.0;
+            let deep_pairs =
+                forces::pair_pass(p, pairs, &setup.table, domain, setup.features, dt, setup.contact_events);
+            let (mut deep_ball, mut on_ball) = (0.0, 0);
             let ext = match ball {
                 Some(ball) => {
                     strike::kick_drift(ball, domain, dt);
-                    deep_ball =
+                    (deep_ball, on_ball) =
                         strike::contacts(ball, p, external, &setup.table, domain, setup.features, dt, new_contacts);
                     Some(&external[..])
                 }
@@ -235,7 +248,7 @@ impl Simulation {
             let ctx = ParticlePassCtx { table: &setup.table, domain, features: setup.features, dt, external: ext };
             let deep_floor = forces::particle_pass(p, pairs, &ctx);
             if let Some(ball) = state.ball.as_mut().filter(|b| b.active) {
-                strike::kick_close(ball, p, dt);
+                strike::kick_close(ball, on_ball, dt);
             }
             stats.max_overlap_ratio = stats.max_overlap_ratio.max(deep_pairs).max(deep_floor).max(deep_ball);
             Ok(())
@@ -263,9 +276,7 @@ impl Simulation {
                 ..Default::default()
             });
         }
-        let all_events =
-            self.setup.scene.breakage.as_ref().is_some_and(|b| b.events == crate::scene::BreakageEvents::All);
-        if all_events {
+        if self.setup.contact_events {
             // Particle–particle openings: each side is tested with W_m = ½ V_n².
             let p = &self.state.particles;
             for s in 0..self.pairs.len() {

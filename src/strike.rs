@@ -103,7 +103,8 @@ pub fn kick_drift(ball: &mut Ball, domain: &Domain, dt: f64) {
 
 /// Ball–particle (and ball–floor) contacts: fills `external` for the particle pass, records
 /// strike events (contact openings while the ball descends), and sets the ball's force and
-/// torque. Returns the deepest ball–particle overlap over the particle's radius.
+/// torque. Returns the deepest ball–particle overlap over the particle's radius and the number
+/// of particles touching the ball.
 #[allow(clippy::too_many_arguments)]
 pub fn contacts(
     ball: &mut Ball,
@@ -114,12 +115,13 @@ pub fn contacts(
     features: Features,
     dt: f64,
     events: &mut Vec<(usize, f64)>,
-) -> f64 {
+) -> (f64, usize) {
     let bb = Body { radius: ball.radius, velocity: ball.velocity, angular_velocity: ball.angular_velocity };
     let mut force = ball.mass * domain.gravity;
     let mut torque = DVec3::ZERO;
     let mut roll = 0.0;
     let mut deepest = 0.0f64;
+    let mut touching = 0usize;
     for k in 0..p.len() {
         external[k] = ExternalSum::default();
         let d = domain.separation(p.position[k], ball.position);
@@ -144,6 +146,7 @@ pub fn contacts(
                 torque += ball.radius * o.n_cross_ft;
                 roll += ball.radius * o.rolling;
                 deepest = deepest.max(g.delta / p.radius[k].min(ball.radius));
+                touching += 1;
             }
             None => {
                 p.ball_touch[k] = 0;
@@ -174,19 +177,19 @@ pub fn contacts(
     }
     ball.force = force;
     ball.torque = torque;
-    deepest
+    (deepest, touching)
 }
 
 /// Closing half-kick of the ball; updates the descending flag and takes the ball out of play
-/// once it rises clear of every particle.
-pub fn kick_close(ball: &mut Ball, p: &Particles, dt: f64) {
+/// once it rises clear of every particle (`touching` = particles in contact this step).
+pub fn kick_close(ball: &mut Ball, touching: usize, dt: f64) {
     let half = 0.5 * dt;
     ball.velocity += (half / ball.mass) * ball.force;
     ball.angular_velocity += (half / ball.inertia()) * ball.torque;
     if ball.velocity.z > 0.0 {
         ball.descending = false;
     }
-    if !ball.descending && !p.ball_touch.iter().any(|&t| t != 0) {
+    if !ball.descending && touching == 0 {
         ball.active = false;
     }
 }

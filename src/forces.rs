@@ -48,7 +48,9 @@ fn body(p: &Particles, k: usize) -> Body {
 
 /// Pass 1 over all pair slots. Returns the deepest overlap over the smaller radius. With
 /// `track_openings`, a contact that opens this step stores its normal speed |v_c·n| in
-/// `pairs.opened[slot]` (0 otherwise), for particle–particle breakage.
+/// `pairs.opened[slot]` (0 otherwise), for particle–particle breakage. With `offsets` (scenes
+/// that break particles), sibling overlap offsets are honoured: see [`sibling_overlap`].
+#[allow(clippy::too_many_arguments)]
 pub fn pair_pass(
     p: &Particles,
     pairs: &mut PairList,
@@ -57,27 +59,47 @@ pub fn pair_pass(
     f: Features,
     dt: f64,
     track_openings: bool,
+    offsets: bool,
 ) -> f64 {
-    match (f.tangential, f.rolling, track_openings) {
-        (false, false, false) => pair_pass_impl::<false, false, false>(p, pairs, table, domain, dt),
-        (true, false, false) => pair_pass_impl::<true, false, false>(p, pairs, table, domain, dt),
-        (false, true, false) => pair_pass_impl::<false, true, false>(p, pairs, table, domain, dt),
-        (true, true, false) => pair_pass_impl::<true, true, false>(p, pairs, table, domain, dt),
-        (false, false, true) => pair_pass_impl::<false, false, true>(p, pairs, table, domain, dt),
-        (true, false, true) => pair_pass_impl::<true, false, true>(p, pairs, table, domain, dt),
-        (false, true, true) => pair_pass_impl::<false, true, true>(p, pairs, table, domain, dt),
-        (true, true, true) => pair_pass_impl::<true, true, true>(p, pairs, table, domain, dt),
+    macro_rules! dispatch {
+        ($($t:literal $r:literal $o:literal $s:literal),*) => {
+            match (f.tangential, f.rolling, track_openings, offsets) {
+                $(($t, $r, $o, $s) => pair_pass_impl::<$t, $r, $o, $s>(p, pairs, table, domain, dt),)*
+            }
+        };
+    }
+    dispatch!(
+        false false false false, true false false false, false true false false, true true false false,
+        false false true false, true false true false, false true true false, true true true false,
+        false false false true, true false false true, false true false true, true true false true,
+        false false true true, true false true true, false true true true, true true true true
+    )
+}
+
+/// The force-bearing overlap of a contact with sibling offset `offset` at geometric overlap
+/// `delta` > 0, ratcheting the offset: `δ_eff = δ − offset`, and where that would be negative
+/// the offset falls to δ (δ_eff = 0). The offset never grows, so the contact is an ordinary
+/// conservative Hertz contact about a rest overlap that only moves where the force is zero:
+/// fragments that start overlapping their siblings feel no push from those overlaps (no
+/// energy is injected), and once they separate the contact ends like any other.
+#[inline(always)]
+pub fn sibling_overlap(delta: f64, offset: &mut f64) -> f64 {
+    if delta <= *offset {
+        *offset = delta;
+        0.0
+    } else {
+        delta - *offset
     }
 }
 
-fn pair_pass_impl<const T: bool, const R: bool, const OPEN: bool>(
+fn pair_pass_impl<const T: bool, const R: bool, const OPEN: bool, const SIB: bool>(
     p: &Particles,
     pairs: &mut PairList,
     table: &PairTable,
     domain: &Domain,
     dt: f64,
 ) -> f64 {
-    let PairList { i, j, xi, touch, out, opened, .. } = pairs;
+    let PairList { i, j, xi, offset, touch, out, opened, .. } = pairs;
     let (i, j) = (&*i, &*j);
     if OPEN {
         opened.resize(out.len(), 0.0);
@@ -85,16 +107,17 @@ fn pair_pass_impl<const T: bool, const R: bool, const OPEN: bool>(
     let opened = Disjoint::new(opened);
     out.par_chunks_mut(PAIR_CHUNK)
         .zip(xi.par_chunks_mut(PAIR_CHUNK))
+        .zip(offset.par_chunks_mut(PAIR_CHUNK))
         .zip(touch.par_chunks_mut(PAIR_CHUNK))
         .enumerate()
-        .map(|(c, ((out, xi), touch))| {
+        .map(|(c, (((out, xi), offset), touch))| {
             let base = c * PAIR_CHUNK;
             let mut deepest = 0.0f64;
             for s in 0..out.len() {
                 let (a, b) = (i[base + s] as usize, j[base + s] as usize);
                 let d = domain.separation(p.position[a], p.position[b]);
                 match Geometry::spheres(d, &body(p, a), &body(p, b)) {
-                    Some(g) => {
+                    Some(mut g) => {
                         if OPEN {
                             let v_n = if touch[s] == 0 { g.v_c.dot(g.n).abs() } else { 0.0 };
                             // SAFETY: slot base + s belongs to this chunk only.
@@ -103,6 +126,15 @@ fn pair_pass_impl<const T: bool, const R: bool, const OPEN: bool>(
                         if touch[s] == 0 {
                             touch[s] = 1;
                             xi[s] = DVec3::ZERO;
+                        }
+                        if SIB && offset[s] > 0.0 {
+                            g.delta = sibling_overlap(g.delta, &mut offset[s]);
+                            if g.delta == 0.0 {
+                                // At or inside the rest overlap: no force, no spring.
+                                out[s] = ContactOut::default();
+                                xi[s] = DVec3::ZERO;
+                                continue;
+                            }
                         }
                         let params = table.get(p.material[a], p.material[b]);
                         out[s] = evaluate::<T, R>(params, &g, &mut xi[s], dt);
@@ -116,6 +148,9 @@ fn pair_pass_impl<const T: bool, const R: bool, const OPEN: bool>(
                         out[s] = ContactOut::default();
                         touch[s] = 0;
                         xi[s] = DVec3::ZERO;
+                        if SIB {
+                            offset[s] = 0.0;
+                        }
                     }
                 }
             }
@@ -141,8 +176,6 @@ pub struct ExternalSum {
     pub torque: DVec3,
     /// Rolling torque magnitude from these contacts before limiting (N·m).
     pub rolling: f64,
-    /// Sum of normal force magnitudes (N).
-    pub normal: f64,
 }
 
 /// Pass 2 over all particles: sums, floor, gravity, rolling limiter, closing half-kick.
@@ -177,9 +210,7 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
         Disjoint::new(&mut p.angular_velocity),
     );
     let (floor_xi, floor_touch) = (Disjoint::new(&mut p.floor_xi), Disjoint::new(&mut p.floor_touch));
-    let grow_work = Disjoint::new(&mut p.grow_work);
-    let (radius, radius_full, mass, material, position, grow_rate) =
-        (&p.radius, &p.radius_full, &p.mass, &p.material, &p.position, &p.grow_rate);
+    let (radius, mass, material, position) = (&p.radius, &p.mass, &p.material, &p.position);
     (0..n.div_ceil(PARTICLE_CHUNK))
         .into_par_iter()
         .map(|c| {
@@ -192,13 +223,8 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                 let mut f = m * gravity;
                 let mut t = DVec3::ZERO;
                 let mut roll = 0.0;
-                let growing = grow_rate[k] > 0.0;
-                let mut normal = 0.0;
                 for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
                     let o = &pairs.out[(e >> 1) as usize];
-                    if growing {
-                        normal += o.normal;
-                    }
                     if e & 1 == 0 {
                         f += o.force;
                     } else {
@@ -222,7 +248,6 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                             }
                             let params: &PairParams = ctx.table.get(material[k], floor_mat);
                             let o = evaluate::<T, R>(params, &g, xi, ctx.dt);
-                            normal += o.normal;
                             f += o.force;
                             if T {
                                 t += r * o.n_cross_ft;
@@ -243,14 +268,8 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                     f += e.force;
                     t += e.torque;
                     roll += e.rolling;
-                    normal += e.normal;
                 }
-                if growing {
-                    // The radius grew by grow_rate·dt this step, pushing on every contact.
-                    // SAFETY: particle k is handled by this task only.
-                    unsafe { *grow_work.at(k) += normal * grow_rate[k] * ctx.dt };
-                }
-                let inertia = 0.4 * m * radius_full[k] * radius_full[k];
+                let inertia = 0.4 * m * r * r;
                 if R && roll > 0.0 {
                     t += rolling_torque(roll, *wk, t, inertia, ctx.dt);
                 }
@@ -281,29 +300,20 @@ pub fn rolling_torque(m_roll: f64, omega: DVec3, t_other: DVec3, inertia: f64, d
 }
 
 /// Opening half-kick and drift of velocity Verlet: `v += dt/2 · F/m`, `ω += dt/2 · T/I`,
-/// `x += dt · v`, wrapped into the box; growing fragments' radii advance by `grow_rate·dt`
-/// (capped at the full radius).
+/// `x += dt · v`, wrapped into the box.
 pub fn kick_drift(p: &mut Particles, domain: &Domain, dt: f64) {
     let half = 0.5 * dt;
-    let Particles { position, velocity, angular_velocity, force, torque, mass, radius_full, radius, grow_rate, .. } = p;
+    let Particles { position, velocity, angular_velocity, force, torque, mass, radius, .. } = p;
     position
         .par_iter_mut()
         .zip(velocity.par_iter_mut())
         .zip(angular_velocity.par_iter_mut())
         .zip(force.par_iter().zip(torque.par_iter()))
-        .zip(mass.par_iter().zip(radius_full.par_iter()))
-        .zip(radius.par_iter_mut().zip(grow_rate.par_iter_mut()))
+        .zip(mass.par_iter().zip(radius.par_iter()))
         .with_min_len(PARTICLE_CHUNK)
-        .for_each(|(((((x, v), w), (f, t)), (m, r_full)), (r, rate))| {
+        .for_each(|((((x, v), w), (f, t)), (m, r))| {
             *v += (half / *m) * *f;
-            *w += (half / (0.4 * m * r_full * r_full)) * *t;
+            *w += (half / (0.4 * m * r * r)) * *t;
             *x = domain.wrap(*x + dt * *v);
-            if *rate > 0.0 {
-                *r += *rate * dt;
-                if *r >= *r_full {
-                    *r = *r_full;
-                    *rate = 0.0;
-                }
-            }
         });
 }

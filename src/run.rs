@@ -78,7 +78,7 @@ pub fn simulation_from_toml(text: &str, label: &Path, threads: usize) -> anyhow:
 /// Size class of each particle (0 = top size).
 fn size_class_view(sim: &Simulation) -> Vec<u8> {
     let classes = size_classes(&sim.setup.scene);
-    sim.state.particles.radius_full.iter().map(|r| classes.class_of(2.0 * r) as u8).collect()
+    sim.state.particles.radius.iter().map(|r| classes.class_of(2.0 * r) as u8).collect()
 }
 
 /// Write a light frame `frames/frame-KKKKKKKK.h5` (K = time / interval) and refresh
@@ -219,7 +219,6 @@ pub fn run_strikes(
                 }
             }
         }
-        sim.account_growth();
         sim.state.impact += 1;
         sim.state.in_cycle = false;
         if sim.stats.alpha_clamps > 0 {
@@ -254,7 +253,7 @@ pub fn run_strikes(
 
 fn impact_row(sim: &Simulation, classes: &SizeClasses) -> ImpactRow {
     let p = &sim.state.particles;
-    let class_mass = classes.masses(p.radius_full.iter().map(|r| 2.0 * r), &p.mass);
+    let class_mass = classes.masses(p.radius.iter().map(|r| 2.0 * r), &p.mass);
     ImpactRow {
         impact: sim.state.impact,
         time: sim.state.time,

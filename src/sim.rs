@@ -11,7 +11,7 @@ use crate::contact::{rayleigh_time, Features, PairTable};
 use crate::domain::Domain;
 use crate::error::SimError;
 use crate::forces::{self, ExternalSum, ParticlePassCtx};
-use crate::neighbor::PairList;
+use crate::neighbor::{HistoryRow, PairList};
 use crate::scene::{Scene, DEFAULT_STEP_FACTOR};
 use crate::state::State;
 use crate::strike;
@@ -34,7 +34,7 @@ fn margins(p: &crate::state::Particles, s_min: f64, dt: f64) -> Vec<f64> {
     use rayon::prelude::*;
     p.velocity
         .par_iter()
-        .zip(p.radius_full.par_iter())
+        .zip(p.radius.par_iter())
         .with_min_len(4096)
         .map(|(v, r)| (MARGIN_STEPS * v.length() * dt).min(MARGIN_CAP * r).max(s_min))
         .collect()
@@ -196,7 +196,7 @@ impl Simulation {
         let Simulation { pool, pairs, state, setup, .. } = self;
         let p = &state.particles;
         let dt = state.dt;
-        pool.install(|| pairs.build_with_margins(&p.position, &p.radius_full, margins(p, skin, dt), &setup.domain))?;
+        pool.install(|| pairs.build_with_margins(&p.position, &p.radius, margins(p, skin, dt), &setup.domain))?;
         self.external.clear();
         self.external.resize(self.state.particles.len(), ExternalSum::default());
         Ok(())
@@ -231,10 +231,10 @@ impl Simulation {
             let ball = state.ball.as_mut().filter(|b| b.active);
             forces::kick_drift(p, domain, dt);
             if pairs.needs_rebuild(&p.position, domain) {
-                pairs.build_with_margins(&p.position, &p.radius_full, margins(p, skin, dt), domain)?;
+                pairs.build_with_margins(&p.position, &p.radius, margins(p, skin, dt), domain)?;
             }
             let deep_pairs =
-                forces::pair_pass(p, pairs, &setup.table, domain, setup.features, dt, setup.contact_events);
+                forces::pair_pass(p, pairs, &setup.table, domain, setup.features, dt, setup.contact_events, setup.breakage.is_some());
             let (mut deep_ball, mut on_ball) = (0.0, 0);
             let ext = match ball {
                 Some(ball) => {
@@ -269,7 +269,7 @@ impl Simulation {
                 impact: self.state.impact + 1,
                 time: self.state.time,
                 particle_id: p.id[k],
-                diameter: 2.0 * p.radius_full[k],
+                diameter: 2.0 * p.radius[k],
                 normal_speed: v_n,
                 specific_energy: w_m,
                 energy: w_m * p.mass[k],
@@ -295,26 +295,6 @@ impl Simulation {
             }
         }
         Ok(())
-    }
-
-    /// Add growth work (J) to the injected energy of the breakage of particle `parent_id` in
-    /// this cycle, if it broke in this cycle.
-    pub fn credit_growth(&mut self, parent_id: u64, work: f64) {
-        if let Some(e) = self.strike_events.iter_mut().find(|e| e.broke && e.particle_id == parent_id) {
-            e.injected_energy += work;
-        }
-    }
-
-    /// End of a strike cycle: credit every fragment's growth work to its breakage's record.
-    pub fn account_growth(&mut self) {
-        for k in 0..self.state.particles.len() {
-            let w = self.state.particles.grow_work[k];
-            if w != 0.0 {
-                let parent = self.state.particles.parent[k];
-                self.credit_growth(parent, w);
-                self.state.particles.grow_work[k] = 0.0;
-            }
-        }
     }
 
     /// Start a strike cycle: canonical reorder and rebuild, then place the ball above the bed
@@ -351,8 +331,9 @@ impl Simulation {
         Ok(())
     }
 
-    /// Total energy: kinetic + elastic (Hertz) + gravitational potential (J), for
-    /// conservation checks. Gravitational potential is `−m g·x`, z unwrapped.
+    /// Total energy: kinetic + elastic (Hertz, of the force-bearing overlap δ − offset) +
+    /// gravitational potential (J), for conservation checks. Gravitational potential is
+    /// `−m g·x`, z unwrapped.
     pub fn total_energy(&self) -> f64 {
         let p = &self.state.particles;
         let mut e = p.kinetic_energy();
@@ -366,7 +347,7 @@ impl Simulation {
         for s in 0..self.pairs.len() {
             let (a, b) = (self.pairs.i[s] as usize, self.pairs.j[s] as usize);
             let d = self.setup.domain.separation(p.position[a], p.position[b]).length();
-            let delta = p.radius[a] + p.radius[b] - d;
+            let delta = p.radius[a] + p.radius[b] - d - self.pairs.offset[s];
             if delta > 0.0 {
                 let r_eff = p.radius[a] * p.radius[b] / (p.radius[a] + p.radius[b]);
                 let e_star = self.setup.table.get(p.material[a], p.material[b]).e_star;
@@ -402,6 +383,7 @@ impl Simulation {
                 id_i: ids[self.pairs.i[s] as usize],
                 id_j: ids[self.pairs.j[s] as usize],
                 xi: self.pairs.xi[s],
+                offset: self.pairs.offset[s],
             })
             .collect()
     }
@@ -461,9 +443,9 @@ impl Simulation {
                 return Err(SimError(format!("contact history names unknown particles {} and {}", h.id_i, h.id_j)));
             };
             let (lo, hi, xi) = if a < b { (a, b, h.xi) } else { (b, a, -h.xi) };
-            entries.push((lo, hi, xi, 1u8));
+            entries.push(HistoryRow { i: lo, j: hi, xi, offset: h.offset });
         }
-        entries.sort_unstable_by_key(|&(a, b, _, _)| (a, b));
+        entries.sort_unstable_by_key(|h| (h.i, h.j));
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()

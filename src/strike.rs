@@ -67,8 +67,11 @@ pub struct StrikeEvent {
     pub energy: f64,
     pub broke: bool,
     pub fragments: u32,
-    /// Kinetic energy the breakage injected (J); see the breakage module.
+    /// Energy the breakage's commit added (J): kinetic change + Hertz energy of the fragments'
+    /// start overlaps; see the breakage commit.
     pub injected_energy: f64,
+    /// Elastic energy of the parent's contacts, dropped with it at the commit (J).
+    pub released_energy: f64,
 }
 
 /// Top of the bed: highest sphere top among spheres touching the floor or another sphere.
@@ -140,7 +143,6 @@ pub fn contacts(
                     force: o.force,
                     torque: p.radius[k] * o.n_cross_ft,
                     rolling: p.radius[k] * o.rolling,
-                    normal: o.normal,
                 };
                 force -= o.force;
                 torque += ball.radius * o.n_cross_ft;

@@ -32,9 +32,8 @@ fn a_strike_breaks_particles_into_sieve_sized_fragments() {
     for &k in &fragments {
         assert!(p.id[k] > 8 && p.parent[k] < p.id[k]);
         assert!(!ids.contains(&p.parent[k]), "a broken parent is removed");
-        let s = 2.0 * p.radius_full[k] / d_feed;
+        let s: f64 = 2.0 * p.radius[k] / d_feed;
         assert!([0.5, 0.25, 0.16, 0.1].iter().any(|x| (s - x).abs() < 1e-12), "fragment size {s} d_feed");
-        assert!(p.radius[k] <= p.radius_full[k]);
     }
     // CSV records.
     let impacts = std::fs::read_to_string(dir.path().join("impacts.csv")).unwrap();
@@ -90,8 +89,12 @@ feed_diameter = 0.0254
 events = "all"
 "#;
     let mut sim = dembreak::run::simulation_from_toml(text, Path::new("pp.toml"), 1).unwrap();
+    // Step until the first commit (the contact opens within a few steps).
     for _ in 0..20 {
         sim.step().unwrap();
+        if sim.state.particles.len() != 2 {
+            break;
+        }
     }
     let p = &sim.state.particles;
     assert!(p.id.iter().all(|&id| id > 2), "both feed spheres broke");

@@ -4,41 +4,56 @@
 //! u from the run's RNG when its probability S is positive and breaks if u < S. A broken
 //! parent is replaced by its fragments:
 //!
-//! * **Placement.** Largest first, each at a uniformly random point inside the parent sphere,
-//!   with a *start* contact radius `f·r` (f = [`START_FRACTION`], shrunk by 0.7 after every
-//!   [`TRIES`] failed tries) such that it does not overlap a sibling, and overlaps the ball or
-//!   a non-sibling by at most 1 % of its contact radius. When the parent is so crushed by its
-//!   neighbours that a fragment finds no room even at 1 % of its size, the breakage is not
-//!   applied: the particle stays whole (counted in `Stats::placement_skips`, reported per
-//!   strike), so every invariant holds.
-//! * **Growth.** The contact radius grows back to full over [`GROW_RAYLEIGH`] Rayleigh times
-//!   of the fragment (about 9 contact times), while mass and inertia are full from the start,
-//!   so the mass bookkeeping is exact and sibling overlaps build up slowly, not as a spike.
-//! * **Motion.** Each fragment moves with the parent's rigid-body velocity at its centre,
-//!   `v + ω × r`, and the parent's spin.
+//! * **Placement.** Full size from the start, largest first, each centre drawn uniformly in
+//!   the ball of radius `R − r` about the parent's centre (so the fragment lies inside the
+//!   parent). A draw is admissible when the fragment overlaps the ball, the floor and every
+//!   non-relative neighbour by at most [`MAX_START_OVERLAP`] of its radius; of the first
+//!   [`CANDIDATES`] admissible draws the one with the smallest overlap with its siblings is
+//!   kept. When no draw out of [`TRIES`] is admissible (a parent crushed deep into its
+//!   neighbours), the breakage is not applied: the particle stays whole (counted in
+//!   `Stats::placement_skips`, reported per strike), so every invariant holds.
+//! * **Offsets.** Fragments nearly fill the parent, so siblings overlap. Each sibling pair
+//!   that starts overlapping gets its start overlap as a contact *offset*: the contact force
+//!   follows `δ − offset`, and the offset only falls (to the current δ, where the force is
+//!   zero) as the siblings move apart ([`crate::forces::sibling_overlap`]). Sibling overlaps
+//!   therefore push with zero force at the start and inject no energy, while a sibling driven
+//!   further in (by the ball) is resisted as by any contact. A fragment that breaks again
+//!   passes this on: its own fragments may overlap the particles it touched through an offset
+//!   (its *relatives*: a fragment lies inside its parent, so it overlaps a relative by no
+//!   more than the parent did), and those pairs start with their overlap as offset too. Every
+//!   other start overlap is limited to 1 % of the fragment's radius, and the commit checks
+//!   that no fragment starts with a force-bearing overlap `δ − offset` above that.
+//! * **Motion.** The fragments move as one rigid body with the parent's velocity v at their
+//!   common centre of mass c and a spin ω' along the parent's ω, scaled so that their
+//!   rotational energy about c equals the parent's: `v_f = v + ω' × (r_f − c)`,
+//!   `ω' = ω √(I_P / J_ω)`, with J_ω the cluster's moment of inertia about the spin axis
+//!   through c. (For a cluster with the parent's inertia this is exactly `v + ω × r` and
+//!   the parent's spin; a random cluster has less inertia and spins a little faster.)
 //! * **Ledgers.** Fines get the mass the fragments do not take (exactly `M − Σm_f`) and the
-//!   momentum they do not carry (exactly `P − ΣP_f`), so particles + fines conserve both.
-//! * **Injected energy** of a breakage = kinetic energy change at the commit (fragments + fines
-//!   against the parent) + Hertz energy of the fragments' initial overlaps + the work the
-//!   growing radii do on their contacts, `∫ F_n dR` (accumulated per fragment in `grow_work`
-//!   and added to the breakage's record when the strike's cycle ends).
+//!   momentum they do not carry (exactly `P − ΣP_f`, which is `m_fines v` up to rounding),
+//!   so particles + fines conserve both.
+//! * **Energy.** `injected_energy` of a breakage = kinetic energy after the commit
+//!   (fragments + fines) − the parent's + the Hertz energy of the fragments' force-bearing
+//!   start overlaps with the ball, the floor and non-relatives (offset overlaps carry none). By
+//!   construction the kinetic part is zero up to rounding and the elastic part is bounded by
+//!   the 1 % start-overlap limit; `tests/breakage_energy.rs` checks it independently by
+//!   following fragments until they separate. `released_energy` is the elastic energy the
+//!   parent's own contacts held, which the breakage drops (a crushed particle's load is
+//!   relieved when it breaks); it is reported apart because it is removed, not added.
 
 use super::BreakageLaw;
-use crate::contact::{hertz, rayleigh_time};
+use crate::contact::hertz;
 use crate::error::SimError;
 use crate::sim::Simulation;
 use crate::state::ParticleRecord;
 use glam::DVec3;
 
-/// Start contact radius of a fragment, as a fraction of its full radius.
-pub const START_FRACTION: f64 = 0.5;
-/// Placement tries per start radius before the radius is shrunk.
-pub const TRIES: usize = 64;
-/// Growth time of a fragment's contact radius, in Rayleigh times of the fragment.
-pub const GROW_RAYLEIGH: f64 = 20.0;
-/// Smallest start fraction tried.
-const MIN_FRACTION: f64 = 0.01;
-/// Largest initial overlap with the ball or a non-sibling, as a fraction of the contact radius.
+/// Placement draws per fragment before the breakage is given up as having no room.
+pub const TRIES: usize = 4096;
+/// Admissible draws compared per fragment (the least sibling overlap wins).
+pub const CANDIDATES: usize = 16;
+/// Largest start overlap with the ball, the floor or a non-sibling, as a fraction of the
+/// fragment's radius.
 pub const MAX_START_OVERLAP: f64 = 0.01;
 
 /// A breakage candidate: particle index, its W_m (J/kg), and its strike-event record.
@@ -53,12 +68,24 @@ pub struct Candidate {
 struct Placed {
     pos: DVec3,
     radius: f64,
+    /// A relative: a neighbour the parent touched through a sibling offset (see the module
+    /// docs); overlapping it is allowed, and the overlap becomes the new pair's offset.
+    relative: bool,
+}
+
+/// Is the unordered id pair (a, b) in the sorted list?
+fn has_pair(list: &[(u64, u64)], a: u64, b: u64) -> bool {
+    list.binary_search(&(a.min(b), a.max(b))).is_ok()
 }
 
 /// Apply the step's breakage candidates. Returns the number of particles broken.
 pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candidate]) -> Result<usize, SimError> {
     candidates.sort_by_key(|c| c.id);
     let n_old = sim.state.particles.len();
+    let first_fresh = sim.state.next_id;
+    let momentum_before = sim.state.particles.momentum() + sim.state.fines_momentum;
+    // Id pairs of broken parents and the neighbours they touched through an offset.
+    let mut offset_pairs: Vec<(u64, u64)> = Vec::new();
     let mut keep = vec![true; n_old];
     let mut fresh: Vec<ParticleRecord> = Vec::new();
     let mut broken = 0;
@@ -69,7 +96,7 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
         }
         let p = &sim.state.particles;
         let mat = p.material[k] as usize;
-        let d = 2.0 * p.radius_full[k];
+        let d = 2.0 * p.radius[k];
         if !sim.setup.materials[mat].breakable || !law.can_break(d) {
             continue;
         }
@@ -88,80 +115,119 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
         // Non-siblings near the parent: its pair-list partners still present, and fragments
         // made earlier in this commit.
         let mut others: Vec<Placed> = Vec::new();
+        let mut relatives: Vec<(u64, u64)> = Vec::new();
         for &e in &sim.pairs.entries[sim.pairs.start[k] as usize..sim.pairs.start[k + 1] as usize] {
             let slot = (e >> 1) as usize;
             let j = if e & 1 == 0 { sim.pairs.j[slot] } else { sim.pairs.i[slot] } as usize;
+            let relative = sim.pairs.offset[slot] > 0.0;
+            if relative {
+                relatives.push((p.id[k].min(p.id[j]), p.id[k].max(p.id[j])));
+            }
             if keep[j] {
-                others.push(Placed { pos: p.position[j], radius: p.radius[j] });
+                others.push(Placed { pos: p.position[j], radius: p.radius[j], relative });
             }
         }
-        others.extend(fresh.iter().map(|f| Placed { pos: f.position, radius: f.radius }));
+        let parent_id_k = p.id[k];
+        others.extend(fresh.iter().map(|f| Placed {
+            pos: f.position,
+            radius: f.radius,
+            relative: has_pair(&offset_pairs, f.parent, parent_id_k),
+        }));
         let ball = sim.state.ball.filter(|b| b.active);
         let domain = sim.setup.domain;
-        let overlap_ok = |pos: DVec3, r: f64, others: &[Placed]| {
+        let admissible = |pos: DVec3, r: f64, others: &[Placed]| {
             let limit = MAX_START_OVERLAP * r;
+            let floor_ok = domain.floor.is_none() || r - pos.z <= limit;
             let ball_ok = ball.is_none_or(|b| b.radius + r - domain.separation(pos, b.position).length() <= limit);
-            ball_ok && others.iter().all(|o| o.radius + r - domain.separation(pos, o.pos).length() <= limit)
+            floor_ok
+                && ball_ok
+                && others.iter().all(|o| o.relative || o.radius + r - domain.separation(pos, o.pos).length() <= limit)
         };
+        let big_r = parent.radius;
         let mut siblings: Vec<Placed> = Vec::new();
-        let big_r = parent.radius_full;
-        let mut records = Vec::new();
         let mut no_room = false;
         'classes: for &(x, count) in &frag.classes {
-            let r_full = 0.5 * x;
+            let r = 0.5 * x;
+            let reach = (big_r - r).max(0.0);
             for _ in 0..count {
-                let mut f = START_FRACTION;
-                let placed = loop {
-                    let r = f * r_full;
-                    let reach = (big_r - r).max(0.0);
-                    let mut found = None;
-                    for _ in 0..TRIES {
-                        let u = unit_ball(&mut sim.state.rng);
-                        let pos = parent.position + reach * u;
-                        let free = siblings.iter().all(|s| (s.pos - pos).length() >= s.radius + r);
-                        if free && overlap_ok(pos, r, &others) {
-                            found = Some(pos);
-                            break;
-                        }
+                // Of the first CANDIDATES admissible draws, keep the one with the least overlap
+                // with its siblings (as a fraction of the smaller radius).
+                let mut best: Option<(f64, DVec3)> = None;
+                let mut found = 0;
+                for _ in 0..TRIES {
+                    let pos = parent.position + reach * unit_ball(&mut sim.state.rng);
+                    if !admissible(pos, r, &others) {
+                        continue;
                     }
-                    if let Some(pos) = found {
-                        break Placed { pos, radius: r };
+                    let worst = siblings
+                        .iter()
+                        .map(|s| (s.radius + r - (s.pos - pos).length()) / s.radius.min(r))
+                        .fold(f64::NEG_INFINITY, f64::max);
+                    if best.is_none_or(|(w, _)| worst < w) {
+                        best = Some((worst, pos));
                     }
-                    f *= 0.7;
-                    if f < MIN_FRACTION {
+                    found += 1;
+                    if found == CANDIDATES {
+                        break;
+                    }
+                }
+                match best {
+                    Some((_, pos)) => siblings.push(Placed { pos, radius: r, relative: false }),
+                    None => {
                         no_room = true;
                         break 'classes;
                     }
-                };
-                let rel = placed.pos - parent.position;
-                let mass = parent.mass * (x / d).powi(3);
-                let mpr = &sim.setup.materials[mat];
-                let t_grow = GROW_RAYLEIGH * rayleigh_time(r_full, mpr.density, mpr.youngs_modulus, mpr.poisson_ratio);
-                let touches_ball = ball.is_some_and(|b| {
-                    b.radius + placed.radius - domain.separation(placed.pos, b.position).length() > 0.0
-                });
-                records.push(ParticleRecord {
-                    id: 0,
-                    parent: parent.id,
-                    material: parent.material,
-                    radius: placed.radius,
-                    radius_full: r_full,
-                    mass,
-                    position: domain.wrap(placed.pos),
-                    velocity: parent.velocity + parent.angular_velocity.cross(rel),
-                    angular_velocity: parent.angular_velocity,
-                    force: mass * domain.gravity,
-                    ball_touch: touches_ball as u8,
-                    grow_rate: (r_full - placed.radius) / t_grow,
-                    ..Default::default()
-                });
-                siblings.push(placed);
+                }
             }
         }
         if no_room {
             sim.stats.placement_skips += 1;
             continue;
         }
+        offset_pairs.extend(relatives);
+        offset_pairs.sort_unstable();
+        let parent_elastic = contact_energy(sim, k);
+        // Rigid motion of the cluster about its centre of mass c (see the module docs).
+        let mass_of = |r: f64| parent.mass * (2.0 * r / d).powi(3);
+        let frag_mass: f64 = siblings.iter().map(|s| mass_of(s.radius)).sum();
+        let c = siblings.iter().map(|s| mass_of(s.radius) * (s.pos - parent.position)).sum::<DVec3>() / frag_mass;
+        let w = parent.angular_velocity;
+        let spin = if w == DVec3::ZERO {
+            DVec3::ZERO
+        } else {
+            let axis = w.normalize();
+            let j_axis: f64 = siblings
+                .iter()
+                .map(|s| {
+                    let m = mass_of(s.radius);
+                    let arm = s.pos - parent.position - c;
+                    m * (arm.length_squared() - arm.dot(axis).powi(2)) + 0.4 * m * s.radius * s.radius
+                })
+                .sum();
+            w * (0.4 * parent.mass * big_r * big_r / j_axis).sqrt()
+        };
+        let records: Vec<ParticleRecord> = siblings
+            .iter()
+            .map(|s| {
+                let mass = mass_of(s.radius);
+                ParticleRecord {
+                    id: 0,
+                    parent: parent.id,
+                    material: parent.material,
+                    radius: s.radius,
+                    mass,
+                    position: domain.wrap(s.pos),
+                    velocity: parent.velocity + spin.cross(s.pos - parent.position - c),
+                    angular_velocity: spin,
+                    force: mass * domain.gravity,
+                    ball_touch: ball.is_some_and(|b| {
+                        b.radius + s.radius - domain.separation(s.pos, b.position).length() > 0.0
+                    }) as u8,
+                    floor_touch: (domain.floor.is_some() && s.pos.z < s.radius) as u8,
+                    ..Default::default()
+                }
+            })
+            .collect();
         // Ledgers: fines take exactly what the fragments do not.
         let frag_mass: f64 = records.iter().map(|r| r.mass).sum();
         let frag_momentum: DVec3 = records.iter().map(|r| r.mass * r.velocity).sum();
@@ -170,27 +236,32 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
         sim.state.fines_mass += fines_mass;
         sim.state.fines_momentum += fines_momentum;
         // Energy injected at the commit: kinetic change and initial elastic energy.
-        let ke =
-            |m: f64, r: f64, v: DVec3, w: DVec3| 0.5 * m * v.length_squared() + 0.2 * m * r * r * w.length_squared();
-        let ke_parent = ke(parent.mass, parent.radius_full, parent.velocity, parent.angular_velocity);
-        let mut ke_after: f64 = records.iter().map(|r| ke(r.mass, r.radius_full, r.velocity, r.angular_velocity)).sum();
+        let ke = |m: f64, r: f64, v: DVec3, w: DVec3| 0.5 * m * v.length_squared() + 0.2 * m * r * r * w.length_squared();
+        let ke_parent = ke(parent.mass, parent.radius, parent.velocity, parent.angular_velocity);
+        let mut ke_after: f64 = records.iter().map(|r| ke(r.mass, r.radius, r.velocity, r.angular_velocity)).sum();
         if fines_mass > 0.0 {
             ke_after += 0.5 * fines_momentum.length_squared() / fines_mass;
         }
         let mut elastic = 0.0;
-        for rec in &records {
+        for (rec, s) in records.iter().zip(&siblings) {
             let e_star = sim.setup.table.get(rec.material, rec.material).e_star;
-            for o in &others {
-                let delta = o.radius + rec.radius - domain.separation(rec.position, o.pos).length();
+            for o in others.iter().filter(|o| !o.relative) {
+                let delta = o.radius + rec.radius - domain.separation(s.pos, o.pos).length();
                 if delta > 0.0 {
                     elastic += hertz::energy(o.radius * rec.radius / (o.radius + rec.radius), e_star, delta);
                 }
             }
             if let Some(b) = ball {
-                let delta = b.radius + rec.radius - domain.separation(rec.position, b.position).length();
+                let delta = b.radius + rec.radius - domain.separation(s.pos, b.position).length();
                 if delta > 0.0 {
                     let e_star = sim.setup.table.get(rec.material, b.material).e_star;
                     elastic += hertz::energy(b.radius * rec.radius / (b.radius + rec.radius), e_star, delta);
+                }
+            }
+            if let Some(fm) = domain.floor {
+                let delta = rec.radius - s.pos.z;
+                if delta > 0.0 {
+                    elastic += hertz::energy(rec.radius, sim.setup.table.get(rec.material, fm).e_star, delta);
                 }
             }
         }
@@ -200,17 +271,13 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
             sim.state.next_id += 1;
             fresh.push(rec);
         }
-        // A parent that was itself still growing hands its growth work to its own breakage.
-        let leftover = sim.state.particles.grow_work[k];
-        if leftover != 0.0 {
-            sim.credit_growth(parent.parent, leftover);
-        }
         match cand.event {
             Some(e) => {
                 let ev = &mut sim.strike_events[e];
                 ev.broke = true;
                 ev.fragments = count;
                 ev.injected_energy = (ke_after - ke_parent) + elastic;
+                ev.released_energy = parent_elastic;
             }
             None => sim.stats.contact_breakages += 1,
         }
@@ -236,18 +303,119 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
         p.push(rec);
     }
     sim.pairs.remap(&new_index);
-    sim.state.dt = sim.setup.dt_for(&p.radius_full, &p.material);
+    sim.state.dt = sim.setup.dt_for(&p.radius, &p.material);
     sim.canonicalize()?;
-    check_invariants(sim)?;
+    set_offsets(sim, first_fresh, &offset_pairs);
+    check_invariants(sim, first_fresh, momentum_before)?;
     Ok(broken)
 }
 
-/// Mass of particles + fines equals the feed mass within 1e-12 relative.
-fn check_invariants(sim: &Simulation) -> Result<(), SimError> {
-    let total = sim.state.particles.total_mass() + sim.state.fines_mass;
+/// Elastic (Hertz) energy of particle k's contacts: pairs (of the force-bearing overlap
+/// δ − offset), the floor and the ball (J).
+fn contact_energy(sim: &Simulation, k: usize) -> f64 {
+    let (p, pairs, domain, table) = (&sim.state.particles, &sim.pairs, &sim.setup.domain, &sim.setup.table);
+    let mut u = 0.0;
+    for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
+        let slot = (e >> 1) as usize;
+        let j = if e & 1 == 0 { pairs.j[slot] } else { pairs.i[slot] } as usize;
+        let sum = p.radius[k] + p.radius[j];
+        let delta = sum - domain.separation(p.position[k], p.position[j]).length() - pairs.offset[slot];
+        if delta > 0.0 {
+            let e_star = table.get(p.material[k], p.material[j]).e_star;
+            u += hertz::energy(p.radius[k] * p.radius[j] / sum, e_star, delta);
+        }
+    }
+    if let Some(fm) = domain.floor {
+        let delta = p.radius[k] - p.position[k].z;
+        if delta > 0.0 {
+            u += hertz::energy(p.radius[k], table.get(p.material[k], fm).e_star, delta);
+        }
+    }
+    if let Some(b) = sim.state.ball.filter(|b| b.active) {
+        let sum = p.radius[k] + b.radius;
+        let delta = sum - domain.separation(p.position[k], b.position).length();
+        if delta > 0.0 {
+            let e_star = table.get(p.material[k], b.material).e_star;
+            u += hertz::energy(p.radius[k] * b.radius / sum, e_star, delta);
+        }
+    }
+    u
+}
+
+/// Is the pair (a, b) related through this commit: two fragments of one parent (siblings), or
+/// a fragment and a particle (or a fragment of a particle) that its parent touched through an
+/// offset? Particles are named by id; a fragment of this commit by its parent's id.
+fn related(p: &crate::state::Particles, a: usize, b: usize, first_fresh: u64, offset_pairs: &[(u64, u64)]) -> bool {
+    let (fa, fb) = (p.id[a] >= first_fresh, p.id[b] >= first_fresh);
+    if !(fa || fb) {
+        return false;
+    }
+    if fa && fb && p.parent[a] == p.parent[b] {
+        return true;
+    }
+    let key = |k: usize, fresh: bool| if fresh { p.parent[k] } else { p.id[k] };
+    has_pair(offset_pairs, key(a, fa), key(b, fb))
+}
+
+/// Give every overlapping related pair of this commit (see [`related`]) its start overlap as
+/// offset, and open its contact history.
+fn set_offsets(sim: &mut Simulation, first_fresh: u64, offset_pairs: &[(u64, u64)]) {
+    let p = &sim.state.particles;
+    let pairs = &mut sim.pairs;
+    for s in 0..pairs.len() {
+        let (a, b) = (pairs.i[s] as usize, pairs.j[s] as usize);
+        if related(p, a, b, first_fresh, offset_pairs) {
+            let delta = p.radius[a] + p.radius[b] - sim.setup.domain.separation(p.position[a], p.position[b]).length();
+            if delta > 0.0 {
+                pairs.offset[s] = delta;
+                pairs.touch[s] = 1;
+                pairs.xi[s] = DVec3::ZERO;
+            }
+        }
+    }
+}
+
+/// The commit's invariants: particles + fines hold the feed mass within 1e-12 relative and the
+/// momentum they held before to rounding; no fresh fragment starts with a force-bearing overlap
+/// (δ − offset) above [`MAX_START_OVERLAP`] of its radius with a particle, the ball or the floor.
+fn check_invariants(sim: &Simulation, first_fresh: u64, momentum_before: DVec3) -> Result<(), SimError> {
+    let p = &sim.state.particles;
+    let total = p.total_mass() + sim.state.fines_mass;
     let feed = sim.state.feed_mass;
     if (total - feed).abs() > 1e-12 * feed {
         return Err(SimError(format!("mass ledger broken: particles + fines = {total:e} kg, feed = {feed:e} kg")));
+    }
+    let momentum = p.momentum() + sim.state.fines_momentum;
+    let scale: f64 = p.mass.iter().zip(&p.velocity).map(|(m, v)| m * v.length()).sum::<f64>()
+        + sim.state.fines_momentum.length();
+    if (momentum - momentum_before).length() > 1e-12 * scale.max(f64::MIN_POSITIVE) {
+        return Err(SimError(format!("momentum ledger broken: {momentum} kg·m/s after, {momentum_before} before")));
+    }
+    let fresh = |k: usize| p.id[k] >= first_fresh;
+    let too_deep = |k: usize, delta: f64| delta > MAX_START_OVERLAP * p.radius[k] * (1.0 + 1e-9);
+    let pairs = &sim.pairs;
+    for s in 0..pairs.len() {
+        let (a, b) = (pairs.i[s] as usize, pairs.j[s] as usize);
+        if fresh(a) || fresh(b) {
+            let d = p.radius[a] + p.radius[b] - sim.setup.domain.separation(p.position[a], p.position[b]).length();
+            let delta = d - pairs.offset[s];
+            if (fresh(a) && too_deep(a, delta)) || (fresh(b) && too_deep(b, delta)) {
+                return Err(SimError(format!(
+                    "fragment placement: particles {} and {} start {delta:e} m deep",
+                    p.id[a], p.id[b]
+                )));
+            }
+        }
+    }
+    let ball = sim.state.ball.filter(|b| b.active);
+    for k in (0..p.len()).filter(|&k| fresh(k)) {
+        let floor = if sim.setup.domain.floor.is_some() { p.radius[k] - p.position[k].z } else { 0.0 };
+        let on_ball = ball.map_or(0.0, |b| {
+            b.radius + p.radius[k] - sim.setup.domain.separation(p.position[k], b.position).length()
+        });
+        if too_deep(k, floor) || too_deep(k, on_ball) {
+            return Err(SimError(format!("fragment placement: particle {} starts deep in the floor or ball", p.id[k])));
+        }
     }
     Ok(())
 }

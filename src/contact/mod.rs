@@ -106,8 +106,6 @@ pub struct ContactOut {
     pub n_cross_ft: DVec3,
     /// μ_r·F_n (N); the rolling torque magnitude on a side of radius R is R times this.
     pub rolling: f64,
-    /// F_n (N), the normal force magnitude.
-    pub normal: f64,
 }
 
 /// Evaluate the contact law on shared geometry; `xi` is the contact's tangential spring,

@@ -21,12 +21,14 @@ use std::path::{Path, PathBuf};
 pub const FORMAT: &str = "dembreak-checkpoint";
 pub const VERSION: u32 = 1;
 
-/// One touching contact's history: ids of sides i and j, and ξ seen from side i.
+/// One touching contact's history: ids of sides i and j, ξ seen from side i, and the
+/// sibling overlap offset (m; 0 for an ordinary contact).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HistoryEntry {
     pub id_i: u64,
     pub id_j: u64,
     pub xi: DVec3,
+    pub offset: f64,
 }
 
 /// Everything a checkpoint holds.
@@ -125,6 +127,11 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     }
     let xi: Vec<DVec3> = ck.history.iter().map(|h| h.xi).collect();
     h5::write_vec3(&cg, "xi", &xi)?;
+    let offset: Vec<f64> = ck.history.iter().map(|h| h.offset).collect();
+    let ds = cg.new_dataset::<f64>().shape(offset.len()).create("offset")?;
+    if !offset.is_empty() {
+        ds.write_raw(&offset)?;
+    }
     if let Some(b) = &s.ball {
         let bg = file.create_group("ball")?;
         h5::attr(&bg, "material", b.material)?;
@@ -154,6 +161,7 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     u8::write(&eg, "broke", &ev.iter().map(|e| e.broke as u8).collect::<Vec<_>>())?;
     u32::write(&eg, "fragments", &ev.iter().map(|e| e.fragments).collect::<Vec<_>>())?;
     f64::write(&eg, "injected_energy", &ev.iter().map(|e| e.injected_energy).collect::<Vec<_>>())?;
+    f64::write(&eg, "released_energy", &ev.iter().map(|e| e.released_energy).collect::<Vec<_>>())?;
     let view = file.create_group("view")?;
     u8::write(&view, "size_class", &ck.size_class)?;
     file.close()?;
@@ -225,11 +233,24 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         ids_ds.read_raw().map_err(|e| bad("/contacts/ids", e.to_string()))?
     };
     let xi = h5::read_vec3(&cg, "xi").map_err(|e| bad("/contacts/xi", e.to_string()))?;
-    if ids.len() != 2 * xi.len() {
-        return Err(bad("/contacts", "ids and xi disagree in length".into()));
+    let off_ds = cg.dataset("offset").map_err(|e| bad("/contacts/offset", e.to_string()))?;
+    let offset: Vec<f64> = if off_ds.size() == 0 {
+        Vec::new()
+    } else {
+        off_ds.read_raw().map_err(|e| bad("/contacts/offset", e.to_string()))?
+    };
+    if ids.len() != 2 * xi.len() || offset.len() != xi.len() {
+        return Err(bad("/contacts", "ids, xi and offset disagree in length".into()));
     }
-    let history =
-        xi.iter().enumerate().map(|(k, &xi)| HistoryEntry { id_i: ids[2 * k], id_j: ids[2 * k + 1], xi }).collect();
+    if offset.iter().any(|o| !o.is_finite() || *o < 0.0) {
+        return Err(bad("/contacts/offset", "offsets must be finite and non-negative".into()));
+    }
+    let history = xi
+        .iter()
+        .zip(&offset)
+        .enumerate()
+        .map(|(k, (&xi, &offset))| HistoryEntry { id_i: ids[2 * k], id_j: ids[2 * k + 1], xi, offset })
+        .collect();
     let run = file.group("run").map_err(|e| bad("/run", e.to_string()))?;
     let rf = |n: &str| -> Result<f64, InputError> {
         h5::read_attr(&run, n).map_err(|e| bad(&format!("/run {n}"), e.to_string()))
@@ -253,11 +274,13 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     let (impact, time, pid) = (ucol("impact")?, col("time")?, ucol("particle_id")?);
     let (diam, speed, spec, energy, inj) =
         (col("diameter")?, col("normal_speed")?, col("specific_energy")?, col("energy")?, col("injected_energy")?);
+    let rel = col("released_energy")?;
     let broke = u8::read(&eg, "broke").map_err(|e| bad("/run/strike_events/broke", e.to_string()))?;
     let frags = u32::read(&eg, "fragments").map_err(|e| bad("/run/strike_events/fragments", e.to_string()))?;
     let n_ev = impact.len();
-    if [time.len(), pid.len(), diam.len(), speed.len(), spec.len(), energy.len(), inj.len(), broke.len(), frags.len()]
+    if [time.len(), pid.len(), diam.len(), speed.len(), spec.len(), energy.len(), inj.len(), rel.len(), broke.len()]
         .iter()
+        .chain([frags.len()].iter())
         .any(|&l| l != n_ev)
     {
         return Err(bad("/run/strike_events", "columns differ in length".into()));
@@ -274,6 +297,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
             broke: broke[k] != 0,
             fragments: frags[k],
             injected_energy: inj[k],
+            released_energy: rel[k],
         })
         .collect();
     let flag = |n: &str| -> Result<bool, InputError> {

@@ -80,7 +80,7 @@ impl CsvOut {
         if fresh_c {
             writeln!(
                 collisions,
-                "impact,time,particle_id,diameter,normal_speed,specific_energy,energy,broke,fragments,injected_energy"
+                "impact,time,particle_id,diameter,normal_speed,specific_energy,energy,broke,fragments,injected_energy,released_energy"
             )?;
         }
         Ok(CsvOut { impacts, collisions })
@@ -107,7 +107,7 @@ impl CsvOut {
         for e in events {
             writeln!(
                 self.collisions,
-                "{},{:e},{},{:e},{:e},{:e},{:e},{},{},{:e}",
+                "{},{:e},{},{:e},{:e},{:e},{:e},{},{},{:e},{:e}",
                 e.impact,
                 e.time,
                 e.particle_id,
@@ -117,7 +117,8 @@ impl CsvOut {
                 e.energy,
                 e.broke as u8,
                 e.fragments,
-                e.injected_energy
+                e.injected_energy,
+                e.released_energy
             )?;
         }
         self.impacts.flush()?;

@@ -33,13 +33,12 @@ pub fn describe(path: &Path) -> Result<String, InputError> {
         }
     }
     let classes = crate::run::size_classes(&scene);
-    let masses = classes.masses(p.radius_full.iter().map(|r| 2.0 * r), &p.mass);
+    let masses = classes.masses(p.radius.iter().map(|r| 2.0 * r), &p.mass);
     for (c, m) in classes.columns().iter().zip(&masses) {
         let _ = writeln!(o, "  size class {c}: {m:.6e} kg");
     }
     let fragments = p.parent.iter().filter(|&&q| q != 0).count();
-    let growing = p.grow_rate.iter().filter(|&&g| g > 0.0).count();
-    let _ = writeln!(o, "  {fragments} fragments, {growing} still growing back to full size");
+    let _ = writeln!(o, "  {fragments} fragments");
     let _ = writeln!(
         o,
         "fines {:.6e} kg; particles + fines {:.6e} kg of a {:.6e} kg feed",
@@ -47,7 +46,12 @@ pub fn describe(path: &Path) -> Result<String, InputError> {
         p.total_mass() + s.fines_mass,
         s.feed_mass
     );
-    let _ = writeln!(o, "{} touching contacts with tangential history", ck.history.len());
+    let siblings = ck.history.iter().filter(|h| h.offset > 0.0).count();
+    let _ = writeln!(
+        o,
+        "{} touching contacts with history, {siblings} of them between siblings still overlapping (with an offset)",
+        ck.history.len()
+    );
     match &s.ball {
         Some(b) if b.active => {
             let _ = writeln!(

@@ -69,7 +69,7 @@ pub fn document(frames: &[Frame]) -> String {
             g = item(&format!("{n} 3"), "Float", 8, &h("/particles/position"))
         );
         for (name, dims, ty, prec, ds, center) in [
-            ("radius", format!("{n}"), "Float", 8, "/particles/radius_full", "Scalar"),
+            ("radius", format!("{n}"), "Float", 8, "/particles/radius", "Scalar"),
             ("velocity", format!("{n} 3"), "Float", 8, "/particles/velocity", "Vector"),
             ("id", format!("{n}"), "UInt", 8, "/particles/id", "Scalar"),
             ("size_class", format!("{n}"), "UChar", 1, "/view/size_class", "Scalar"),
@@ -103,7 +103,7 @@ fn write_atomic(dir: &Path, name: &str, text: &str) -> std::io::Result<()> {
     std::fs::rename(tmp, dir.join(name))
 }
 
-/// Write a light frame for viewing: `/particles/{position, radius_full, velocity, id}`,
+/// Write a light frame for viewing: `/particles/{position, radius, velocity, id}`,
 /// `/view/size_class` and root attributes `format = "dembreak-frame"`, `time`,
 /// `particle_count`. Not a checkpoint: `extend` cannot start from it.
 pub fn write_frame(path: &Path, time: f64, p: &crate::state::Particles, size_class: &[u8]) -> anyhow::Result<()> {
@@ -118,7 +118,7 @@ pub fn write_frame(path: &Path, time: f64, p: &crate::state::Particles, size_cla
         h5::attr(&f, "particle_count", p.len() as u64)?;
         let g = f.create_group("particles")?;
         glam::DVec3::write(&g, "position", &p.position)?;
-        f64::write(&g, "radius_full", &p.radius_full)?;
+        f64::write(&g, "radius", &p.radius)?;
         glam::DVec3::write(&g, "velocity", &p.velocity)?;
         u64::write(&g, "id", &p.id)?;
         let v = f.create_group("view")?;

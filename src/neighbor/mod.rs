@@ -4,8 +4,8 @@
 //! The pair list holds every pair (i, j), i < j, closer than `R_i + R_j + s_i + s_j`, sorted
 //! by (i, j), where s_i is sphere i's margin (half the skin when uniform). It is rebuilt only
 //! when some sphere has moved more than its own margin since the
-//! last build. Each pair carries its contact history (tangential spring ξ and a touching
-//! flag); a rebuild carries history over by merging the old and new sorted lists, O(P).
+//! last build. Each pair carries its contact history (tangential spring ξ, sibling offset and a
+//! touching flag); a rebuild carries history over by merging the old and new sorted lists, O(P).
 //! When particle indices change (a reorder or a breakage commit), [`PairList::remap`] first
 //! renames the old pairs and re-sorts them. A per-particle CSR index lists each sphere's pair
 //! slots in ascending order: the force sums follow it, so they come out the same whatever
@@ -23,6 +23,17 @@ use rayon::prelude::*;
 /// Particles per rayon task when building the list.
 const BUILD_CHUNK: usize = 512;
 
+/// The history of one touching pair (i < j by particle index).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HistoryRow {
+    pub i: u32,
+    pub j: u32,
+    /// ξ seen from side i (m).
+    pub xi: DVec3,
+    /// Sibling overlap offset (m).
+    pub offset: f64,
+}
+
 /// Pairs, their contact history, the per-particle CSR index and per-pair results.
 #[derive(Debug, Default, Clone)]
 pub struct PairList {
@@ -32,6 +43,10 @@ pub struct PairList {
     pub j: Vec<u32>,
     /// Tangential spring ξ (m), history.
     pub xi: Vec<DVec3>,
+    /// Sibling overlap offset (m), history: the contact's force follows `δ − offset`, and the
+    /// offset only ever falls to the current overlap (see [`crate::forces`]). 0 for ordinary
+    /// contacts; set for fragments of one breakage that start overlapping.
+    pub offset: Vec<f64>,
     /// 1 while the pair touches (its history exists).
     pub touch: Vec<u8>,
     /// Per-pair results of the last force evaluation.
@@ -50,6 +65,7 @@ pub struct PairList {
     new_i: Vec<u32>,
     new_j: Vec<u32>,
     new_xi: Vec<DVec3>,
+    new_offset: Vec<f64>,
     new_touch: Vec<u8>,
     /// Margin of each sphere at the last build (m).
     margin: Vec<f64>,
@@ -164,6 +180,8 @@ impl PairList {
         // Merge history from the old list (both sorted by (i, j)).
         self.new_xi.clear();
         self.new_xi.resize(total, DVec3::ZERO);
+        self.new_offset.clear();
+        self.new_offset.resize(total, 0.0);
         self.new_touch.clear();
         self.new_touch.resize(total, 0);
         let mut o = 0usize;
@@ -175,6 +193,7 @@ impl PairList {
             }
             if o < self.i.len() && (self.i[o], self.j[o]) == key {
                 self.new_xi[s] = self.xi[o];
+                self.new_offset[s] = self.offset[o];
                 self.new_touch[s] = self.touch[o];
                 o += 1;
             }
@@ -185,6 +204,7 @@ impl PairList {
         std::mem::swap(&mut self.i, &mut self.new_i);
         std::mem::swap(&mut self.j, &mut self.new_j);
         std::mem::swap(&mut self.xi, &mut self.new_xi);
+        std::mem::swap(&mut self.offset, &mut self.new_offset);
         std::mem::swap(&mut self.touch, &mut self.new_touch);
         self.out.clear();
         self.out.resize(total, ContactOut::default());
@@ -235,7 +255,7 @@ impl PairList {
     /// or `u32::MAX` for a removed particle (its pairs and history are dropped). Keeps only
     /// history-carrying pairs, sorted by the new (i, j); call [`build`](PairList::build) next.
     pub fn remap(&mut self, new_index: &[u32]) {
-        let mut kept: Vec<(u32, u32, DVec3, u8)> = Vec::with_capacity(self.i.len());
+        let mut kept: Vec<HistoryRow> = Vec::with_capacity(self.i.len());
         for s in 0..self.i.len() {
             if self.touch[s] == 0 {
                 continue;
@@ -246,25 +266,27 @@ impl PairList {
             }
             // ξ is a vector seen from i; swapping sides flips the contact normal and ξ with it.
             let (lo, hi, xi) = if a < b { (a, b, self.xi[s]) } else { (b, a, -self.xi[s]) };
-            kept.push((lo, hi, xi, self.touch[s]));
+            kept.push(HistoryRow { i: lo, j: hi, xi, offset: self.offset[s] });
         }
-        kept.sort_unstable_by_key(|&(a, b, _, _)| (a, b));
+        kept.sort_unstable_by_key(|h| (h.i, h.j));
         self.set_history(kept.into_iter());
         self.ref_pos.clear();
     }
 
-    /// Replace the list by history entries (i, j, ξ, touch) sorted by (i, j), as read from a
+    /// Replace the list by the histories of touching pairs, sorted by (i, j), as read from a
     /// checkpoint or produced by [`remap`](PairList::remap). Forces a rebuild.
-    pub fn set_history(&mut self, entries: impl Iterator<Item = (u32, u32, DVec3, u8)>) {
+    pub fn set_history(&mut self, entries: impl Iterator<Item = HistoryRow>) {
         self.i.clear();
         self.j.clear();
         self.xi.clear();
+        self.offset.clear();
         self.touch.clear();
-        for (a, b, xi, t) in entries {
-            self.i.push(a);
-            self.j.push(b);
-            self.xi.push(xi);
-            self.touch.push(t);
+        for h in entries {
+            self.i.push(h.i);
+            self.j.push(h.j);
+            self.xi.push(h.xi);
+            self.offset.push(h.offset);
+            self.touch.push(1);
         }
         self.ref_pos.clear();
     }

@@ -20,7 +20,6 @@ pub fn sphere(id: u64, material: u32, d: f64, rho: f64, x: DVec3) -> ParticleRec
         id,
         material,
         radius: r,
-        radius_full: r,
         mass: rho * PI / 6.0 * d * d * d,
         position: x,
         ..Default::default()
@@ -55,7 +54,7 @@ pub fn initial_state(scene: &Scene, setup: &Setup, file: &Path) -> Result<State,
     for k in 0..p.len() {
         p.force[k] = p.mass[k] * setup.domain.gravity;
     }
-    let dt = setup.dt_for(&p.radius_full, &p.material);
+    let dt = setup.dt_for(&p.radius, &p.material);
     let mut state = State::new(p, dt, scene.run.seed);
     state.next_id = next_id;
     state.settled = scene.bed.is_none();

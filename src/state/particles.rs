@@ -103,11 +103,9 @@ particle_fields! {
     parent: u64, "-";
     /// Index into the scene's materials, in name order.
     material: u32, "-";
-    /// Contact radius R (m). Below `radius_full` while a fresh fragment grows back.
+    /// Radius R (m).
     radius: f64, "m";
-    /// Full radius (m): the size class, the mass and the moment of inertia follow it.
-    radius_full: f64, "m";
-    /// Mass m (kg), always the full-size value.
+    /// Mass m (kg).
     mass: f64, "kg";
     /// Centre x (m); x and y lie in [0, L) in a periodic box.
     position: DVec3, "m";
@@ -127,11 +125,6 @@ particle_fields! {
     ball_xi: DVec3, "m";
     /// 1 while touching the ball.
     ball_touch: u8, "-";
-    /// Growth rate of the contact radius towards `radius_full` (m/s); 0 once full.
-    grow_rate: f64, "m/s";
-    /// Work done by radius growth on the sphere's contacts, ∫ F_n dR (J), until accounted to
-    /// the breakage that made the fragment.
-    grow_work: f64, "J";
 }
 
 impl Particles {
@@ -143,10 +136,10 @@ impl Particles {
         self.id.is_empty()
     }
 
-    /// Moment of inertia of particle `k` (kg·m²): 2/5 m R_full².
+    /// Moment of inertia of particle `k` (kg·m²): 2/5 m R².
     #[inline]
     pub fn inertia(&self, k: usize) -> f64 {
-        0.4 * self.mass[k] * self.radius_full[k] * self.radius_full[k]
+        0.4 * self.mass[k] * self.radius[k] * self.radius[k]
     }
 
     /// Total mass (kg), summed in index order.
@@ -169,13 +162,13 @@ impl Particles {
             .sum()
     }
 
-    /// Smallest full radius present (m); infinity when empty.
+    /// Smallest radius present (m); infinity when empty.
     pub fn min_radius(&self) -> f64 {
-        self.radius_full.iter().copied().fold(f64::INFINITY, f64::min)
+        self.radius.iter().copied().fold(f64::INFINITY, f64::min)
     }
 
-    /// Largest full radius present (m); 0 when empty.
+    /// Largest radius present (m); 0 when empty.
     pub fn max_radius(&self) -> f64 {
-        self.radius_full.iter().copied().fold(0.0, f64::max)
+        self.radius.iter().copied().fold(0.0, f64::max)
     }
 }

@@ -1,0 +1,140 @@
+//! The energy a breakage injects, measured by following the fragments (SPEC §6.4).
+//!
+//! Physics. A broken sphere is replaced by fragments that nearly fill it, so siblings overlap.
+//! The engine gives each overlapping sibling pair its start overlap as a contact offset: the
+//! force follows δ − offset, and the offset only falls (to δ, where the force is zero). Such a
+//! contact is an ordinary conservative Hertz contact about a rest overlap that moves only where
+//! the force vanishes, so in an undamped, frictionless system
+//!
+//!     E = Σ ½ m v² + Σ ½ I ω² + Σ_contacts (8/15) E* √R* (δ − offset)^{5/2} + E_fines
+//!
+//! is conserved through the commit and afterwards (E_fines = |P_fines|²/(2 m_fines), the kinetic
+//! energy the fines carry off). The commit itself gives the fragments a rigid motion with the
+//! parent's velocity at their centre of mass and the parent's rotational energy, so E right after
+//! the commit equals the parent's kinetic energy to rounding. The injected energy, "the kinetic
+//! energy of the fragments relative to the parent's rigid motion once sibling overlaps have
+//! relaxed", is then E_final − E_parent with E_final taken when every fragment is free.
+//!
+//! Tolerances. At the commit: rounding, 1e-12 relative. Over the run: velocity Verlet keeps the
+//! energy of Hertz contacts to O(dt²); the gas test (tests/energy_conservation.rs) bounds it at
+//! 2e-5 for grazing contacts at the default step. Here fragments are driven into the floor and into
+//! their siblings at 2 m/s, so contacts are deeper; 1e-4 relative is the same order and 500× below
+//! the 5 % target of SPEC §6.4.
+
+use dembreak::breakage::commit::{commit, Candidate};
+use dembreak::sim::Simulation;
+use std::path::Path;
+
+/// One feed sphere (d = 25.4 mm) at `z` m with velocity `v` and spin `w`, no gravity,
+/// frictionless and undamped; a steel floor when `floor`.
+fn scene(z: f64, v: [f64; 3], w: [f64; 3], floor: bool) -> String {
+    let floor_line = if floor { "floor = \"steel\"" } else { "" };
+    format!(
+        r#"
+name = "breakage-energy"
+[domain]
+{floor_line}
+gravity = [0.0, 0.0, 0.0]
+[materials.limestone]
+density = 2580.0
+youngs_modulus = 1.0e7
+poisson_ratio = 0.4
+[materials.steel]
+density = 7800.0
+youngs_modulus = 1.0e7
+poisson_ratio = 0.4
+breakable = false
+[[pairs]]
+materials = ["limestone", "limestone"]
+friction = 0.0
+rolling_friction = 0.0
+normal_damping = 0.0
+[[pairs]]
+materials = ["steel", "limestone"]
+friction = 0.0
+rolling_friction = 0.0
+normal_damping = 0.0
+[[particles]]
+material = "limestone"
+diameter = 0.0254
+position = [0.0, 0.0, {z}]
+velocity = [{}, {}, {}]
+angular_velocity = [{}, {}, {}]
+[breakage]
+f_mat = 9.24
+d_w_min = 0.0214
+alpha = [-0.353, 1.93]
+feed_diameter = 0.0254
+"#,
+        v[0], v[1], v[2], w[0], w[1], w[2]
+    )
+}
+
+/// Energy of the fragments, their contacts and the fines (J).
+fn energy(sim: &Simulation) -> f64 {
+    let s = &sim.state;
+    let fines = if s.fines_mass > 0.0 { 0.5 * s.fines_momentum.length_squared() / s.fines_mass } else { 0.0 };
+    sim.total_energy() + fines
+}
+
+/// Break particle 0 with W_m = 58 J/kg (a 10.8 m/s strike; S = 1 − 1.6e-6).
+fn break_it(sim: &mut Simulation) {
+    let law = sim.setup.breakage.clone().unwrap();
+    let id = sim.state.particles.id[0];
+    let mut c = [Candidate { index: 0, id, w_m: 58.0, event: None }];
+    assert_eq!(commit(sim, &law, &mut c).unwrap(), 1, "the sphere broke");
+}
+
+#[test]
+fn a_spinning_sphere_breaks_without_changing_its_energy_or_momentum() {
+    let text = scene(0.0, [1.0, 0.5, -0.3], [40.0, -25.0, 60.0], false);
+    let mut sim = dembreak::run::simulation_from_toml(&text, Path::new("free.toml"), 1).unwrap();
+    let e0 = sim.state.particles.kinetic_energy();
+    let p0 = sim.state.particles.momentum();
+    break_it(&mut sim);
+    let n = sim.state.particles.len();
+    assert!(n > 20, "{n} fragments");
+    let offsets = sim.pairs().offset.iter().filter(|&&o| o > 0.0).count();
+    assert!(offsets > 0, "siblings start overlapping");
+    let e1 = energy(&sim);
+    assert!((e1 - e0).abs() < 1e-12 * e0, "commit: {e1} J vs parent {e0} J");
+    let p1 = sim.state.particles.momentum() + sim.state.fines_momentum;
+    assert!((p1 - p0).length() < 1e-14 * p0.length(), "momentum {p1} vs {p0}");
+    // Free flight: sibling pairs move apart in straight lines, their offsets fall, no force acts.
+    for _ in 0..20_000 {
+        sim.step().unwrap();
+    }
+    let open = sim.pairs().touch.iter().filter(|&&t| t != 0).count();
+    assert_eq!(open, 0, "every sibling contact has ended");
+    let e2 = energy(&sim);
+    assert!((e2 - e0).abs() < 1e-12 * e0, "after relaxing: {e2} J vs parent {e0} J");
+}
+
+#[test]
+fn fragments_driven_into_the_floor_conserve_energy() {
+    // Broken 0.2 mm above the floor while falling at 2 m/s and spinning: the lowest fragments
+    // hit the floor and are driven back into their siblings, loading offset contacts.
+    let r = 0.0127;
+    let text = scene(r + 2e-4, [0.3, 0.0, -2.0], [0.0, 30.0, 0.0], true);
+    let mut sim = dembreak::run::simulation_from_toml(&text, Path::new("floor.toml"), 2).unwrap();
+    let e0 = sim.state.particles.kinetic_energy();
+    break_it(&mut sim);
+    let e1 = energy(&sim);
+    assert!((e1 - e0).abs() < 1e-12 * e0, "commit: {e1} J vs parent {e0} J");
+    let (mut worst, mut loaded) = (0.0f64, false);
+    for step in 0..40_000 {
+        sim.step().unwrap();
+        loaded |= sim.pairs().out.iter().zip(&sim.pairs().offset).any(|(o, &off)| off > 0.0 && o.force != glam::DVec3::ZERO);
+        if step % 20 == 0 {
+            worst = worst.max((energy(&sim) - e0).abs() / e0);
+        }
+    }
+    assert!(loaded, "some sibling contact carried force");
+    let p = &sim.state.particles;
+    assert!(p.position.iter().zip(&p.radius).all(|(x, r)| x.z > *r), "every fragment has left the floor");
+    let down = p.velocity.iter().filter(|v| v.z < 0.0).count();
+    eprintln!("{down} of {} fragments still moving down", p.len());
+    let e_end = energy(&sim);
+    eprintln!("worst energy error {worst:.3e}, final {:.3e} relative", (e_end - e0) / e0);
+    assert!(worst < 1e-4, "energy error {worst:e}");
+}

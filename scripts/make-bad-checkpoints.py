@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Regenerate the rejected-checkpoint fixtures in data/bad/checkpoints from a real checkpoint.
-Usage: scripts/make-bad-checkpoints.py GOOD.h5   (needs h5py)"""
+Usage: scripts/make-bad-checkpoints.py GOOD.h5   (needs h5py; GOOD.h5 must hold touching contacts,
+e.g. the final.h5 of data/scenes/bed-settle.toml)"""
 import shutil, sys, h5py, os
 good = sys.argv[1]
 out = os.path.join(os.path.dirname(__file__), "..", "data", "bad", "checkpoints")
@@ -26,3 +27,10 @@ shutil.copy(good, p)
 with h5py.File(p, "r+") as f:
     del f["particles/mass"]
     f["particles"].create_dataset("mass", data=[1.0, 2.0])
+p = os.path.join(out, "negative-offset.h5")
+shutil.copy(good, p)
+with h5py.File(p, "r+") as f:
+    off = f["contacts/offset"][...]
+    assert len(off) > 0, "the good checkpoint needs touching contacts"
+    off[0] = -1.0e-4
+    f["contacts/offset"][...] = off

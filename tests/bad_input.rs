@@ -45,7 +45,7 @@ fn missing_scene_and_bad_arguments_exit_2() {
 
 /// Bad checkpoints (`data/bad/checkpoints/`, made by `scripts/make-bad-checkpoints.py`): a
 /// text file, a truncated checkpoint, a foreign HDF5 file, a newer format version, a missing
-/// dataset and datasets of different lengths. `inspect` and `extend` must both exit 2 with a
+/// dataset, datasets of different lengths and a negative contact offset. `inspect` and `extend` must both exit 2 with a
 /// one-line message naming the file and the expected reason, never panic.
 #[test]
 fn every_bad_checkpoint_is_refused_by_inspect_and_extend() {
@@ -65,6 +65,6 @@ fn every_bad_checkpoint_is_refused_by_inspect_and_extend() {
         }
         count += 1;
     }
-    assert_eq!(count, 6);
+    assert_eq!(count, 7);
     assert!(!tmp.path().join("final.h5").exists(), "nothing was written");
 }

@@ -196,8 +196,9 @@ impl Grid {
         }
     }
 
-    /// Call `f(j)` for every sphere j that sphere i must test: the spheres of i's level with a
-    /// larger index, and all spheres of coarser levels, in the cells around i.
+    /// Call `f(j)` for every sphere j that sphere i must test: all spheres of coarser levels in
+    /// the 27 cells around i, and each pair of i's own level once (from the half stencil, or
+    /// from the lower index when a periodic axis has fewer than 3 cells).
     #[inline]
     pub fn for_each_candidate(&self, i: usize, p: DVec3, mut f: impl FnMut(usize)) {
         let li = self.level_of[i] as usize;
@@ -219,6 +220,23 @@ impl Grid {
             }
             let c = self.coords(l, p).expect("position was binned");
             let lv = self.levels[l];
+            if l == li && lv.n.iter().all(|&n| n == 0 || n >= 3) {
+                // Own level: each same-level pair once, from the half stencil (the own cell
+                // with j > i, and the 13 cells of positive offset in (z, y, x) order).
+                for &(_, j) in self.cell(pack(l, c)) {
+                    if j as usize > i {
+                        f(j as usize);
+                    }
+                }
+                for &[dx, dy, dz] in &HALF_STENCIL {
+                    let wrap = |v: i64, n: i64| if n > 0 { v.rem_euclid(n) } else { v };
+                    let cc = [wrap(c[0] + dx, lv.n[0]), wrap(c[1] + dy, lv.n[1]), c[2] + dz];
+                    for &(_, j) in self.cell(pack(l, cc)) {
+                        f(j as usize);
+                    }
+                }
+                continue;
+            }
             let (xs, nx) = stencil(c[0], lv.n[0]);
             let (ys, ny) = stencil(c[1], lv.n[1]);
             for &cz in &[c[2] - 1, c[2], c[2] + 1] {
@@ -243,6 +261,25 @@ impl Grid {
         order
     }
 }
+
+/// The 13 cell offsets (dx, dy, dz) that come after (0, 0, 0) in (z, y, x) order: with their
+/// negations and the origin they make the 27-cell stencil, so each pair of distinct cells is
+/// visited from one side only.
+const HALF_STENCIL: [[i64; 3]; 13] = [
+    [1, 0, 0],
+    [-1, 1, 0],
+    [0, 1, 0],
+    [1, 1, 0],
+    [-1, -1, 1],
+    [0, -1, 1],
+    [1, -1, 1],
+    [-1, 0, 1],
+    [0, 0, 1],
+    [1, 0, 1],
+    [-1, 1, 1],
+    [0, 1, 1],
+    [1, 1, 1],
+];
 
 /// Distinct neighbour coordinates along one axis: c−1, c, c+1 (wrapped and de-duplicated on a
 /// periodic axis of n cells).

@@ -4,7 +4,7 @@
 //! is bit-identical to the uninterrupted one.
 //!
 //! Why it holds: a checkpoint holds every word the next step reads (particle fields including
-//! forces and growing radii, touching contacts' springs, RNG words, ball, cycle phase, the
+//! forces, touching contacts' springs and sibling offsets, RNG words, ball, cycle phase, the
 //! cycle's records so far). Strike boundaries are canonical points (reorder + rebuild) in both
 //! paths. Mid-cycle, the restart keeps the stored order; its fresh pair list differs from the
 //! straight run's only in non-touching pairs, which contribute exact zeros.

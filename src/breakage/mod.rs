@@ -2,7 +2,7 @@
 //! breakage function that sizes the fragments.
 //!
 //! The pure laws are here; [`commit`] applies them in the serial commit phase at the end of a
-//! step (placement, radius growth, ledgers, injected energy).
+//! step (placement, sibling offsets, ledgers, injected energy).
 
 pub mod commit;
 

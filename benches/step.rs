@@ -1,6 +1,8 @@
-//! One engine step on fixed-seed polydisperse beds (2,500 and 50,000 spheres, diameters
-//! 2.54–25.4 mm), on 1 and 2 threads. Each bench warms up 200 steps first so the bed has
-//! contacts with history and the pair list has been rebuilt. Run:
+//! One engine step, and one pair-list rebuild alone, on fixed-seed polydisperse beds (2,500 and
+//! 50,000 spheres, diameters 2.54–25.4 mm), on 1 and 2 threads. Each bench warms up 200 steps
+//! first so the bed has contacts with history and the pair list has been rebuilt. The ratio
+//! rebuild/step says how much a rebuild costs in steps (the run's `neighbour_builds` in
+//! `run.json` says how often it happens). Run:
 //! `cargo bench --bench step` (add `-- --save-baseline NAME` to keep a baseline).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
@@ -18,6 +20,7 @@ fn step(c: &mut Criterion) {
                 sim.step().expect("step");
             }
             group.bench_function(format!("threads={threads}"), |b| b.iter(|| sim.step().expect("step")));
+            group.bench_function(format!("rebuild/threads={threads}"), |b| b.iter(|| sim.rebuild().expect("rebuild")));
         }
         group.finish();
     }

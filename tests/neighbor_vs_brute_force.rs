@@ -127,3 +127,33 @@ fn per_particle_margins_match_brute_force() {
     moved[7] = pos[7] + DVec3::new(1.1 * margin[7], 0.0, 0.0);
     assert!(list.needs_rebuild(&moved, &domain));
 }
+
+#[test]
+fn spheres_thrown_kilometres_up_are_still_found() {
+    // Fragments squeezed out of a struck bed fly at hundreds of m/s; at the top of their flight
+    // they are slow (smallest margin, finest level) and kilometres up, far beyond the 2^19
+    // cells a key holds, so cell coordinates wrap. Pairs among them and with the bed must come
+    // out exactly, and spheres whose wrapped keys coincide must not pair.
+    let mut rng = RunRng::seeded(11);
+    let size = Some([0.1016, 0.1016]);
+    let domain = Domain { size, floor: None, gravity: DVec3::ZERO };
+    let (mut pos, rad) = random_box(&mut rng, 1000, size, 0.00127, 30.0);
+    let h0 = 2.0 * 0.00127 + 0.0005;
+    for k in (0..pos.len()).step_by(3) {
+        // A third of them 1-20 km up; some exactly one key period (2^19 finest cells) above a
+        // sphere of the bed, so their keys collide.
+        pos[k].z += if k % 2 == 0 { 1000.0 + 19_000.0 * rng.uniform() } else { (1u64 << 19) as f64 * h0 };
+    }
+    for k in (0..pos.len()).step_by(30) {
+        // Pairs up there too: a close neighbour of a high sphere.
+        let near = pos[k] + DVec3::new(0.5 * rad[k], 0.0, 0.0);
+        pos.push(domain.wrap(near));
+    }
+    let rad: Vec<f64> = rad.iter().copied().chain(std::iter::repeat(0.00127)).take(pos.len()).collect();
+    let mut list = PairList::default();
+    list.build(&pos, &rad, &domain, 0.0005).unwrap();
+    let got: Vec<(u32, u32)> = list.i.iter().copied().zip(list.j.iter().copied()).collect();
+    let want = brute_force_pairs(&pos, &rad, &domain, 0.0005);
+    assert!(want.iter().any(|&(a, b)| pos[a as usize].z > 500.0 && pos[b as usize].z > 500.0));
+    assert_eq!(got, want);
+}

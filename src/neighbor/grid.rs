@@ -9,8 +9,9 @@
 //! cell probes whatever the size ratio, instead of the O(N (R_max/r_min)³) of one grid
 //! sized for the largest sphere.
 //!
-//! Cells are kept in an open-addressing hash table keyed by (level, cell coordinates), so a
-//! box that is unbounded, or a sphere thrown a metre up, costs no memory for empty cells.
+//! Cells are kept in an open-addressing hash table keyed by (level, cell coordinates modulo
+//! 2^19), so a box that is unbounded, or a fragment thrown kilometres up, costs no memory for
+//! empty cells and never leaves the searchable region.
 //! Along a periodic axis a level has `n = ⌊L/h⌋` cells of width `L/n` (`n ≥ 1`); the 27-cell
 //! stencil is de-duplicated when n < 3.
 
@@ -22,6 +23,11 @@ const COORD_BITS: u32 = 19;
 const COORD_OFFSET: i64 = 1 << (COORD_BITS - 1);
 const COORD_MASK: u64 = (1 << COORD_BITS) - 1;
 const EMPTY: u64 = u64::MAX;
+/// Largest |cell coordinate| accepted (a sphere beyond it has escaped: 2^50 cells of even the
+/// finest level are 10^12 m and more). Coordinates wrap modulo 2^COORD_BITS in the cell key, so
+/// spheres far apart may share a key; they only cost a few extra candidate tests, which the
+/// distance test rejects.
+const MAX_CELL: f64 = (1u64 << 50) as f64;
 /// Levels with at most this many spheres are scanned directly instead of by cells.
 const DIRECT_SCAN: usize = 48;
 
@@ -170,7 +176,7 @@ impl Grid {
         let mut c = [0i64; 3];
         for a in 0..3 {
             let x = [p.x, p.y, p.z][a] / lv.w[a];
-            if !x.is_finite() || x.abs() >= (COORD_OFFSET - 2) as f64 {
+            if !x.is_finite() || x.abs() >= MAX_CELL {
                 return None;
             }
             c[a] = x.floor() as i64;

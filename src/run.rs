@@ -229,6 +229,12 @@ pub fn run_strikes(
                 sim.stats.alpha_clamps
             ));
         }
+        if sim.stats.crushed_placements > 0 {
+            reporter.line(&format!(
+                "note: strike {}: {} breakages of crushed parents placed with offsets to the neighbours crushing them",
+                sim.state.impact, sim.stats.crushed_placements
+            ));
+        }
         if sim.stats.placement_skips > 0 {
             reporter.line(&format!(
                 "warning: strike {}: {} breakages not applied: no room for a fragment inside the crushed parent",

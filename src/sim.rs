@@ -144,6 +144,9 @@ pub struct Stats {
     pub alpha_clamps: u64,
     /// Breakages not applied because a fragment found no room inside its crushed parent.
     pub placement_skips: u64,
+    /// Breakages whose fragments were placed by the crushed-parent fallback (every particle
+    /// overlapping the parent treated as a relative).
+    pub crushed_placements: u64,
     /// Breakages from particle–particle contact openings (`breakage.events = "all"`).
     pub contact_breakages: u64,
 }
@@ -233,8 +236,16 @@ impl Simulation {
             if pairs.needs_rebuild(&p.position, domain) {
                 pairs.build_with_margins(&p.position, &p.radius, margins(p, skin, dt), domain)?;
             }
-            let deep_pairs =
-                forces::pair_pass(p, pairs, &setup.table, domain, setup.features, dt, setup.contact_events, setup.breakage.is_some());
+            let deep_pairs = forces::pair_pass(
+                p,
+                pairs,
+                &setup.table,
+                domain,
+                setup.features,
+                dt,
+                setup.contact_events,
+                setup.breakage.is_some(),
+            );
             let (mut deep_ball, mut on_ball) = (0.0, 0);
             let ext = match ball {
                 Some(ball) => {

@@ -124,7 +124,8 @@ fn fragments_driven_into_the_floor_conserve_energy() {
     let (mut worst, mut loaded) = (0.0f64, false);
     for step in 0..40_000 {
         sim.step().unwrap();
-        loaded |= sim.pairs().out.iter().zip(&sim.pairs().offset).any(|(o, &off)| off > 0.0 && o.force != glam::DVec3::ZERO);
+        loaded |=
+            sim.pairs().out.iter().zip(&sim.pairs().offset).any(|(o, &off)| off > 0.0 && o.force != glam::DVec3::ZERO);
         if step % 20 == 0 {
             worst = worst.max((energy(&sim) - e0).abs() / e0);
         }

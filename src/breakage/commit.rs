@@ -9,9 +9,11 @@
 //!   parent). A draw is admissible when the fragment overlaps the ball, the floor and every
 //!   non-relative neighbour by at most [`MAX_START_OVERLAP`] of its radius; of the first
 //!   [`CANDIDATES`] admissible draws the one with the smallest overlap with its siblings is
-//!   kept. When no draw out of [`TRIES`] is admissible (a parent crushed deep into its
-//!   neighbours), the breakage is not applied: the particle stays whole (counted in
-//!   `Stats::placement_skips`, reported per strike), so every invariant holds.
+//!   kept. When no draw out of [`TRIES`] is admissible for some fragment (a parent crushed
+//!   deep into its neighbours), the placement starts again with every particle overlapping
+//!   the parent treated as a relative (see below; counted in `Stats::crushed_placements`).
+//!   If even that fails (the floor or the ball crushing it), the breakage is not applied: the
+//!   particle stays whole (`Stats::placement_skips`); both are reported per strike.
 //! * **Offsets.** Fragments nearly fill the parent, so siblings overlap. Each sibling pair
 //!   that starts overlapping gets its start overlap as a contact *offset*: the contact force
 //!   follows `δ − offset`, and the offset only falls (to the current δ, where the force is
@@ -71,6 +73,8 @@ struct Placed {
     /// A relative: a neighbour the parent touched through a sibling offset (see the module
     /// docs); overlapping it is allowed, and the overlap becomes the new pair's offset.
     relative: bool,
+    /// Id that names it in offset pairs: its own, or its parent's for a fragment of this commit.
+    key: u64,
 }
 
 /// Is the unordered id pair (a, b) in the sorted list?
@@ -124,7 +128,7 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
                 relatives.push((p.id[k].min(p.id[j]), p.id[k].max(p.id[j])));
             }
             if keep[j] {
-                others.push(Placed { pos: p.position[j], radius: p.radius[j], relative });
+                others.push(Placed { pos: p.position[j], radius: p.radius[j], relative, key: p.id[j] });
             }
         }
         let parent_id_k = p.id[k];
@@ -132,6 +136,7 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
             pos: f.position,
             radius: f.radius,
             relative: has_pair(&offset_pairs, f.parent, parent_id_k),
+            key: f.parent,
         }));
         let ball = sim.state.ball.filter(|b| b.active);
         let domain = sim.setup.domain;
@@ -146,38 +151,56 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
         let big_r = parent.radius;
         let mut siblings: Vec<Placed> = Vec::new();
         let mut no_room = false;
-        'classes: for &(x, count) in &frag.classes {
-            let r = 0.5 * x;
-            let reach = (big_r - r).max(0.0);
-            for _ in 0..count {
-                // Of the first CANDIDATES admissible draws, keep the one with the least overlap
-                // with its siblings (as a fraction of the smaller radius).
-                let mut best: Option<(f64, DVec3)> = None;
-                let mut found = 0;
-                for _ in 0..TRIES {
-                    let pos = parent.position + reach * unit_ball(&mut sim.state.rng);
-                    if !admissible(pos, r, &others) {
-                        continue;
-                    }
-                    let worst = siblings
-                        .iter()
-                        .map(|s| (s.radius + r - (s.pos - pos).length()) / s.radius.min(r))
-                        .fold(f64::NEG_INFINITY, f64::max);
-                    if best.is_none_or(|(w, _)| worst < w) {
-                        best = Some((worst, pos));
-                    }
-                    found += 1;
-                    if found == CANDIDATES {
-                        break;
+        for crushed in [false, true] {
+            if crushed {
+                // Fallback for a parent crushed into its neighbours: every particle overlapping it
+                // becomes a relative (see the module docs).
+                siblings.clear();
+                no_room = false;
+                for o in others.iter_mut().filter(|o| !o.relative) {
+                    if o.radius + big_r - domain.separation(parent.position, o.pos).length() > 0.0 {
+                        o.relative = true;
+                        relatives.push((parent_id_k.min(o.key), parent_id_k.max(o.key)));
                     }
                 }
-                match best {
-                    Some((_, pos)) => siblings.push(Placed { pos, radius: r, relative: false }),
-                    None => {
-                        no_room = true;
-                        break 'classes;
+            }
+            'classes: for &(x, count) in &frag.classes {
+                let r = 0.5 * x;
+                let reach = (big_r - r).max(0.0);
+                for _ in 0..count {
+                    // Of the first CANDIDATES admissible draws, keep the one with the least overlap
+                    // with its siblings (as a fraction of the smaller radius).
+                    let mut best: Option<(f64, DVec3)> = None;
+                    let mut found = 0;
+                    for _ in 0..TRIES {
+                        let pos = parent.position + reach * unit_ball(&mut sim.state.rng);
+                        if !admissible(pos, r, &others) {
+                            continue;
+                        }
+                        let worst = siblings
+                            .iter()
+                            .map(|s| (s.radius + r - (s.pos - pos).length()) / s.radius.min(r))
+                            .fold(f64::NEG_INFINITY, f64::max);
+                        if best.is_none_or(|(w, _)| worst < w) {
+                            best = Some((worst, pos));
+                        }
+                        found += 1;
+                        if found == CANDIDATES {
+                            break;
+                        }
+                    }
+                    match best {
+                        Some((_, pos)) => siblings.push(Placed { pos, radius: r, relative: false, key: 0 }),
+                        None => {
+                            no_room = true;
+                            break 'classes;
+                        }
                     }
                 }
+            }
+            if !no_room {
+                sim.stats.crushed_placements += crushed as u64;
+                break;
             }
         }
         if no_room {
@@ -220,9 +243,9 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
                     velocity: parent.velocity + spin.cross(s.pos - parent.position - c),
                     angular_velocity: spin,
                     force: mass * domain.gravity,
-                    ball_touch: ball.is_some_and(|b| {
-                        b.radius + s.radius - domain.separation(s.pos, b.position).length() > 0.0
-                    }) as u8,
+                    ball_touch: ball
+                        .is_some_and(|b| b.radius + s.radius - domain.separation(s.pos, b.position).length() > 0.0)
+                        as u8,
                     floor_touch: (domain.floor.is_some() && s.pos.z < s.radius) as u8,
                     ..Default::default()
                 }
@@ -236,7 +259,8 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
         sim.state.fines_mass += fines_mass;
         sim.state.fines_momentum += fines_momentum;
         // Energy injected at the commit: kinetic change and initial elastic energy.
-        let ke = |m: f64, r: f64, v: DVec3, w: DVec3| 0.5 * m * v.length_squared() + 0.2 * m * r * r * w.length_squared();
+        let ke =
+            |m: f64, r: f64, v: DVec3, w: DVec3| 0.5 * m * v.length_squared() + 0.2 * m * r * r * w.length_squared();
         let ke_parent = ke(parent.mass, parent.radius, parent.velocity, parent.angular_velocity);
         let mut ke_after: f64 = records.iter().map(|r| ke(r.mass, r.radius, r.velocity, r.angular_velocity)).sum();
         if fines_mass > 0.0 {
@@ -386,8 +410,8 @@ fn check_invariants(sim: &Simulation, first_fresh: u64, momentum_before: DVec3) 
         return Err(SimError(format!("mass ledger broken: particles + fines = {total:e} kg, feed = {feed:e} kg")));
     }
     let momentum = p.momentum() + sim.state.fines_momentum;
-    let scale: f64 = p.mass.iter().zip(&p.velocity).map(|(m, v)| m * v.length()).sum::<f64>()
-        + sim.state.fines_momentum.length();
+    let scale: f64 =
+        p.mass.iter().zip(&p.velocity).map(|(m, v)| m * v.length()).sum::<f64>() + sim.state.fines_momentum.length();
     if (momentum - momentum_before).length() > 1e-12 * scale.max(f64::MIN_POSITIVE) {
         return Err(SimError(format!("momentum ledger broken: {momentum} kg·m/s after, {momentum_before} before")));
     }
@@ -410,9 +434,8 @@ fn check_invariants(sim: &Simulation, first_fresh: u64, momentum_before: DVec3) 
     let ball = sim.state.ball.filter(|b| b.active);
     for k in (0..p.len()).filter(|&k| fresh(k)) {
         let floor = if sim.setup.domain.floor.is_some() { p.radius[k] - p.position[k].z } else { 0.0 };
-        let on_ball = ball.map_or(0.0, |b| {
-            b.radius + p.radius[k] - sim.setup.domain.separation(p.position[k], b.position).length()
-        });
+        let on_ball = ball
+            .map_or(0.0, |b| b.radius + p.radius[k] - sim.setup.domain.separation(p.position[k], b.position).length());
         if too_deep(k, floor) || too_deep(k, on_ball) {
             return Err(SimError(format!("fragment placement: particle {} starts deep in the floor or ball", p.id[k])));
         }

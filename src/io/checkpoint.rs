@@ -148,6 +148,7 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     h5::attr(&run, "max_overlap_ratio", ck.stats.max_overlap_ratio)?;
     h5::attr(&run, "alpha_clamps", ck.stats.alpha_clamps)?;
     h5::attr(&run, "placement_skips", ck.stats.placement_skips)?;
+    h5::attr(&run, "crushed_placements", ck.stats.crushed_placements)?;
     h5::attr(&run, "contact_breakages", ck.stats.contact_breakages)?;
     let eg = run.create_group("strike_events")?;
     let ev = &ck.events;
@@ -262,6 +263,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         max_overlap_ratio: rf("max_overlap_ratio")?,
         alpha_clamps: rn("alpha_clamps")?,
         placement_skips: rn("placement_skips")?,
+        crushed_placements: rn("crushed_placements")?,
         contact_breakages: rn("contact_breakages")?,
     };
     let eg = run.group("strike_events").map_err(|e| bad("/run/strike_events", e.to_string()))?;

@@ -16,14 +16,7 @@ pub const LOOSE_PACKING: f64 = 0.25;
 /// Sphere of diameter `d` and density `rho` at rest at `x`.
 pub fn sphere(id: u64, material: u32, d: f64, rho: f64, x: DVec3) -> ParticleRecord {
     let r = 0.5 * d;
-    ParticleRecord {
-        id,
-        material,
-        radius: r,
-        mass: rho * PI / 6.0 * d * d * d,
-        position: x,
-        ..Default::default()
-    }
+    ParticleRecord { id, material, radius: r, mass: rho * PI / 6.0 * d * d * d, position: x, ..Default::default() }
 }
 
 /// Initial particles and state of a scene (bed unsettled).

@@ -19,8 +19,8 @@
 //! | [`run`] | the driver behind `dembreak run` / `extend`: settle, strike cycles, outputs, interrupts |
 //! | [`io`] | HDF5 checkpoints, CSV outputs, XDMF views, `inspect` |
 //!
-//! A step: half-kick + drift ([`forces::kick_drift`]) → pair-list rebuild
-//! if a sphere moved more than its margin ([`neighbor::PairList::build_with_margins`]) →
+//! A step: half-kick + drift ([`forces::kick_drift`]) → pair-list update
+//! if a sphere moved more than its margin ([`neighbor::PairList::update`]) →
 //! per-pair contact pass ([`forces::pair_pass`]) → ball contacts and strike events
 //! ([`strike::contacts`]) → per-particle sums, walls, gravity, rolling limiter and closing
 //! half-kick ([`forces::particle_pass`]) → breakage commit of the step's strike events

@@ -58,6 +58,8 @@ pub struct RunInfo {
     /// Particle-steps per second of wall time over this invocation's steps.
     pub particle_steps_per_s: f64,
     pub neighbour_builds: u64,
+    /// Partial pair-list updates (a few movers re-listed).
+    pub neighbour_updates: u64,
 }
 
 /// Build a scene's simulation (bed placed, not yet settled).
@@ -356,6 +358,7 @@ fn finish(
         wall_time_s: wall.elapsed().as_secs_f64(),
         particle_steps_per_s: n as f64 * (sim.state.step - steps0) as f64 / run_s,
         neighbour_builds: sim.pairs().builds(),
+        neighbour_updates: sim.pairs().updates(),
     };
     write_json(&out.join("run.json"), &info)?;
     Ok(info)

@@ -3,7 +3,8 @@
 //!
 //! One step (velocity Verlet, kick–drift–force–kick):
 //! 1. half-kick with the stored forces, drift, wrap into the box ([`forces::kick_drift`]);
-//! 2. rebuild the pair list if a sphere moved more than half the skin;
+//! 2. update the pair list if a sphere moved more than its margin (partial update for a few
+//!    movers, full rebuild otherwise);
 //! 3. per-pair contact pass, then per-particle sums with floor, gravity, rolling limiter
 //!    and the closing half-kick ([`forces`]).
 
@@ -234,7 +235,7 @@ impl Simulation {
             let ball = state.ball.as_mut().filter(|b| b.active);
             forces::kick_drift(p, domain, dt);
             if pairs.needs_rebuild(&p.position, domain) {
-                pairs.build_with_margins(&p.position, &p.radius, margins(p, skin, dt), domain)?;
+                pairs.update(&p.position, &p.radius, margins(p, skin, dt), domain)?;
             }
             let deep_pairs = forces::pair_pass(
                 p,

@@ -157,3 +157,75 @@ fn spheres_thrown_kilometres_up_are_still_found() {
     assert!(want.iter().any(|&(a, b)| pos[a as usize].z > 500.0 && pos[b as usize].z > 500.0));
     assert_eq!(got, want);
 }
+
+#[test]
+fn partial_updates_keep_every_touching_pair_listed() {
+    // A few spheres move beyond their margins (movers) while the rest stay within theirs. The
+    // partial update must re-list the movers from their new positions and keep everything
+    // else: afterwards the list is exactly the pairs with |ref_i − ref_j| < reach_i + reach_j,
+    // where a mover's reference is its new position and everyone else's is unchanged; and every
+    // pair that touches now is in it, with its history.
+    let mut rng = RunRng::seeded(21);
+    let size = Some([0.2, 0.2]);
+    let domain = Domain { size, floor: None, gravity: DVec3::ZERO };
+    let (pos0, rad) = random_box(&mut rng, 2000, size, 0.001, 30.0);
+    let margin0: Vec<f64> = rad.iter().map(|_| 0.0005).collect();
+    let mut list = PairList::default();
+    list.build_with_margins(&pos0, &rad, margin0.clone(), &domain).unwrap();
+    let mut refs = pos0.clone();
+    let mut margin = margin0.clone();
+    let mut pos = pos0.clone();
+    for round in 0..4 {
+        // Everyone drifts within its margin; 10 spheres jump 3 mm (some across the seam).
+        for k in 0..pos.len() {
+            let d = DVec3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5);
+            pos[k] = domain.wrap(refs[k] + d * (margin[k] / d.length().max(1e-9)) * 0.9 * rng.uniform());
+        }
+        let movers: Vec<usize> = (0..10).map(|m| (round * 37 + m * 191) % pos.len()).collect();
+        for &k in &movers {
+            pos[k] = domain.wrap(pos[k] + DVec3::new(0.003, -0.002, 0.001));
+        }
+        // Mark the touching pairs' history so it can be checked afterwards.
+        let old: Vec<(u32, u32)> = list.i.iter().copied().zip(list.j.iter().copied()).collect();
+        for s in 0..list.len() {
+            let (a, b) = (list.i[s] as usize, list.j[s] as usize);
+            let touching = domain.separation(pos[a], pos[b]).length() < rad[a] + rad[b];
+            list.touch[s] = touching as u8;
+            list.xi[s] = DVec3::new(a as f64, b as f64, 0.0);
+        }
+        let fresh: Vec<f64> = rad.iter().map(|r| 0.0002 + 0.1 * r).collect();
+        assert!(list.needs_rebuild(&pos, &domain));
+        let builds = list.builds();
+        list.update(&pos, &rad, fresh.clone(), &domain).unwrap();
+        assert_eq!(list.builds(), builds, "round {round}: a partial update, not a rebuild");
+        for &k in &movers {
+            refs[k] = pos[k];
+            margin[k] = fresh[k];
+        }
+        let mut want = Vec::new();
+        for i in 0..pos.len() {
+            for j in i + 1..pos.len() {
+                let cut = rad[i] + margin[i] + rad[j] + margin[j];
+                if domain.separation(refs[i], refs[j]).length_squared() < cut * cut {
+                    want.push((i as u32, j as u32));
+                }
+            }
+        }
+        let got: Vec<(u32, u32)> = list.i.iter().copied().zip(list.j.iter().copied()).collect();
+        assert_eq!(got, want, "round {round}");
+        let mut kept = 0;
+        for i in 0..pos.len() {
+            for j in i + 1..pos.len() {
+                if domain.separation(pos[i], pos[j]).length() < rad[i] + rad[j] {
+                    let s = got.binary_search(&(i as u32, j as u32)).expect("a touching pair is listed");
+                    if old.binary_search(&(i as u32, j as u32)).is_ok() {
+                        assert_eq!(list.xi[s], DVec3::new(i as f64, j as f64, 0.0), "history kept");
+                        kept += 1;
+                    }
+                }
+            }
+        }
+        assert!(kept > 100, "round {round}: {kept} touching pairs checked");
+        assert!(!list.needs_rebuild(&pos, &domain));
+    }
+}

@@ -74,7 +74,17 @@ pub struct PairList {
     /// Positions at the last build (for the skin criterion).
     ref_pos: Vec<DVec3>,
     builds: u64,
+    updates: u64,
+    /// Movers of the last partial update (workspace).
+    movers: Vec<u32>,
+    is_mover: Vec<bool>,
+    mover_pairs: Vec<(u32, u32)>,
 }
+
+/// A partial update handles at most `max(PARTIAL_MIN, N / PARTIAL_DIV)` movers; more, and the
+/// whole list is rebuilt (a partial update costs O(movers × N + P), a rebuild O(N × cells + P)).
+const PARTIAL_MIN: usize = 16;
+const PARTIAL_DIV: usize = 128;
 
 impl PairList {
     pub fn len(&self) -> usize {
@@ -85,9 +95,14 @@ impl PairList {
         self.i.is_empty()
     }
 
-    /// Number of builds so far.
+    /// Number of full builds so far.
     pub fn builds(&self) -> u64 {
         self.builds
+    }
+
+    /// Number of partial updates so far (see [`update`](PairList::update)).
+    pub fn updates(&self) -> u64 {
+        self.updates
     }
 
     /// Must the list be rebuilt? True when some sphere has moved more than its margin: a pair
@@ -188,7 +203,7 @@ impl PairList {
         for s in 0..total {
             let key = (self.new_i[s], self.new_j[s]);
             while o < self.i.len() && (self.i[o], self.j[o]) < key {
-                self.check_dropped(o, pos, domain)?;
+                self.check_dropped(o, pos, pos, domain)?;
                 o += 1;
             }
             if o < self.i.len() && (self.i[o], self.j[o]) == key {
@@ -199,7 +214,7 @@ impl PairList {
             }
         }
         for o in o..self.i.len() {
-            self.check_dropped(o, pos, domain)?;
+            self.check_dropped(o, pos, pos, domain)?;
         }
         std::mem::swap(&mut self.i, &mut self.new_i);
         std::mem::swap(&mut self.j, &mut self.new_j);
@@ -216,17 +231,146 @@ impl PairList {
     }
 
     /// An old pair absent from the new list must have moved out of range (a contact that ended
-    /// within the step); a touching pair still within the cut-off would be a search bug.
-    fn check_dropped(&self, o: usize, pos: &[DVec3], domain: &Domain) -> Result<(), SimError> {
+    /// within the step); a touching pair still within the cut-off of the reference positions
+    /// `ref_a`, `ref_b` (the current ones after a full build) would be a search bug.
+    fn check_dropped(&self, o: usize, ref_a: &[DVec3], ref_b: &[DVec3], domain: &Domain) -> Result<(), SimError> {
         if self.touch[o] == 0 {
             return Ok(());
         }
         let (a, b) = (self.i[o] as usize, self.j[o] as usize);
         let cut = self.reach[a] + self.reach[b];
-        if domain.separation(pos[a], pos[b]).length_squared() < cut * cut {
+        if domain.separation(ref_a[a], ref_b[b]).length_squared() < cut * cut {
             return Err(SimError(format!("neighbour search missed the touching pair ({a}, {b}) within its cut-off")));
         }
         Ok(())
+    }
+
+    /// Bring the list up to date for the current positions: nothing if no sphere has moved more
+    /// than its margin; otherwise a *partial update* when few have (the movers), else a full
+    /// [`build_with_margins`](PairList::build_with_margins). `margin` holds every sphere's
+    /// margin for now (only the movers' are used by a partial update).
+    ///
+    /// Partial update. Each sphere k keeps a reference position `ref_k` (where it was last
+    /// listed) and reach `R_k + s_k`; the list holds every pair with
+    /// `|ref_i − ref_j| < reach_i + reach_j`, and stays valid while every sphere is within its
+    /// margin of its reference. A mover is re-referenced at its current position with a fresh
+    /// margin, its old pairs are dropped and its pairs are found again by a direct scan of all
+    /// spheres' reference positions; every other pair is kept as it is. The result holds the
+    /// same touching pairs, in the same order, as a full build would, and differs only in
+    /// non-touching pairs (exact zeros in every sum), so results are bit-identical either way.
+    pub fn update(&mut self, pos: &[DVec3], radius: &[f64], margin: Vec<f64>, domain: &Domain) -> Result<(), SimError> {
+        let n = pos.len();
+        if n != self.ref_pos.len() {
+            return self.build_with_margins(pos, radius, margin, domain);
+        }
+        let (ref_pos, old_margin) = (&self.ref_pos, &self.margin);
+        self.movers.clear();
+        self.movers.par_extend((0..n as u32).into_par_iter().with_min_len(4096).filter(|&k| {
+            domain.separation(ref_pos[k as usize], pos[k as usize]).length_squared() > old_margin[k as usize].powi(2)
+        }));
+        if self.movers.is_empty() {
+            return Ok(());
+        }
+        if self.movers.len() > PARTIAL_MIN.max(n / PARTIAL_DIV) {
+            return self.build_with_margins(pos, radius, margin, domain);
+        }
+        self.is_mover.clear();
+        self.is_mover.resize(n, false);
+        for &k in &self.movers {
+            let k = k as usize;
+            self.is_mover[k] = true;
+            self.margin[k] = margin[k];
+            self.reach[k] = radius[k] + margin[k];
+            self.ref_pos[k] = pos[k];
+        }
+        // The movers' pairs, by a direct scan over chunks of all spheres (in chunk order).
+        let (ref_pos, reach, movers, is_mover) = (&self.ref_pos, &self.reach, &self.movers, &self.is_mover);
+        let chunks = n.div_ceil(BUILD_CHUNK * 8).max(1);
+        self.chunk_pairs.resize_with(chunks, Vec::new);
+        self.chunk_pairs.par_iter_mut().enumerate().for_each(|(c, buf)| {
+            buf.clear();
+            for j in c * BUILD_CHUNK * 8..((c + 1) * BUILD_CHUNK * 8).min(n) {
+                let (pj, rj) = (ref_pos[j], reach[j]);
+                for &i in movers {
+                    let i = i as usize;
+                    // A pair of two movers is found from the lower index only.
+                    if i == j || (is_mover[j] && j < i) {
+                        continue;
+                    }
+                    let cut = reach[i] + rj;
+                    if domain.separation(ref_pos[i], pj).length_squared() < cut * cut {
+                        buf.push((i.min(j) as u32, i.max(j) as u32));
+                    }
+                }
+            }
+        });
+        self.mover_pairs.clear();
+        for buf in &self.chunk_pairs {
+            self.mover_pairs.extend_from_slice(buf);
+        }
+        self.mover_pairs.sort_unstable();
+        // Merge: old pairs without a mover (kept with their history) and the movers' new pairs
+        // (history carried from their old entries), both sorted by (i, j).
+        self.new_i.clear();
+        self.new_j.clear();
+        self.new_xi.clear();
+        self.new_offset.clear();
+        self.new_touch.clear();
+        let (mut o, mut m) = (0usize, 0usize);
+        let old_len = self.i.len();
+        loop {
+            // Next old entry that involves a mover is either matched by a new pair or dropped.
+            while o < old_len && (self.is_mover[self.i[o] as usize] || self.is_mover[self.j[o] as usize]) {
+                let key = (self.i[o], self.j[o]);
+                while m < self.mover_pairs.len() && self.mover_pairs[m] < key {
+                    let (a, b) = self.mover_pairs[m];
+                    self.push_new(a, b, DVec3::ZERO, 0.0, 0);
+                    m += 1;
+                }
+                if m < self.mover_pairs.len() && self.mover_pairs[m] == key {
+                    self.push_new(key.0, key.1, self.xi[o], self.offset[o], self.touch[o]);
+                    m += 1;
+                } else {
+                    self.check_dropped(o, &self.ref_pos, &self.ref_pos, domain)?;
+                }
+                o += 1;
+            }
+            if o == old_len {
+                break;
+            }
+            let key = (self.i[o], self.j[o]);
+            while m < self.mover_pairs.len() && self.mover_pairs[m] < key {
+                let (a, b) = self.mover_pairs[m];
+                self.push_new(a, b, DVec3::ZERO, 0.0, 0);
+                m += 1;
+            }
+            self.push_new(key.0, key.1, self.xi[o], self.offset[o], self.touch[o]);
+            o += 1;
+        }
+        while m < self.mover_pairs.len() {
+            let (a, b) = self.mover_pairs[m];
+            self.push_new(a, b, DVec3::ZERO, 0.0, 0);
+            m += 1;
+        }
+        std::mem::swap(&mut self.i, &mut self.new_i);
+        std::mem::swap(&mut self.j, &mut self.new_j);
+        std::mem::swap(&mut self.xi, &mut self.new_xi);
+        std::mem::swap(&mut self.offset, &mut self.new_offset);
+        std::mem::swap(&mut self.touch, &mut self.new_touch);
+        self.out.clear();
+        self.out.resize(self.i.len(), ContactOut::default());
+        self.build_csr(n);
+        self.updates += 1;
+        Ok(())
+    }
+
+    #[inline]
+    fn push_new(&mut self, a: u32, b: u32, xi: DVec3, offset: f64, touch: u8) {
+        self.new_i.push(a);
+        self.new_j.push(b);
+        self.new_xi.push(xi);
+        self.new_offset.push(offset);
+        self.new_touch.push(touch);
     }
 
     fn build_csr(&mut self, n: usize) {

@@ -216,14 +216,7 @@ impl PairList {
         for o in o..self.i.len() {
             self.check_dropped(o, pos, pos, domain)?;
         }
-        std::mem::swap(&mut self.i, &mut self.new_i);
-        std::mem::swap(&mut self.j, &mut self.new_j);
-        std::mem::swap(&mut self.xi, &mut self.new_xi);
-        std::mem::swap(&mut self.offset, &mut self.new_offset);
-        std::mem::swap(&mut self.touch, &mut self.new_touch);
-        self.out.clear();
-        self.out.resize(total, ContactOut::default());
-        self.build_csr(n);
+        self.install_new(n);
         self.ref_pos.clear();
         self.ref_pos.extend_from_slice(pos);
         self.builds += 1;
@@ -352,6 +345,13 @@ impl PairList {
             self.push_new(a, b, DVec3::ZERO, 0.0, 0);
             m += 1;
         }
+        self.install_new(n);
+        self.updates += 1;
+        Ok(())
+    }
+
+    /// Make the `new_*` arrays the list, with fresh result slots and CSR index.
+    fn install_new(&mut self, n: usize) {
         std::mem::swap(&mut self.i, &mut self.new_i);
         std::mem::swap(&mut self.j, &mut self.new_j);
         std::mem::swap(&mut self.xi, &mut self.new_xi);
@@ -360,8 +360,6 @@ impl PairList {
         self.out.clear();
         self.out.resize(self.i.len(), ContactOut::default());
         self.build_csr(n);
-        self.updates += 1;
-        Ok(())
     }
 
     #[inline]

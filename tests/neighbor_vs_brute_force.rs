@@ -161,8 +161,9 @@ fn spheres_thrown_kilometres_up_are_still_found() {
 #[test]
 fn partial_updates_keep_every_touching_pair_listed() {
     // A few spheres move beyond their margins (movers) while the rest stay within theirs. The
-    // partial update must re-list the movers from their new positions and keep everything
-    // else: afterwards the list is exactly the pairs with |ref_i − ref_j| < reach_i + reach_j,
+    // partial update must re-list the movers from their new positions (found from the grid of
+    // the last full build and, for spheres re-listed in earlier rounds, by a direct scan) and
+    // keep everything else: afterwards the list is exactly the pairs with |ref_i − ref_j| < reach_i + reach_j,
     // where a mover's reference is its new position and everyone else's is unchanged; and every
     // pair that touches now is in it, with its history.
     let mut rng = RunRng::seeded(21);
@@ -193,7 +194,9 @@ fn partial_updates_keep_every_touching_pair_listed() {
             list.touch[s] = touching as u8;
             list.xi[s] = DVec3::new(a as f64, b as f64, 0.0);
         }
-        let fresh: Vec<f64> = rad.iter().map(|r| 0.0002 + 0.1 * r).collect();
+        let mut fresh: Vec<f64> = rad.iter().map(|r| 0.0002 + 0.1 * r).collect();
+        // One mover in fast flight gets a long margin (its search covers many cells).
+        fresh[movers[0]] = 0.05;
         assert!(list.needs_rebuild(&pos, &domain));
         let builds = list.builds();
         list.update(&pos, &rad, fresh.clone(), &domain).unwrap();

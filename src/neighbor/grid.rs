@@ -33,6 +33,8 @@ const DIRECT_SCAN: usize = 48;
 
 #[derive(Debug, Clone, Copy, Default)]
 struct Level {
+    /// Nominal cell size h_l (m): the level holds spheres of search radius ≤ h_l / 2.
+    h: f64,
     /// Cell width along x, y, z (m).
     w: [f64; 3],
     /// Cells along periodic x and y (0 = unbounded axis).
@@ -119,7 +121,7 @@ impl Grid {
         }
         for l in 0..=max_level {
             let h = h0 * (1u64 << l) as f64;
-            let mut level = Level { w: [h; 3], n: [0, 0] };
+            let mut level = Level { h, w: [h; 3], n: [0, 0] };
             if let Some(size) = domain.size {
                 for a in 0..2 {
                     let cells = ((size[a] / h).floor() as i64).max(1);
@@ -253,6 +255,53 @@ impl Grid {
                             if l > li || j > i {
                                 f(j);
                             }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Call `f(j)` for every binned sphere j, of any level, that may lie within `reach + r_j`
+    /// of `p` (r_j its search radius): all spheres of sparse levels, and the spheres of the
+    /// cells within `reach + h_l/2` of p at every other level. A superset: the caller tests the
+    /// distance. Used by partial pair-list updates, where the searching sphere is not binned.
+    pub fn for_each_within(&self, p: DVec3, reach: f64, mut f: impl FnMut(usize)) {
+        for l in 0..self.levels.len() {
+            let count = self.level_count[l] as usize;
+            if count == 0 {
+                continue;
+            }
+            let lv = self.levels[l];
+            let cut = reach + 0.5 * lv.h;
+            let span = |a: usize| 2.0 * (cut / lv.w[a]).ceil() + 1.0;
+            let c = self.coords(l, p);
+            if count <= DIRECT_SCAN || c.is_none() || span(0) * span(1) * span(2) > count as f64 {
+                // Sparse level, or a reach so long that the cells outnumber the spheres.
+                let s = self.level_start[l] as usize;
+                for &(_, j) in &self.sorted[s..s + count] {
+                    f(j as usize);
+                }
+                continue;
+            }
+            let c = c.expect("checked above");
+            // Cell coordinates to visit along each axis (all cells of a short periodic axis once).
+            let range = |a: usize| -> (i64, i64, i64) {
+                let k = (cut / lv.w[a]).ceil() as i64;
+                let n = if a < 2 { lv.n[a] } else { 0 };
+                if n > 0 && 2 * k + 1 >= n {
+                    (0, n - 1, n)
+                } else {
+                    (c[a] - k, c[a] + k, n)
+                }
+            };
+            let (rx, ry, rz) = (range(0), range(1), range(2));
+            let wrap = |v: i64, n: i64| if n > 0 { v.rem_euclid(n) } else { v };
+            for cz in rz.0..=rz.1 {
+                for cy in ry.0..=ry.1 {
+                    for cx in rx.0..=rx.1 {
+                        for &(_, j) in self.cell(pack(l, [wrap(cx, rx.2), wrap(cy, ry.2), cz])) {
+                            f(j as usize);
                         }
                     }
                 }

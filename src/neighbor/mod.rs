@@ -79,12 +79,17 @@ pub struct PairList {
     movers: Vec<u32>,
     is_mover: Vec<bool>,
     mover_pairs: Vec<(u32, u32)>,
+    /// Spheres re-referenced by partial updates since the last full build: the grid still
+    /// holds them at their old place, so they are found by a direct scan of this list.
+    stale: Vec<bool>,
+    stale_list: Vec<u32>,
 }
 
-/// A partial update handles at most `max(PARTIAL_MIN, N / PARTIAL_DIV)` movers; more, and the
-/// whole list is rebuilt (a partial update costs O(movers × N + P), a rebuild O(N × cells + P)).
-const PARTIAL_MIN: usize = 16;
-const PARTIAL_DIV: usize = 128;
+/// Partial updates go on while at most `max(PARTIAL_MIN, N / PARTIAL_DIV)` spheres have been
+/// re-referenced since the last full build; then the whole list is rebuilt. A partial update
+/// costs O(movers × (cells + stale) + P), a rebuild O(N × cells + P).
+const PARTIAL_MIN: usize = 64;
+const PARTIAL_DIV: usize = 16;
 
 impl PairList {
     pub fn len(&self) -> usize {
@@ -219,6 +224,9 @@ impl PairList {
         self.install_new(n);
         self.ref_pos.clear();
         self.ref_pos.extend_from_slice(pos);
+        self.stale.clear();
+        self.stale.resize(n, false);
+        self.stale_list.clear();
         self.builds += 1;
         Ok(())
     }
@@ -247,8 +255,9 @@ impl PairList {
     /// listed) and reach `R_k + s_k`; the list holds every pair with
     /// `|ref_i − ref_j| < reach_i + reach_j`, and stays valid while every sphere is within its
     /// margin of its reference. A mover is re-referenced at its current position with a fresh
-    /// margin, its old pairs are dropped and its pairs are found again by a direct scan of all
-    /// spheres' reference positions; every other pair is kept as it is. The result holds the
+    /// margin, its old pairs are dropped and its pairs are found again (from the grid of the
+    /// last full build, plus a direct scan of the spheres re-referenced since); every other pair
+    /// is kept as it is. The result holds the
     /// same touching pairs, in the same order, as a full build would, and differs only in
     /// non-touching pairs (exact zeros in every sum), so results are bit-identical either way.
     pub fn update(&mut self, pos: &[DVec3], radius: &[f64], margin: Vec<f64>, domain: &Domain) -> Result<(), SimError> {
@@ -264,7 +273,8 @@ impl PairList {
         if self.movers.is_empty() {
             return Ok(());
         }
-        if self.movers.len() > PARTIAL_MIN.max(n / PARTIAL_DIV) {
+        let fresh = self.movers.iter().filter(|&&k| !self.stale[k as usize]).count();
+        if self.stale_list.len() + fresh > PARTIAL_MIN.max(n / PARTIAL_DIV) {
             return self.build_with_margins(pos, radius, margin, domain);
         }
         self.is_mover.clear();
@@ -275,33 +285,45 @@ impl PairList {
             self.margin[k] = margin[k];
             self.reach[k] = radius[k] + margin[k];
             self.ref_pos[k] = pos[k];
+            if !self.stale[k] {
+                self.stale[k] = true;
+                self.stale_list.push(k as u32);
+            }
         }
-        // The movers' pairs, by a direct scan over chunks of all spheres (in chunk order).
-        let (ref_pos, reach, movers, is_mover) = (&self.ref_pos, &self.reach, &self.movers, &self.is_mover);
-        let chunks = n.div_ceil(BUILD_CHUNK * 8).max(1);
-        self.chunk_pairs.resize_with(chunks, Vec::new);
-        self.chunk_pairs.par_iter_mut().enumerate().for_each(|(c, buf)| {
+        // The movers' pairs: binned spheres from the grid around the mover's new reference,
+        // re-referenced (stale) ones by a direct scan; in parallel over chunks of movers.
+        let (ref_pos, reach, stale, stale_list, grid) =
+            (&self.ref_pos, &self.reach, &self.stale, &self.stale_list, &self.grid);
+        const MOVER_CHUNK: usize = 4;
+        let chunks = self.movers.len().div_ceil(MOVER_CHUNK);
+        self.chunk_pairs.resize_with(chunks.max(self.chunk_pairs.len()), Vec::new);
+        self.chunk_pairs[..chunks].par_iter_mut().zip(self.movers.par_chunks(MOVER_CHUNK)).for_each(|(buf, ms)| {
             buf.clear();
-            for j in c * BUILD_CHUNK * 8..((c + 1) * BUILD_CHUNK * 8).min(n) {
-                let (pj, rj) = (ref_pos[j], reach[j]);
-                for &i in movers {
-                    let i = i as usize;
-                    // A pair of two movers is found from the lower index only.
-                    if i == j || (is_mover[j] && j < i) {
-                        continue;
-                    }
-                    let cut = reach[i] + rj;
-                    if domain.separation(ref_pos[i], pj).length_squared() < cut * cut {
+            for &i in ms {
+                let i = i as usize;
+                let (pi, ri) = (ref_pos[i], reach[i]);
+                let mut test = |j: usize| {
+                    let cut = ri + reach[j];
+                    if j != i && domain.separation(pi, ref_pos[j]).length_squared() < cut * cut {
                         buf.push((i.min(j) as u32, i.max(j) as u32));
                     }
+                };
+                grid.for_each_within(pi, ri, |j| {
+                    if !stale[j] {
+                        test(j)
+                    }
+                });
+                for &j in stale_list {
+                    test(j as usize);
                 }
             }
         });
         self.mover_pairs.clear();
-        for buf in &self.chunk_pairs {
+        for buf in &self.chunk_pairs[..chunks] {
             self.mover_pairs.extend_from_slice(buf);
         }
         self.mover_pairs.sort_unstable();
+        self.mover_pairs.dedup();
         // Merge: old pairs without a mover (kept with their history) and the movers' new pairs
         // (history carried from their old entries), both sorted by (i, j).
         self.new_i.clear();

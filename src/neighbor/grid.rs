@@ -48,6 +48,26 @@ struct Slot {
     len: u32,
 }
 
+/// Stencil cells remembered per level by [`Grid::for_each_candidate`] (one per task).
+#[derive(Debug, Clone, Default)]
+pub struct StencilCache {
+    entries: Vec<CacheEntry>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct CacheEntry {
+    centre: u64,
+    half: bool,
+    n: usize,
+    cells: [(u32, u32); 27],
+}
+
+impl Default for CacheEntry {
+    fn default() -> Self {
+        CacheEntry { centre: EMPTY, half: false, n: 0, cells: [(0, 0); 27] }
+    }
+}
+
 /// The grid: levels, per-particle cell keys, particles sorted by key, and the cell table.
 #[derive(Debug, Default, Clone)]
 pub struct Grid {
@@ -206,10 +226,15 @@ impl Grid {
 
     /// Call `f(j)` for every sphere j that sphere i must test: all spheres of coarser levels in
     /// the 27 cells around i, and each pair of i's own level once (from the half stencil, or
-    /// from the lower index when a periodic axis has fewer than 3 cells).
+    /// from the lower index when a periodic axis has fewer than 3 cells). `cache` remembers the
+    /// stencil cells of the last sphere at each level: consecutive spheres (the order is along
+    /// the cells) mostly share them, which saves the hash probes.
     #[inline]
-    pub fn for_each_candidate(&self, i: usize, p: DVec3, mut f: impl FnMut(usize)) {
+    pub fn for_each_candidate(&self, i: usize, p: DVec3, cache: &mut StencilCache, mut f: impl FnMut(usize)) {
         let li = self.level_of[i] as usize;
+        if cache.entries.len() < self.levels.len() {
+            cache.entries.resize(self.levels.len(), CacheEntry::default());
+        }
         for l in li..self.levels.len() {
             let count = self.level_count[l] as usize;
             if count == 0 {
@@ -228,37 +253,62 @@ impl Grid {
             }
             let c = self.coords(l, p).expect("position was binned");
             let lv = self.levels[l];
-            if l == li && lv.n.iter().all(|&n| n == 0 || n >= 3) {
-                // Own level: each same-level pair once, from the half stencil (the own cell
-                // with j > i, and the 13 cells of positive offset in (z, y, x) order).
-                for &(_, j) in self.cell(pack(l, c)) {
-                    if j as usize > i {
-                        f(j as usize);
+            // Own level with at least 3 cells along periodic axes: the half stencil (the own
+            // cell with j > i, then the 13 cells of positive offset in (z, y, x) order).
+            let half = l == li && lv.n.iter().all(|&n| n == 0 || n >= 3);
+            let centre = pack(l, c);
+            let e = &mut cache.entries[l];
+            if e.centre != centre || e.half != half || e.n == 0 {
+                e.centre = centre;
+                e.half = half;
+                e.n = 0;
+                let wrap = |v: i64, n: i64| if n > 0 { v.rem_euclid(n) } else { v };
+                if half {
+                    e.cells[0] = self.cell_range(centre);
+                    for (k, &[dx, dy, dz]) in HALF_STENCIL.iter().enumerate() {
+                        let cc = [wrap(c[0] + dx, lv.n[0]), wrap(c[1] + dy, lv.n[1]), c[2] + dz];
+                        e.cells[k + 1] = self.cell_range(pack(l, cc));
                     }
-                }
-                for &[dx, dy, dz] in &HALF_STENCIL {
-                    let wrap = |v: i64, n: i64| if n > 0 { v.rem_euclid(n) } else { v };
-                    let cc = [wrap(c[0] + dx, lv.n[0]), wrap(c[1] + dy, lv.n[1]), c[2] + dz];
-                    for &(_, j) in self.cell(pack(l, cc)) {
-                        f(j as usize);
-                    }
-                }
-                continue;
-            }
-            let (xs, nx) = stencil(c[0], lv.n[0]);
-            let (ys, ny) = stencil(c[1], lv.n[1]);
-            for &cz in &[c[2] - 1, c[2], c[2] + 1] {
-                for &cy in &ys[..ny] {
-                    for &cx in &xs[..nx] {
-                        for &(_, j) in self.cell(pack(l, [cx, cy, cz])) {
-                            let j = j as usize;
-                            if l > li || j > i {
-                                f(j);
+                    e.n = 14;
+                } else {
+                    let (xs, nx) = stencil(c[0], lv.n[0]);
+                    let (ys, ny) = stencil(c[1], lv.n[1]);
+                    for &cz in &[c[2] - 1, c[2], c[2] + 1] {
+                        for &cy in &ys[..ny] {
+                            for &cx in &xs[..nx] {
+                                e.cells[e.n] = self.cell_range(pack(l, [cx, cy, cz]));
+                                e.n += 1;
                             }
                         }
                     }
                 }
             }
+            for (k, &(start, len)) in e.cells[..e.n].iter().enumerate() {
+                // Same-level pairs from the lower index, except in the half stencil's other cells.
+                let filter = l == li && (!half || k == 0);
+                for &(_, j) in &self.sorted[start as usize..(start + len) as usize] {
+                    let j = j as usize;
+                    if !filter || j > i {
+                        f(j);
+                    }
+                }
+            }
+        }
+    }
+
+    /// (start, length) in `sorted` of the cell with key `key`; (0, 0) when empty.
+    #[inline]
+    fn cell_range(&self, key: u64) -> (u32, u32) {
+        let mut h = hash(key, self.mask);
+        loop {
+            let s = self.table[h];
+            if s.key == key {
+                return (s.start, s.len);
+            }
+            if s.key == EMPTY {
+                return (0, 0);
+            }
+            h = (h + 1) & self.mask;
         }
     }
 

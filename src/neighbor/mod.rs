@@ -157,9 +157,10 @@ impl PairList {
         let grid = &self.grid;
         self.chunk_pairs.par_iter_mut().enumerate().for_each(|(c, buf)| {
             buf.clear();
+            let mut cache = grid::StencilCache::default();
             for i in c * BUILD_CHUNK..((c + 1) * BUILD_CHUNK).min(n) {
                 let (pi, ri) = (pos[i], reach[i]);
-                grid.for_each_candidate(i, pi, |j| {
+                grid.for_each_candidate(i, pi, &mut cache, |j| {
                     let cut = ri + reach[j];
                     if domain.separation(pi, pos[j]).length_squared() < cut * cut {
                         buf.push((i.min(j) as u32, i.max(j) as u32));

@@ -30,15 +30,17 @@ pub const MARGIN_STEPS: f64 = 20.0;
 /// Largest margin, in radii of the sphere.
 pub const MARGIN_CAP: f64 = 64.0;
 
-/// Per-sphere margins of the pair list: `s_i = clamp(MARGIN_STEPS·|v_i|·dt, s_min, MARGIN_CAP·R_i)`.
+/// Margin of a sphere of radius `r` moving at `v` in the pair list:
+/// `s = clamp(MARGIN_STEPS·|v|·dt, s_min, MARGIN_CAP·r)`.
+#[inline]
+fn margin(v: DVec3, r: f64, s_min: f64, dt: f64) -> f64 {
+    (MARGIN_STEPS * v.length() * dt).min(MARGIN_CAP * r).max(s_min)
+}
+
+/// Every sphere's margin.
 fn margins(p: &crate::state::Particles, s_min: f64, dt: f64) -> Vec<f64> {
     use rayon::prelude::*;
-    p.velocity
-        .par_iter()
-        .zip(p.radius.par_iter())
-        .with_min_len(4096)
-        .map(|(v, r)| (MARGIN_STEPS * v.length() * dt).min(MARGIN_CAP * r).max(s_min))
-        .collect()
+    p.velocity.par_iter().zip(p.radius.par_iter()).with_min_len(4096).map(|(v, r)| margin(*v, *r, s_min, dt)).collect()
 }
 
 /// Material properties by material index.
@@ -234,9 +236,8 @@ impl Simulation {
             let domain = &setup.domain;
             let ball = state.ball.as_mut().filter(|b| b.active);
             forces::kick_drift(p, domain, dt);
-            if pairs.needs_rebuild(&p.position, domain) {
-                pairs.update(&p.position, &p.radius, margins(p, skin, dt), domain)?;
-            }
+            let (v, r) = (&p.velocity, &p.radius);
+            pairs.update(&p.position, r, |k| margin(v[k], r[k], skin, dt), domain)?;
             let deep_pairs = forces::pair_pass(
                 p,
                 pairs,

@@ -199,7 +199,7 @@ fn partial_updates_keep_every_touching_pair_listed() {
         fresh[movers[0]] = 0.05;
         assert!(list.needs_rebuild(&pos, &domain));
         let builds = list.builds();
-        list.update(&pos, &rad, fresh.clone(), &domain).unwrap();
+        list.update(&pos, &rad, |k| fresh[k], &domain).unwrap();
         assert_eq!(list.builds(), builds, "round {round}: a partial update, not a rebuild");
         for &k in &movers {
             refs[k] = pos[k];

@@ -249,8 +249,9 @@ impl PairList {
 
     /// Bring the list up to date for the current positions: nothing if no sphere has moved more
     /// than its margin; otherwise a *partial update* when few have (the movers), else a full
-    /// [`build_with_margins`](PairList::build_with_margins). `margin` holds every sphere's
-    /// margin for now (only the movers' are used by a partial update).
+    /// [`build_with_margins`](PairList::build_with_margins). `margin_of(k)` is sphere k's
+    /// margin for now; a partial update asks only for the movers'. One pass over the spheres
+    /// when nothing has to change.
     ///
     /// Partial update. Each sphere k keeps a reference position `ref_k` (where it was last
     /// listed) and reach `R_k + s_k`; the list holds every pair with
@@ -261,10 +262,22 @@ impl PairList {
     /// is kept as it is. The result holds the
     /// same touching pairs, in the same order, as a full build would, and differs only in
     /// non-touching pairs (exact zeros in every sum), so results are bit-identical either way.
-    pub fn update(&mut self, pos: &[DVec3], radius: &[f64], margin: Vec<f64>, domain: &Domain) -> Result<(), SimError> {
+    pub fn update(
+        &mut self,
+        pos: &[DVec3],
+        radius: &[f64],
+        margin_of: impl Fn(usize) -> f64 + Sync,
+        domain: &Domain,
+    ) -> Result<(), SimError> {
         let n = pos.len();
+        let full = |list: &mut PairList| {
+            let mut margin = std::mem::take(&mut list.margin);
+            margin.clear();
+            margin.par_extend((0..n).into_par_iter().with_min_len(4096).map(&margin_of));
+            list.build_with_margins(pos, radius, margin, domain)
+        };
         if n != self.ref_pos.len() {
-            return self.build_with_margins(pos, radius, margin, domain);
+            return full(self);
         }
         let (ref_pos, old_margin) = (&self.ref_pos, &self.margin);
         self.movers.clear();
@@ -276,15 +289,15 @@ impl PairList {
         }
         let fresh = self.movers.iter().filter(|&&k| !self.stale[k as usize]).count();
         if self.stale_list.len() + fresh > PARTIAL_MIN.max(n / PARTIAL_DIV) {
-            return self.build_with_margins(pos, radius, margin, domain);
+            return full(self);
         }
         self.is_mover.clear();
         self.is_mover.resize(n, false);
         for &k in &self.movers {
             let k = k as usize;
             self.is_mover[k] = true;
-            self.margin[k] = margin[k];
-            self.reach[k] = radius[k] + margin[k];
+            self.margin[k] = margin_of(k);
+            self.reach[k] = radius[k] + self.margin[k];
             self.ref_pos[k] = pos[k];
             if !self.stale[k] {
                 self.stale[k] = true;

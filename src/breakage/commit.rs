@@ -77,6 +77,49 @@ struct Placed {
     key: u64,
 }
 
+/// Place the fragments `classes` ((diameter, count), largest first) inside the parent sphere
+/// (centre `centre`, radius `big_r`): each centre is drawn uniformly in the ball of radius
+/// `R − r`; of the first [`CANDIDATES`] draws that `admissible(pos, r)` accepts, the one with
+/// the least overlap with the siblings placed so far (as a fraction of the smaller radius) is
+/// kept. `None` when some fragment finds no admissible draw in [`TRIES`].
+fn place(
+    classes: &[(f64, u32)],
+    centre: DVec3,
+    big_r: f64,
+    rng: &mut crate::state::RunRng,
+    admissible: impl Fn(DVec3, f64) -> bool,
+) -> Option<Vec<Placed>> {
+    let mut siblings: Vec<Placed> = Vec::new();
+    for &(x, count) in classes {
+        let r = 0.5 * x;
+        let reach = (big_r - r).max(0.0);
+        for _ in 0..count {
+            let mut best: Option<(f64, DVec3)> = None;
+            let mut found = 0;
+            for _ in 0..TRIES {
+                let pos = centre + reach * unit_ball(rng);
+                if !admissible(pos, r) {
+                    continue;
+                }
+                let worst = siblings
+                    .iter()
+                    .map(|s| (s.radius + r - (s.pos - pos).length()) / s.radius.min(r))
+                    .fold(f64::NEG_INFINITY, f64::max);
+                if best.is_none_or(|(w, _)| worst < w) {
+                    best = Some((worst, pos));
+                }
+                found += 1;
+                if found == CANDIDATES {
+                    break;
+                }
+            }
+            let (_, pos) = best?;
+            siblings.push(Placed { pos, radius: r, relative: false, key: 0 });
+        }
+    }
+    Some(siblings)
+}
+
 /// Is the unordered id pair (a, b) in the sorted list?
 fn has_pair(list: &[(u64, u64)], a: u64, b: u64) -> bool {
     list.binary_search(&(a.min(b), a.max(b))).is_ok()
@@ -149,64 +192,25 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
                 && others.iter().all(|o| o.relative || o.radius + r - domain.separation(pos, o.pos).length() <= limit)
         };
         let big_r = parent.radius;
-        let mut siblings: Vec<Placed> = Vec::new();
-        let mut no_room = false;
-        for crushed in [false, true] {
-            if crushed {
-                // Fallback for a parent crushed into its neighbours: every particle overlapping it
-                // becomes a relative (see the module docs).
-                siblings.clear();
-                no_room = false;
-                for o in others.iter_mut().filter(|o| !o.relative) {
-                    if o.radius + big_r - domain.separation(parent.position, o.pos).length() > 0.0 {
-                        o.relative = true;
-                        relatives.push((parent_id_k.min(o.key), parent_id_k.max(o.key)));
-                    }
+        let mut placed =
+            place(&frag.classes, parent.position, big_r, &mut sim.state.rng, |pos, r| admissible(pos, r, &others));
+        if placed.is_none() {
+            // Fallback for a parent crushed into its neighbours: every particle overlapping it
+            // becomes a relative (see the module docs).
+            for o in others.iter_mut().filter(|o| !o.relative) {
+                if o.radius + big_r - domain.separation(parent.position, o.pos).length() > 0.0 {
+                    o.relative = true;
+                    relatives.push((parent_id_k.min(o.key), parent_id_k.max(o.key)));
                 }
             }
-            'classes: for &(x, count) in &frag.classes {
-                let r = 0.5 * x;
-                let reach = (big_r - r).max(0.0);
-                for _ in 0..count {
-                    // Of the first CANDIDATES admissible draws, keep the one with the least overlap
-                    // with its siblings (as a fraction of the smaller radius).
-                    let mut best: Option<(f64, DVec3)> = None;
-                    let mut found = 0;
-                    for _ in 0..TRIES {
-                        let pos = parent.position + reach * unit_ball(&mut sim.state.rng);
-                        if !admissible(pos, r, &others) {
-                            continue;
-                        }
-                        let worst = siblings
-                            .iter()
-                            .map(|s| (s.radius + r - (s.pos - pos).length()) / s.radius.min(r))
-                            .fold(f64::NEG_INFINITY, f64::max);
-                        if best.is_none_or(|(w, _)| worst < w) {
-                            best = Some((worst, pos));
-                        }
-                        found += 1;
-                        if found == CANDIDATES {
-                            break;
-                        }
-                    }
-                    match best {
-                        Some((_, pos)) => siblings.push(Placed { pos, radius: r, relative: false, key: 0 }),
-                        None => {
-                            no_room = true;
-                            break 'classes;
-                        }
-                    }
-                }
-            }
-            if !no_room {
-                sim.stats.crushed_placements += crushed as u64;
-                break;
-            }
+            placed =
+                place(&frag.classes, parent.position, big_r, &mut sim.state.rng, |pos, r| admissible(pos, r, &others));
+            sim.stats.crushed_placements += placed.is_some() as u64;
         }
-        if no_room {
+        let Some(siblings) = placed else {
             sim.stats.placement_skips += 1;
             continue;
-        }
+        };
         offset_pairs.extend(relatives);
         offset_pairs.sort_unstable();
         let parent_elastic = contact_energy(sim, k);
@@ -252,7 +256,6 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
             })
             .collect();
         // Ledgers: fines take exactly what the fragments do not.
-        let frag_mass: f64 = records.iter().map(|r| r.mass).sum();
         let frag_momentum: DVec3 = records.iter().map(|r| r.mass * r.velocity).sum();
         let fines_mass = parent.mass - frag_mass;
         let fines_momentum = parent.mass * parent.velocity - frag_momentum;

@@ -21,52 +21,20 @@
 //! their siblings at 2 m/s, so contacts are deeper; 1e-4 relative is the same order and 500× below
 //! the 5 % target of SPEC §6.4.
 
+mod common;
+
 use dembreak::breakage::commit::{commit, Candidate};
 use dembreak::sim::Simulation;
-use std::path::Path;
 
 /// One feed sphere (d = 25.4 mm) at `z` m with velocity `v` and spin `w`, no gravity,
 /// frictionless and undamped; a steel floor when `floor`.
 fn scene(z: f64, v: [f64; 3], w: [f64; 3], floor: bool) -> String {
-    let floor_line = if floor { "floor = \"steel\"" } else { "" };
+    let floor_line = if floor { "floor = \"steel\"\n" } else { "" };
     format!(
-        r#"
-name = "breakage-energy"
-[domain]
-{floor_line}
-gravity = [0.0, 0.0, 0.0]
-[materials.limestone]
-density = 2580.0
-youngs_modulus = 1.0e7
-poisson_ratio = 0.4
-[materials.steel]
-density = 7800.0
-youngs_modulus = 1.0e7
-poisson_ratio = 0.4
-breakable = false
-[[pairs]]
-materials = ["limestone", "limestone"]
-friction = 0.0
-rolling_friction = 0.0
-normal_damping = 0.0
-[[pairs]]
-materials = ["steel", "limestone"]
-friction = 0.0
-rolling_friction = 0.0
-normal_damping = 0.0
-[[particles]]
-material = "limestone"
-diameter = 0.0254
-position = [0.0, 0.0, {z}]
-velocity = [{}, {}, {}]
-angular_velocity = [{}, {}, {}]
-[breakage]
-f_mat = 9.24
-d_w_min = 0.0214
-alpha = [-0.353, 1.93]
-feed_diameter = 0.0254
-"#,
-        v[0], v[1], v[2], w[0], w[1], w[2]
+        "name = \"breakage-energy\"\n[domain]\n{floor_line}gravity = [0.0, 0.0, 0.0]\n{}{}{}",
+        common::elastic_limestone_and_steel(),
+        common::particle("limestone", 0.0254, [0.0, 0.0, z], v, w),
+        common::study_breakage("ball")
     )
 }
 
@@ -88,7 +56,7 @@ fn break_it(sim: &mut Simulation) {
 #[test]
 fn a_spinning_sphere_breaks_without_changing_its_energy_or_momentum() {
     let text = scene(0.0, [1.0, 0.5, -0.3], [40.0, -25.0, 60.0], false);
-    let mut sim = dembreak::run::simulation_from_toml(&text, Path::new("free.toml"), 1).unwrap();
+    let mut sim = common::sim(&text, 1);
     let e0 = sim.state.particles.kinetic_energy();
     let p0 = sim.state.particles.momentum();
     break_it(&mut sim);
@@ -116,7 +84,7 @@ fn fragments_driven_into_the_floor_conserve_energy() {
     // hit the floor and are driven back into their siblings, loading offset contacts.
     let r = 0.0127;
     let text = scene(r + 2e-4, [0.3, 0.0, -2.0], [0.0, 30.0, 0.0], true);
-    let mut sim = dembreak::run::simulation_from_toml(&text, Path::new("floor.toml"), 2).unwrap();
+    let mut sim = common::sim(&text, 2);
     let e0 = sim.state.particles.kinetic_energy();
     break_it(&mut sim);
     let e1 = energy(&sim);

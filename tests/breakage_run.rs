@@ -7,6 +7,8 @@
 //! ids and their parent's id, their sizes are sieve sizes, `total_mass` stays the feed mass,
 //! and the per-event records agree with the particle list.
 
+mod common;
+
 use dembreak::io::checkpoint;
 use dembreak::run::{run_scene, RunOptions};
 use std::collections::HashSet;
@@ -58,37 +60,15 @@ fn a_strike_breaks_particles_into_sieve_sized_fragments() {
 /// exceed S), and the fragments and fines hold the feed mass.
 #[test]
 fn particle_particle_openings_break_with_events_all() {
-    let text = r#"
-name = "pp-breakage"
-[domain]
-gravity = [0.0, 0.0, 0.0]
-[materials.limestone]
-density = 2580.0
-youngs_modulus = 1.0e7
-poisson_ratio = 0.4
-[[pairs]]
-materials = ["limestone", "limestone"]
-friction = 0.75
-rolling_friction = 0.02
-normal_damping = 3.0e-5
-[[particles]]
-material = "limestone"
-diameter = 0.0254
-position = [0.0, 0.0, 0.0]
-velocity = [5.0, 0.0, 0.0]
-[[particles]]
-material = "limestone"
-diameter = 0.0254
-position = [0.0256, 0.0, 0.0]
-velocity = [-5.0, 0.0, 0.0]
-[breakage]
-f_mat = 9.24
-d_w_min = 0.0214
-alpha = [-0.353, 1.93]
-feed_diameter = 0.0254
-events = "all"
-"#;
-    let mut sim = dembreak::run::simulation_from_toml(text, Path::new("pp.toml"), 1).unwrap();
+    let text = format!(
+        "name = \"pp-breakage\"\n[domain]\ngravity = [0.0, 0.0, 0.0]\n{}{}{}{}{}",
+        common::material("limestone", 2580.0, 1e7, 0.4),
+        common::pair("limestone", "limestone", 0.75, 0.02, 3.0e-5),
+        common::particle("limestone", 0.0254, [0.0, 0.0, 0.0], [5.0, 0.0, 0.0], [0.0; 3]),
+        common::particle("limestone", 0.0254, [0.0256, 0.0, 0.0], [-5.0, 0.0, 0.0], [0.0; 3]),
+        common::study_breakage("all")
+    );
+    let mut sim = common::sim(&text, 1);
     // Step until the first commit (the contact opens within a few steps).
     for _ in 0..20 {
         sim.step().unwrap();

@@ -17,53 +17,16 @@
 //! cleanly second order (successive halvings change it by ratios from 1.1 to 12): contact
 //! onsets fall between steps, and the δ^{3/2} force has an unbounded second derivative there.
 
-use std::path::Path;
+mod common;
 
 fn pinch(step_factor: f64) -> (f64, f64, f64) {
     let text = format!(
-        r#"
-name = "pinch"
-[domain]
-floor = "steel"
-gravity = [0.0, 0.0, 0.0]
-[materials.limestone]
-density = 2580.0
-youngs_modulus = 1.0e7
-poisson_ratio = 0.4
-[materials.steel]
-density = 7800.0
-youngs_modulus = 1.0e7
-poisson_ratio = 0.4
-breakable = false
-[[pairs]]
-materials = ["limestone", "limestone"]
-friction = 0.0
-rolling_friction = 0.0
-normal_damping = 0.0
-[[pairs]]
-materials = ["steel", "limestone"]
-friction = 0.0
-rolling_friction = 0.0
-normal_damping = 0.0
-[[pairs]]
-materials = ["steel", "steel"]
-friction = 0.0
-rolling_friction = 0.0
-normal_damping = 0.0
-[[particles]]
-material = "limestone"
-diameter = 0.00254
-position = [0.0003, 0.0, 0.00127]
-[[particles]]
-material = "steel"
-diameter = 0.0762
-position = [0.0, 0.0, 0.0408]
-velocity = [0.0, 0.0, -10.8]
-[time]
-step_factor = {step_factor}
-"#
+        "name = \"pinch\"\n[domain]\nfloor = \"steel\"\ngravity = [0.0, 0.0, 0.0]\n{}{}{}[time]\nstep_factor = {step_factor}\n",
+        common::elastic_limestone_and_steel(),
+        common::particle("limestone", 0.00254, [0.0003, 0.0, 0.00127], [0.0; 3], [0.0; 3]),
+        common::particle("steel", 0.0762, [0.0, 0.0, 0.0408], [0.0, 0.0, -10.8], [0.0; 3]),
     );
-    let mut sim = dembreak::run::simulation_from_toml(&text, Path::new("pinch.toml"), 1).unwrap();
+    let mut sim = common::sim(&text, 1);
     let e0 = sim.total_energy();
     let mut worst = 0.0f64;
     let steps = (0.02 / sim.state.dt) as usize;

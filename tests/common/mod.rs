@@ -28,6 +28,25 @@ pub fn particle(mat: &str, d: f64, x: [f64; 3], v: [f64; 3], w: [f64; 3]) -> Str
     )
 }
 
+/// The study's `[breakage]` block (SPEC §2), with `events` = "ball" or "all".
+pub fn study_breakage(events: &str) -> String {
+    format!(
+        "[breakage]\nf_mat = 9.24\nd_w_min = 0.0214\nalpha = [-0.353, 1.93]\nfeed_diameter = 0.0254\nevents = \"{events}\"\n"
+    )
+}
+
+/// The study's limestone and steel (Y = 10 MPa, ν = 0.4; steel unbreakable), with every pair
+/// among them frictionless and undamped, for energy-conservation tests.
+pub fn elastic_limestone_and_steel() -> String {
+    let mut s = material("limestone", 2580.0, 1e7, 0.4);
+    s += &material("steel", 7800.0, 1e7, 0.4);
+    s += "breakable = false\n";
+    for (a, b) in [("limestone", "limestone"), ("steel", "limestone"), ("steel", "steel")] {
+        s += &pair(a, b, 0.0, 0.0, 0.0);
+    }
+    s
+}
+
 /// Relative difference |a − b| / |b|.
 pub fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()

@@ -117,10 +117,13 @@ impl PairList {
         if pos.len() != self.ref_pos.len() {
             return true;
         }
-        pos.par_iter()
-            .zip(self.ref_pos.par_iter().zip(self.margin.par_iter()))
-            .with_min_len(4096)
-            .any(|(p, (r, m))| domain.separation(*r, *p).length_squared() > m * m)
+        (0..pos.len()).into_par_iter().with_min_len(4096).any(|k| self.beyond_margin(k, pos[k], domain))
+    }
+
+    /// Has sphere k, now at `p`, moved more than its margin from its reference position?
+    #[inline]
+    fn beyond_margin(&self, k: usize, p: DVec3, domain: &Domain) -> bool {
+        domain.separation(self.ref_pos[k], p).length_squared() > self.margin[k] * self.margin[k]
     }
 
     /// Rebuild the list for the current positions, keeping the history of pairs present in
@@ -279,11 +282,15 @@ impl PairList {
         if n != self.ref_pos.len() {
             return full(self);
         }
-        let (ref_pos, old_margin) = (&self.ref_pos, &self.margin);
-        self.movers.clear();
-        self.movers.par_extend((0..n as u32).into_par_iter().with_min_len(4096).filter(|&k| {
-            domain.separation(ref_pos[k as usize], pos[k as usize]).length_squared() > old_margin[k as usize].powi(2)
-        }));
+        let mut movers = std::mem::take(&mut self.movers);
+        movers.clear();
+        movers.par_extend(
+            (0..n as u32)
+                .into_par_iter()
+                .with_min_len(4096)
+                .filter(|&k| self.beyond_margin(k as usize, pos[k as usize], domain)),
+        );
+        self.movers = movers;
         if self.movers.is_empty() {
             return Ok(());
         }

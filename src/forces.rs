@@ -167,6 +167,8 @@ pub struct ParticlePassCtx<'a> {
     pub dt: f64,
     /// Extra per-particle contact sums (the ball's contacts), when a ball is in play.
     pub external: Option<&'a [ExternalSum]>,
+    /// The scene breaks particles: fragments' floor offsets are honoured.
+    pub offsets: bool,
 }
 
 /// A contact sum computed outside the pair list for one particle (e.g. the ball's).
@@ -210,6 +212,8 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
         Disjoint::new(&mut p.angular_velocity),
     );
     let (floor_xi, floor_touch) = (Disjoint::new(&mut p.floor_xi), Disjoint::new(&mut p.floor_touch));
+    let floor_offset = Disjoint::new(&mut p.floor_offset);
+    let offsets = ctx.offsets;
     let (radius, mass, material, position) = (&p.radius, &p.mass, &p.material, &p.position);
     (0..n.div_ceil(PARTICLE_CHUNK))
         .into_par_iter()
@@ -241,11 +245,20 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                     let b = Body { radius: r, velocity: *vk, angular_velocity: *wk };
                     let (xi, touch) = unsafe { (floor_xi.at(k), floor_touch.at(k)) };
                     match Geometry::floor(position[k].z, &b) {
-                        Some(g) => {
+                        Some(mut g) => {
                             if *touch == 0 {
                                 *touch = 1;
                                 *xi = DVec3::ZERO;
                             }
+                            // SAFETY: as above.
+                            let off = unsafe { floor_offset.at(k) };
+                            if offsets && *off > 0.0 {
+                                g.delta = sibling_overlap(g.delta, off);
+                            }
+                            if g.delta == 0.0 {
+                                // At or inside a fragment's rest overlap: no force, no spring.
+                                *xi = DVec3::ZERO;
+                            } else {
                             let params: &PairParams = ctx.table.get(material[k], floor_mat);
                             let o = evaluate::<T, R>(params, &g, xi, ctx.dt);
                             f += o.force;
@@ -256,10 +269,15 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                                 roll += r * o.rolling;
                             }
                             deepest = deepest.max(g.delta / r);
+                            }
                         }
                         None => {
                             *touch = 0;
                             *xi = DVec3::ZERO;
+                            if offsets {
+                                // SAFETY: as above.
+                                unsafe { *floor_offset.at(k) = 0.0 };
+                            }
                         }
                     }
                 }

@@ -221,6 +221,7 @@ pub fn run_strikes(
                 }
             }
         }
+        sim.end_cycle()?;
         sim.state.impact += 1;
         sim.state.in_cycle = false;
         if sim.stats.alpha_clamps > 0 {
@@ -274,6 +275,16 @@ fn impact_row(sim: &Simulation, classes: &SizeClasses) -> ImpactRow {
         max_overlap_ratio: sim.stats.max_overlap_ratio,
         kinetic_energy: p.kinetic_energy(),
         class_mass,
+        ball_energy_in: sim.stats.ball_energy_in,
+        ball_energy_out: sim.stats.ball_energy_out,
+        breakage_energy: sim.strike_events.iter().filter(|e| e.broke).map(|e| e.released_energy).sum(),
+        collision_energy: sim.strike_events.iter().filter(|e| e.broke).map(|e| e.energy).sum(),
+        airborne: sim.airborne(),
+        max_speed: sim.max_speed(),
+        crushed_placements: sim.stats.crushed_placements,
+        offset_placements: sim.stats.offset_placements,
+        placement_skips: sim.stats.placement_skips,
+        ball_raised: sim.stats.ball_raised,
     }
 }
 

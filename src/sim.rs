@@ -13,7 +13,7 @@ use crate::domain::Domain;
 use crate::error::SimError;
 use crate::forces::{self, ExternalSum, ParticlePassCtx};
 use crate::neighbor::{HistoryRow, PairList};
-use crate::scene::{Scene, DEFAULT_STEP_FACTOR};
+use crate::scene::{ReplaceAt, Scene, DEFAULT_STEP_FACTOR};
 use crate::state::State;
 use crate::strike;
 use glam::DVec3;
@@ -77,6 +77,8 @@ pub struct Setup {
     pub breakage: Option<crate::breakage::BreakageLaw>,
     /// Particle–particle contact openings are tested for breakage (`breakage.events = "all"`).
     pub contact_events: bool,
+    /// When struck particles that break are replaced (`breakage.replace_at`).
+    pub replace_at: ReplaceAt,
 }
 
 impl Setup {
@@ -105,6 +107,7 @@ impl Setup {
         let feed = scene.bed.as_ref().map(|b| b.diameter).unwrap_or(0.0);
         let breakage = scene.breakage.as_ref().map(|b| crate::breakage::BreakageLaw::from_cfg(b, feed));
         let contact_events = scene.breakage.as_ref().is_some_and(|b| b.events == crate::scene::BreakageEvents::All);
+        let replace_at = scene.breakage.as_ref().map_or(ReplaceAt::Opening, |b| b.replace_at);
         Setup {
             scene,
             scene_toml,
@@ -116,6 +119,7 @@ impl Setup {
             skin_factor: SKIN_FACTOR,
             breakage,
             contact_events,
+            replace_at,
         }
     }
 
@@ -152,6 +156,17 @@ pub struct Stats {
     pub crushed_placements: u64,
     /// Breakages from particle–particle contact openings (`breakage.events = "all"`).
     pub contact_breakages: u64,
+    /// Breakages whose fragments could only be placed with offsets against the ball or the
+    /// floor as well (a parent pressed into them at peak compression).
+    pub offset_placements: u64,
+    /// The ball's kinetic energy when placed at the cycle's start (J).
+    pub ball_energy_in: f64,
+    /// The ball's kinetic energy when it left play (J); see `ball_left`.
+    pub ball_energy_out: f64,
+    /// The ball has left play in this cycle (it rose clear of every particle).
+    pub ball_left: bool,
+    /// Height the ball was raised at placement to clear spheres in flight (m).
+    pub ball_raised: f64,
 }
 
 /// A simulation: setup, state, workspace and the thread pool.
@@ -162,7 +177,7 @@ pub struct Simulation {
     pub(crate) external: Vec<ExternalSum>,
     /// Strike events of the current cycle, in the order found (step, then particle index).
     pub strike_events: Vec<crate::strike::StrikeEvent>,
-    new_contacts: Vec<(usize, f64)>,
+    new_contacts: Vec<strike::Opening>,
     pool: rayon::ThreadPool,
     threads: usize,
     pub stats: Stats,
@@ -225,8 +240,17 @@ impl Simulation {
         self.rebuild()
     }
 
-    /// Advance one step.
+    /// Advance one step: [`Simulation::advance`] (the dynamics), then
+    /// [`Simulation::end_step`] (events and the breakage commit).
     pub fn step(&mut self) -> Result<(), SimError> {
+        self.advance()?;
+        self.end_step()
+    }
+
+    /// The dynamics of one step: half-kick and drift, neighbour update, pair pass, ball and
+    /// floor contacts, particle sums and the closing half-kick. Strike events found are kept
+    /// for [`Simulation::end_step`].
+    pub fn advance(&mut self) -> Result<(), SimError> {
         let skin = self.skin();
         let Simulation { pool, pairs, state, setup, stats, external, new_contacts, .. } = self;
         let dt = state.dt;
@@ -258,26 +282,47 @@ impl Simulation {
                 }
                 None => None,
             };
-            let ctx = ParticlePassCtx { table: &setup.table, domain, features: setup.features, dt, external: ext };
+            let ctx = ParticlePassCtx {
+                table: &setup.table,
+                domain,
+                features: setup.features,
+                dt,
+                external: ext,
+                offsets: setup.breakage.is_some(),
+            };
             let deep_floor = forces::particle_pass(p, pairs, &ctx);
             if let Some(ball) = state.ball.as_mut().filter(|b| b.active) {
                 strike::kick_close(ball, on_ball, dt);
+                if !ball.active {
+                    stats.ball_left = true;
+                    stats.ball_energy_out = ball.kinetic_energy();
+                }
             }
             stats.max_overlap_ratio = stats.max_overlap_ratio.max(deep_pairs).max(deep_floor).max(deep_ball);
             Ok(())
         })?;
         state.time += dt;
         state.step += 1;
+        Ok(())
+    }
+
+    /// The end of a step: record the step's strike events; decide their breakage (doom them,
+    /// in peak mode); replace doomed particles whose ball overlap stopped growing; commit.
+    pub fn end_step(&mut self) -> Result<(), SimError> {
+        use crate::breakage::commit::Candidate;
+        let peak = self.setup.replace_at == ReplaceAt::Peak && self.setup.breakage.is_some();
         let mut candidates = Vec::with_capacity(self.new_contacts.len());
-        for &(k, v_n) in &self.new_contacts {
+        let mut strikes = Vec::new();
+        for op in &self.new_contacts {
+            let (k, v_n) = (op.index, op.normal_speed);
             let p = &self.state.particles;
             let w_m = 0.5 * v_n * v_n;
-            candidates.push(crate::breakage::commit::Candidate {
-                index: k,
-                id: p.id[k],
-                w_m,
-                event: Some(self.strike_events.len()),
-            });
+            let cand = Candidate { index: k, id: p.id[k], w_m, event: Some(self.strike_events.len()), decided: false };
+            if peak {
+                strikes.push((cand, op.delta));
+            } else {
+                candidates.push(cand);
+            }
             self.strike_events.push(strike::StrikeEvent {
                 impact: self.state.impact + 1,
                 time: self.state.time,
@@ -292,20 +337,114 @@ impl Simulation {
         if self.setup.contact_events {
             // Particle–particle openings: each side is tested with W_m = ½ V_n².
             let p = &self.state.particles;
+            let doomed = &self.state.doomed;
             for s in 0..self.pairs.len() {
                 let v_n = self.pairs.opened[s];
                 if v_n > 0.0 {
                     for k in [self.pairs.i[s] as usize, self.pairs.j[s] as usize] {
+                        if doomed.iter().any(|d| d.id == p.id[k]) {
+                            continue; // already decided
+                        }
                         let w_m = 0.5 * v_n * v_n;
-                        candidates.push(crate::breakage::commit::Candidate { index: k, id: p.id[k], w_m, event: None });
+                        candidates.push(Candidate { index: k, id: p.id[k], w_m, event: None, decided: false });
                     }
                 }
             }
         }
-        if let Some(law) = self.setup.breakage.clone() {
-            if !candidates.is_empty() {
-                crate::breakage::commit::commit(self, &law, &mut candidates)?;
+        if self.setup.breakage.is_none() {
+            return Ok(());
+        }
+        if peak {
+            if !self.state.doomed.is_empty() {
+                self.ready_doomed(false, &mut candidates);
             }
+            if !strikes.is_empty() {
+                self.doom(strikes);
+            }
+        }
+        if !candidates.is_empty() {
+            let law = self.setup.breakage.take().expect("checked above");
+            let r = crate::breakage::commit::commit(self, &law, &mut candidates);
+            self.setup.breakage = Some(law);
+            r?;
+        }
+        Ok(())
+    }
+
+    /// Decide the breakage of this step's strike events (one draw each, in particle-id
+    /// order, as the commit would) and doom those that break (peak mode).
+    fn doom(&mut self, mut strikes: Vec<(crate::breakage::commit::Candidate, f64)>) {
+        let law = self.setup.breakage.as_ref().expect("peak mode has a breakage law");
+        strikes.sort_by_key(|(c, _)| c.id);
+        for (c, delta) in strikes {
+            let p = &self.state.particles;
+            let d = 2.0 * p.radius[c.index];
+            if !self.setup.materials[p.material[c.index] as usize].breakable || !law.can_break(d) {
+                continue;
+            }
+            let s = law.probability(d, c.w_m);
+            if s > 0.0 && self.state.rng.uniform() < s {
+                let event = c.event.expect("a strike event") as u64;
+                self.state.doomed.push(crate::state::Doomed { id: c.id, w_m: c.w_m, event, delta });
+            }
+        }
+    }
+
+    /// Doomed particles ready to be replaced become decided candidates: those whose ball
+    /// contact closed (or the ball left play), or whose geometric ball overlap did not grow
+    /// over this step (peak compression passed), or all of them with `all`.
+    fn ready_doomed(&mut self, all: bool, candidates: &mut Vec<crate::breakage::commit::Candidate>) {
+        let p = &self.state.particles;
+        let ball = self.state.ball.filter(|b| b.active);
+        let domain = self.setup.domain;
+        let mut k_of = vec![usize::MAX; self.state.doomed.len()];
+        for (k, id) in p.id.iter().enumerate() {
+            if let Some(n) = self.state.doomed.iter().position(|d| d.id == *id) {
+                k_of[n] = k;
+            }
+        }
+        let mut n = 0;
+        self.state.doomed.retain_mut(|d| {
+            let k = k_of[n];
+            n += 1;
+            if k == usize::MAX {
+                return false; // gone (cannot happen: only its own replacement removes it)
+            }
+            let ready = all
+                || p.ball_touch[k] == 0
+                || ball.is_none_or(|b| {
+                    let delta = b.radius + p.radius[k] - domain.separation(p.position[k], b.position).length();
+                    let stopped = delta <= d.delta;
+                    d.delta = delta;
+                    stopped
+                });
+            if ready {
+                candidates.push(crate::breakage::commit::Candidate {
+                    index: k,
+                    id: d.id,
+                    w_m: d.w_m,
+                    event: Some(d.event as usize),
+                    decided: true,
+                });
+            }
+            !ready
+        });
+    }
+
+    /// End of a strike cycle: doomed particles still waiting are replaced now (their ball
+    /// contact cannot stop loading after the cycle), and the ball's energy out is taken now if
+    /// it is still in play.
+    pub fn end_cycle(&mut self) -> Result<(), SimError> {
+        if !self.state.doomed.is_empty() {
+            let mut candidates = Vec::new();
+            self.ready_doomed(true, &mut candidates);
+            let law = self.setup.breakage.take().expect("doomed particles need a breakage law");
+            let r = crate::breakage::commit::commit(self, &law, &mut candidates);
+            self.setup.breakage = Some(law);
+            r?;
+        }
+        if !self.stats.ball_left {
+            self.stats.ball_energy_out = self.state.ball.map_or(0.0, |b| b.kinetic_energy());
         }
         Ok(())
     }
@@ -318,13 +457,7 @@ impl Simulation {
             return Ok(());
         };
         let p = &self.state.particles;
-        let mut touching = vec![false; p.len()];
-        for s in 0..self.pairs.len() {
-            if self.pairs.touch[s] != 0 {
-                touching[self.pairs.i[s] as usize] = true;
-                touching[self.pairs.j[s] as usize] = true;
-            }
-        }
+        let touching = self.touching_particles();
         let top = strike::bed_top(p, &touching);
         let size = self.setup.domain.size.unwrap_or([0.0, 0.0]);
         let (x, y) = match cfg.position {
@@ -336,12 +469,43 @@ impl Simulation {
         };
         let g = -self.setup.domain.gravity.z;
         let ball = self.state.ball.as_mut().expect("a scene with [ball] has a ball");
-        strike::place(ball, x, y, top, cfg.impact_speed, g);
+        let raised = strike::place(ball, x, y, top, cfg.impact_speed, g, p, &self.setup.domain);
         self.state.cycle_start = self.state.time;
         self.state.in_cycle = true;
         self.strike_events.clear();
-        self.stats = Stats::default();
+        self.stats = Stats { ball_energy_in: ball.kinetic_energy(), ball_raised: raised, ..Stats::default() };
         Ok(())
+    }
+
+    /// Per particle: does it touch another particle (a touching pair)?
+    pub fn touching_particles(&self) -> Vec<bool> {
+        let mut touching = vec![false; self.state.particles.len()];
+        for s in 0..self.pairs.len() {
+            if self.pairs.touch[s] != 0 {
+                touching[self.pairs.i[s] as usize] = true;
+                touching[self.pairs.j[s] as usize] = true;
+            }
+        }
+        touching
+    }
+
+    /// Particles in flight: touching nothing (no particle, the floor or the ball) and with
+    /// their lowest point above the bed top (the highest top of the spheres touching the bed
+    /// or floor).
+    pub fn airborne(&self) -> usize {
+        let p = &self.state.particles;
+        let touching = self.touching_particles();
+        let top = strike::bed_top(p, &touching);
+        (0..p.len())
+            .filter(|&k| {
+                !touching[k] && p.floor_touch[k] == 0 && p.ball_touch[k] == 0 && p.position[k].z - p.radius[k] > top
+            })
+            .count()
+    }
+
+    /// Largest particle speed |v| (m/s), ball excluded.
+    pub fn max_speed(&self) -> f64 {
+        self.state.particles.velocity.iter().map(|v| v.length()).fold(0.0, f64::max)
     }
 
     /// Total energy: kinetic + elastic (Hertz, of the force-bearing overlap δ − offset) +

@@ -17,7 +17,7 @@
 use crate::contact::geometry::Body;
 use crate::contact::{evaluate_with, Features, Geometry, PairTable};
 use crate::domain::Domain;
-use crate::forces::{rolling_torque, ExternalSum};
+use crate::forces::{rolling_torque, sibling_overlap, ExternalSum};
 use crate::state::Particles;
 use glam::DVec3;
 
@@ -49,6 +49,11 @@ impl Ball {
     pub fn inertia(&self) -> f64 {
         0.4 * self.mass * self.radius * self.radius
     }
+
+    /// Kinetic energy, translation + rotation (J).
+    pub fn kinetic_energy(&self) -> f64 {
+        0.5 * self.mass * self.velocity.length_squared() + 0.5 * self.inertia() * self.angular_velocity.length_squared()
+    }
 }
 
 /// A strike event, as recorded in `collisions.csv`.
@@ -72,6 +77,22 @@ pub struct StrikeEvent {
     pub injected_energy: f64,
     /// Elastic energy of the parent's contacts, dropped with it at the commit (J).
     pub released_energy: f64,
+    /// Fragments per sieve class: entry k counts fragments of diameter `sieves[k] · d_feed`.
+    pub fragments_by_sieve: [u32; MAX_SIEVES],
+}
+
+/// Most sieves a scene may list (the size of a strike event's per-sieve fragment counts).
+pub const MAX_SIEVES: usize = 8;
+
+/// A ball–particle contact that opened while the ball descends: a strike event.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Opening {
+    /// Particle index.
+    pub index: usize,
+    /// V_n = |(v_ball − v_p)·n| (m/s).
+    pub normal_speed: f64,
+    /// Geometric overlap δ at the opening step (m).
+    pub delta: f64,
 }
 
 /// Top of the bed: highest sphere top among spheres touching the floor or another sphere.
@@ -82,10 +103,36 @@ pub fn bed_top(p: &Particles, touching: &[bool]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Place the ball for a new cycle at (x, y), its lowest point `GAP` above `top`.
-pub fn place(ball: &mut Ball, x: f64, y: f64, top: f64, impact_speed: f64, g: f64) {
-    ball.position = DVec3::new(x, y, top + GAP + ball.radius);
-    let v0 = (impact_speed * impact_speed - 2.0 * g * GAP).max(0.0).sqrt();
+/// Place the ball for a new cycle at (x, y), its lowest point `GAP` above `top`, raised
+/// further if it would overlap a sphere there (spheres in flight from the last strike): to the
+/// lowest height at which it overlaps none. Its downward speed `v₀ = √(V² − 2 g h)`, with h the
+/// height of its lowest point above `top`, gives exactly `impact_speed` at the bed top.
+/// Returns the height it was raised by beyond the gap (m).
+pub fn place(ball: &mut Ball, x: f64, y: f64, top: f64, impact_speed: f64, g: f64, p: &Particles, domain: &Domain) -> f64 {
+    let mut z = top + GAP + ball.radius;
+    // Raise the ball just above every sphere it would overlap; repeat, as the raised ball
+    // may meet spheres higher up (a few passes at most: each pass clears at least one sphere).
+    loop {
+        let centre = DVec3::new(x, y, z);
+        let mut clear = z;
+        for k in 0..p.len() {
+            let d = domain.separation(centre, p.position[k]);
+            let reach = ball.radius + p.radius[k];
+            if d.length_squared() < reach * reach {
+                let rho2 = d.x * d.x + d.y * d.y;
+                let z_clear = p.position[k].z + (reach * reach - rho2).max(0.0).sqrt();
+                clear = clear.max(z_clear * (1.0 + 1e-12) + 1e-12);
+            }
+        }
+        if clear == z {
+            break;
+        }
+        z = clear;
+    }
+    let raised = z - (top + GAP + ball.radius);
+    ball.position = domain.wrap(DVec3::new(x, y, z));
+    let fall = z - ball.radius - top;
+    let v0 = (impact_speed * impact_speed - 2.0 * g * fall).max(0.0).sqrt();
     ball.velocity = DVec3::new(0.0, 0.0, -v0);
     ball.angular_velocity = DVec3::ZERO;
     ball.force = ball.mass * DVec3::new(0.0, 0.0, -g);
@@ -94,6 +141,7 @@ pub fn place(ball: &mut Ball, x: f64, y: f64, top: f64, impact_speed: f64, g: f6
     ball.descending = true;
     ball.floor_xi = DVec3::ZERO;
     ball.floor_touch = 0;
+    raised
 }
 
 /// Opening half-kick and drift of the ball.
@@ -117,7 +165,7 @@ pub fn contacts(
     domain: &Domain,
     features: Features,
     dt: f64,
-    events: &mut Vec<(usize, f64)>,
+    events: &mut Vec<Opening>,
 ) -> (f64, usize) {
     let bb = Body { radius: ball.radius, velocity: ball.velocity, angular_velocity: ball.angular_velocity };
     let mut force = ball.mass * domain.gravity;
@@ -130,12 +178,21 @@ pub fn contacts(
         let d = domain.separation(p.position[k], ball.position);
         let bk = Body { radius: p.radius[k], velocity: p.velocity[k], angular_velocity: p.angular_velocity[k] };
         match Geometry::spheres(d, &bk, &bb) {
-            Some(g) => {
+            Some(mut g) => {
                 if p.ball_touch[k] == 0 {
                     p.ball_touch[k] = 1;
                     p.ball_xi[k] = DVec3::ZERO;
                     if ball.descending {
-                        events.push((k, g.v_c.dot(g.n).abs()));
+                        events.push(Opening { index: k, normal_speed: g.v_c.dot(g.n).abs(), delta: g.delta });
+                    }
+                }
+                touching += 1;
+                if p.ball_offset[k] > 0.0 {
+                    g.delta = sibling_overlap(g.delta, &mut p.ball_offset[k]);
+                    if g.delta == 0.0 {
+                        // Inside a fragment's rest overlap with the ball: no force, no spring.
+                        p.ball_xi[k] = DVec3::ZERO;
+                        continue;
                     }
                 }
                 let o = evaluate_with(features, table.get(p.material[k], ball.material), &g, &mut p.ball_xi[k], dt);
@@ -148,11 +205,11 @@ pub fn contacts(
                 torque += ball.radius * o.n_cross_ft;
                 roll += ball.radius * o.rolling;
                 deepest = deepest.max(g.delta / p.radius[k].min(ball.radius));
-                touching += 1;
             }
             None => {
                 p.ball_touch[k] = 0;
                 p.ball_xi[k] = DVec3::ZERO;
+                p.ball_offset[k] = 0.0;
             }
         }
     }

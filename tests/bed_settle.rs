@@ -7,7 +7,9 @@
 //! of the bed and its damping forces). It also reports the deepest overlap: the static Hertz
 //! overlap of one sphere weight on the floor is 0.31 % of a radius for these soft (Y = 10 MPa)
 //! spheres, and force chains put up to about 6 weights on a floor contact, about 1.0–1.25 %
-//! of a radius depending on the bed's seed (see the closing note of the engine-core issue).
+//! of a radius depending on the bed's seed. The test asserts the bound of SPEC §2: the deepest
+//! overlap is at most 1.5 % of a radius (6 weights on one floor contact: 0.31 % × 6^{2/3} =
+//! 1.03 %, with margin for the polydisperse force chains of a random bed).
 
 use dembreak::contact::PairParams;
 use dembreak::domain::Domain;
@@ -43,4 +45,5 @@ fn study_bed_settles_at_rest_in_static_equilibrium() {
         100.0 * deepest
     );
     assert!((floor_force - weight).abs() < 5e-3 * weight, "floor {floor_force} N vs weight {weight} N");
+    assert!(deepest <= 0.015, "deepest overlap {:.3} % of a radius exceeds the 1.5 % bound", 100.0 * deepest);
 }

@@ -65,11 +65,14 @@ pub struct Candidate {
     pub id: u64,
     pub w_m: f64,
     pub event: Option<usize>,
+    /// Already decided to break (a doomed particle at peak compression): no draw.
+    pub decided: bool,
 }
 
 struct Placed {
     pos: DVec3,
     radius: f64,
+    material: u32,
     /// A relative: a neighbour the parent touched through a sibling offset (see the module
     /// docs); overlapping it is allowed, and the overlap becomes the new pair's offset.
     relative: bool,
@@ -114,7 +117,7 @@ fn place(
                 }
             }
             let (_, pos) = best?;
-            siblings.push(Placed { pos, radius: r, relative: false, key: 0 });
+            siblings.push(Placed { pos, radius: r, material: 0, relative: false, key: 0 });
         }
     }
     Some(siblings)
@@ -147,12 +150,11 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
         if !sim.setup.materials[mat].breakable || !law.can_break(d) {
             continue;
         }
-        let s = law.probability(d, cand.w_m);
-        if s <= 0.0 {
-            continue;
-        }
-        if sim.state.rng.uniform() >= s {
-            continue;
+        if !cand.decided {
+            let s = law.probability(d, cand.w_m);
+            if s <= 0.0 || sim.state.rng.uniform() >= s {
+                continue;
+            }
         }
         let frag = law.fragments(d, cand.w_m);
         if frag.clamped {
@@ -171,29 +173,41 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
                 relatives.push((p.id[k].min(p.id[j]), p.id[k].max(p.id[j])));
             }
             if keep[j] {
-                others.push(Placed { pos: p.position[j], radius: p.radius[j], relative, key: p.id[j] });
+                others.push(Placed {
+                    pos: p.position[j],
+                    radius: p.radius[j],
+                    material: p.material[j],
+                    relative,
+                    key: p.id[j],
+                });
             }
         }
         let parent_id_k = p.id[k];
         others.extend(fresh.iter().map(|f| Placed {
             pos: f.position,
             radius: f.radius,
+            material: f.material,
             relative: has_pair(&offset_pairs, f.parent, parent_id_k),
             key: f.parent,
         }));
         let ball = sim.state.ball.filter(|b| b.active);
         let domain = sim.setup.domain;
-        let admissible = |pos: DVec3, r: f64, others: &[Placed]| {
+        // The ball and the floor are relatives of a parent that touches them through an
+        // offset (it was itself born overlapping them); see the module docs.
+        let (mut ball_rel, mut floor_rel) = (parent.ball_offset > 0.0, parent.floor_offset > 0.0);
+        let admissible = |pos: DVec3, r: f64, others: &[Placed], ball_rel: bool, floor_rel: bool| {
             let limit = MAX_START_OVERLAP * r;
-            let floor_ok = domain.floor.is_none() || r - pos.z <= limit;
-            let ball_ok = ball.is_none_or(|b| b.radius + r - domain.separation(pos, b.position).length() <= limit);
+            let floor_ok = floor_rel || domain.floor.is_none() || r - pos.z <= limit;
+            let ball_ok =
+                ball_rel || ball.is_none_or(|b| b.radius + r - domain.separation(pos, b.position).length() <= limit);
             floor_ok
                 && ball_ok
                 && others.iter().all(|o| o.relative || o.radius + r - domain.separation(pos, o.pos).length() <= limit)
         };
         let big_r = parent.radius;
-        let mut placed =
-            place(&frag.classes, parent.position, big_r, &mut sim.state.rng, |pos, r| admissible(pos, r, &others));
+        let mut placed = place(&frag.classes, parent.position, big_r, &mut sim.state.rng, |pos, r| {
+            admissible(pos, r, &others, ball_rel, floor_rel)
+        });
         if placed.is_none() {
             // Fallback for a parent crushed into its neighbours: every particle overlapping it
             // becomes a relative (see the module docs).
@@ -203,9 +217,22 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
                     relatives.push((parent_id_k.min(o.key), parent_id_k.max(o.key)));
                 }
             }
-            placed =
-                place(&frag.classes, parent.position, big_r, &mut sim.state.rng, |pos, r| admissible(pos, r, &others));
+            placed = place(&frag.classes, parent.position, big_r, &mut sim.state.rng, |pos, r| {
+                admissible(pos, r, &others, ball_rel, floor_rel)
+            });
             sim.stats.crushed_placements += placed.is_some() as u64;
+        }
+        if placed.is_none() {
+            // Last fallback, for a parent pressed into the ball or the floor (at peak
+            // compression): they become relatives too, so the fragments' overlaps with them
+            // start as offsets. Every draw is then admissible (a fragment lies inside its
+            // parent, so it overlaps only what the parent overlaps, and no deeper).
+            ball_rel |= ball.is_some();
+            floor_rel |= domain.floor.is_some();
+            placed = place(&frag.classes, parent.position, big_r, &mut sim.state.rng, |pos, r| {
+                admissible(pos, r, &others, ball_rel, floor_rel)
+            });
+            sim.stats.offset_placements += placed.is_some() as u64;
         }
         let Some(siblings) = placed else {
             sim.stats.placement_skips += 1;
@@ -233,6 +260,8 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
                 .sum();
             w * (0.4 * parent.mass * big_r * big_r / j_axis).sqrt()
         };
+        let ball_overlap =
+            |s: &Placed| ball.map_or(0.0, |b| b.radius + s.radius - domain.separation(s.pos, b.position).length());
         let records: Vec<ParticleRecord> = siblings
             .iter()
             .map(|s| {
@@ -247,10 +276,10 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
                     velocity: parent.velocity + spin.cross(s.pos - parent.position - c),
                     angular_velocity: spin,
                     force: mass * domain.gravity,
-                    ball_touch: ball
-                        .is_some_and(|b| b.radius + s.radius - domain.separation(s.pos, b.position).length() > 0.0)
-                        as u8,
+                    ball_touch: (ball_overlap(s) > 0.0) as u8,
+                    ball_offset: if ball_rel { ball_overlap(s).max(0.0) } else { 0.0 },
                     floor_touch: (domain.floor.is_some() && s.pos.z < s.radius) as u8,
+                    floor_offset: if floor_rel && domain.floor.is_some() { (s.radius - s.pos.z).max(0.0) } else { 0.0 },
                     ..Default::default()
                 }
             })
@@ -269,23 +298,25 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
         if fines_mass > 0.0 {
             ke_after += 0.5 * fines_momentum.length_squared() / fines_mass;
         }
+        // Offset overlaps (relatives, and the ball or floor when they are relatives) bear no
+        // force at the start and hold no energy.
         let mut elastic = 0.0;
         for (rec, s) in records.iter().zip(&siblings) {
-            let e_star = sim.setup.table.get(rec.material, rec.material).e_star;
             for o in others.iter().filter(|o| !o.relative) {
                 let delta = o.radius + rec.radius - domain.separation(s.pos, o.pos).length();
                 if delta > 0.0 {
+                    let e_star = sim.setup.table.get(rec.material, o.material).e_star;
                     elastic += hertz::energy(o.radius * rec.radius / (o.radius + rec.radius), e_star, delta);
                 }
             }
-            if let Some(b) = ball {
-                let delta = b.radius + rec.radius - domain.separation(s.pos, b.position).length();
+            if let Some(b) = ball.filter(|_| !ball_rel) {
+                let delta = ball_overlap(s);
                 if delta > 0.0 {
                     let e_star = sim.setup.table.get(rec.material, b.material).e_star;
                     elastic += hertz::energy(b.radius * rec.radius / (b.radius + rec.radius), e_star, delta);
                 }
             }
-            if let Some(fm) = domain.floor {
+            if let Some(fm) = domain.floor.filter(|_| !floor_rel) {
                 let delta = rec.radius - s.pos.z;
                 if delta > 0.0 {
                     elastic += hertz::energy(rec.radius, sim.setup.table.get(rec.material, fm).e_star, delta);
@@ -305,6 +336,11 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
                 ev.fragments = count;
                 ev.injected_energy = (ke_after - ke_parent) + elastic;
                 ev.released_energy = parent_elastic;
+                // classes are the sieves below the parent, so they are the last ones.
+                let first = law.sieves.len() - frag.classes.len();
+                for (c, &(_, n)) in frag.classes.iter().enumerate() {
+                    ev.fragments_by_sieve[first + c] = n;
+                }
             }
             None => sim.stats.contact_breakages += 1,
         }
@@ -337,9 +373,11 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
     Ok(broken)
 }
 
-/// Elastic (Hertz) energy of particle k's contacts: pairs (of the force-bearing overlap
-/// δ − offset), the floor and the ball (J).
-fn contact_energy(sim: &Simulation, k: usize) -> f64 {
+/// Elastic energy of particle k's contacts (J): for each contact with a force-bearing
+/// overlap δ − offset > 0, the Hertz energy `(8/15) E* √R* δ^{5/2}` plus the tangential
+/// spring's `½ k_t |ξ|²` with `k_t = 8 G* √(R* δ)`; pairs, the floor and the ball. This is what
+/// the breakage releases (the fracture sink, `released_energy`).
+pub fn contact_energy(sim: &Simulation, k: usize) -> f64 {
     let (p, pairs, domain, table) = (&sim.state.particles, &sim.pairs, &sim.setup.domain, &sim.setup.table);
     let mut u = 0.0;
     for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
@@ -347,26 +385,30 @@ fn contact_energy(sim: &Simulation, k: usize) -> f64 {
         let j = if e & 1 == 0 { pairs.j[slot] } else { pairs.i[slot] } as usize;
         let sum = p.radius[k] + p.radius[j];
         let delta = sum - domain.separation(p.position[k], p.position[j]).length() - pairs.offset[slot];
-        if delta > 0.0 {
-            let e_star = table.get(p.material[k], p.material[j]).e_star;
-            u += hertz::energy(p.radius[k] * p.radius[j] / sum, e_star, delta);
+        if pairs.touch[slot] != 0 {
+            u += spring_energy(table.get(p.material[k], p.material[j]), p.radius[k] * p.radius[j] / sum, delta, pairs.xi[slot]);
         }
     }
-    if let Some(fm) = domain.floor {
-        let delta = p.radius[k] - p.position[k].z;
-        if delta > 0.0 {
-            u += hertz::energy(p.radius[k], table.get(p.material[k], fm).e_star, delta);
-        }
+    if let Some(fm) = domain.floor.filter(|_| p.floor_touch[k] != 0) {
+        let delta = p.radius[k] - p.position[k].z - p.floor_offset[k];
+        u += spring_energy(table.get(p.material[k], fm), p.radius[k], delta, p.floor_xi[k]);
     }
-    if let Some(b) = sim.state.ball.filter(|b| b.active) {
+    if let Some(b) = sim.state.ball.filter(|b| b.active && p.ball_touch[k] != 0) {
         let sum = p.radius[k] + b.radius;
-        let delta = sum - domain.separation(p.position[k], b.position).length();
-        if delta > 0.0 {
-            let e_star = table.get(p.material[k], b.material).e_star;
-            u += hertz::energy(p.radius[k] * b.radius / sum, e_star, delta);
-        }
+        let delta = sum - domain.separation(p.position[k], b.position).length() - p.ball_offset[k];
+        u += spring_energy(table.get(p.material[k], b.material), p.radius[k] * b.radius / sum, delta, p.ball_xi[k]);
     }
     u
+}
+
+/// Elastic energy of one contact (J) at force-bearing overlap `delta` with tangential spring
+/// `xi`: Hertz `(8/15) E* √R* δ^{5/2}` + `½ k_t |ξ|²`, `k_t = 8 G* √(R* δ)`; 0 when δ ≤ 0.
+pub fn spring_energy(params: &crate::contact::PairParams, r_eff: f64, delta: f64, xi: DVec3) -> f64 {
+    if delta <= 0.0 {
+        return 0.0;
+    }
+    let k_t = 8.0 * params.g_star * (r_eff * delta).sqrt();
+    hertz::energy(r_eff, params.e_star, delta) + 0.5 * k_t * xi.length_squared()
 }
 
 /// Is the pair (a, b) related through this commit: two fragments of one parent (siblings), or
@@ -436,9 +478,11 @@ fn check_invariants(sim: &Simulation, first_fresh: u64, momentum_before: DVec3) 
     }
     let ball = sim.state.ball.filter(|b| b.active);
     for k in (0..p.len()).filter(|&k| fresh(k)) {
-        let floor = if sim.setup.domain.floor.is_some() { p.radius[k] - p.position[k].z } else { 0.0 };
-        let on_ball = ball
-            .map_or(0.0, |b| b.radius + p.radius[k] - sim.setup.domain.separation(p.position[k], b.position).length());
+        let floor =
+            if sim.setup.domain.floor.is_some() { p.radius[k] - p.position[k].z - p.floor_offset[k] } else { 0.0 };
+        let on_ball = ball.map_or(0.0, |b| {
+            b.radius + p.radius[k] - sim.setup.domain.separation(p.position[k], b.position).length() - p.ball_offset[k]
+        });
         if too_deep(k, floor) || too_deep(k, on_ball) {
             return Err(SimError(format!("fragment placement: particle {} starts deep in the floor or ball", p.id[k])));
         }

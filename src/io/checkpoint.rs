@@ -11,8 +11,8 @@
 use super::h5::{self, H5Field};
 use crate::error::InputError;
 use crate::sim::Stats;
-use crate::state::{FieldValue, FieldVisitor, FieldVisitorMut, Particles, RunRng, State};
-use crate::strike::StrikeEvent;
+use crate::state::{Doomed, FieldValue, FieldVisitor, FieldVisitorMut, Particles, RunRng, State, OPTIONAL_FIELDS};
+use crate::strike::{StrikeEvent, MAX_SIEVES};
 use anyhow::Context;
 use glam::DVec3;
 use hdf5::file::FileCloseDegree;
@@ -58,10 +58,16 @@ impl FieldVisitor for Writer<'_> {
     }
 }
 
-struct Reader<'a>(&'a hdf5::Group, Option<(String, String)>);
+/// Reads the particle fields; a field of [`OPTIONAL_FIELDS`] missing from the file is filled
+/// with `n` zeros.
+struct Reader<'a>(&'a hdf5::Group, Option<(String, String)>, usize);
 impl FieldVisitorMut for Reader<'_> {
     fn visit<T: FieldValue + H5Field>(&mut self, name: &'static str, data: &mut Vec<T>) {
         if self.1.is_some() {
+            return;
+        }
+        if OPTIONAL_FIELDS.contains(&name) && !self.0.link_exists(name) {
+            *data = vec![T::default(); self.2];
             return;
         }
         match T::read(self.0, name) {
@@ -150,6 +156,17 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     h5::attr(&run, "placement_skips", ck.stats.placement_skips)?;
     h5::attr(&run, "crushed_placements", ck.stats.crushed_placements)?;
     h5::attr(&run, "contact_breakages", ck.stats.contact_breakages)?;
+    h5::attr(&run, "offset_placements", ck.stats.offset_placements)?;
+    h5::attr(&run, "ball_energy_in", ck.stats.ball_energy_in)?;
+    h5::attr(&run, "ball_energy_out", ck.stats.ball_energy_out)?;
+    h5::attr(&run, "ball_left", ck.stats.ball_left as u8)?;
+    h5::attr(&run, "ball_raised", ck.stats.ball_raised)?;
+    let dg = run.create_group("doomed")?;
+    let dm = &s.doomed;
+    u64::write(&dg, "id", &dm.iter().map(|d| d.id).collect::<Vec<_>>())?;
+    f64::write(&dg, "w_m", &dm.iter().map(|d| d.w_m).collect::<Vec<_>>())?;
+    u64::write(&dg, "event", &dm.iter().map(|d| d.event).collect::<Vec<_>>())?;
+    f64::write(&dg, "delta", &dm.iter().map(|d| d.delta).collect::<Vec<_>>())?;
     let eg = run.create_group("strike_events")?;
     let ev = &ck.events;
     u64::write(&eg, "impact", &ev.iter().map(|e| e.impact).collect::<Vec<_>>())?;
@@ -163,6 +180,11 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     u32::write(&eg, "fragments", &ev.iter().map(|e| e.fragments).collect::<Vec<_>>())?;
     f64::write(&eg, "injected_energy", &ev.iter().map(|e| e.injected_energy).collect::<Vec<_>>())?;
     f64::write(&eg, "released_energy", &ev.iter().map(|e| e.released_energy).collect::<Vec<_>>())?;
+    let by_sieve: Vec<u32> = ev.iter().flat_map(|e| e.fragments_by_sieve).collect();
+    let ds = eg.new_dataset::<u32>().shape((ev.len(), MAX_SIEVES)).create("fragments_by_sieve")?;
+    if !by_sieve.is_empty() {
+        ds.write_raw(&by_sieve)?;
+    }
     let view = file.create_group("view")?;
     u8::write(&view, "size_class", &ck.size_class)?;
     file.close()?;
@@ -204,7 +226,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         .map_err(|e| bad("/scene toml", e.to_string()))?;
     let pg = file.group("particles").map_err(|e| bad("/particles", e.to_string()))?;
     let mut particles = Particles::default();
-    let mut r = Reader(&pg, None);
+    let mut r = Reader(&pg, None, ru("particle_count").unwrap_or(0) as usize);
     particles.visit_mut(&mut r);
     if let Some((key, e)) = r.1 {
         return Err(bad(&key, e));
@@ -265,6 +287,24 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         placement_skips: rn("placement_skips")?,
         crushed_placements: rn("crushed_placements")?,
         contact_breakages: rn("contact_breakages")?,
+        // Added to version 1 with peak-compression breakage; older files lack them (zeros).
+        offset_placements: rn("offset_placements").unwrap_or(0),
+        ball_energy_in: rf("ball_energy_in").unwrap_or(0.0),
+        ball_energy_out: rf("ball_energy_out").unwrap_or(0.0),
+        ball_left: h5::read_attr::<u8>(&run, "ball_left").map(|v| v != 0).unwrap_or(false),
+        ball_raised: rf("ball_raised").unwrap_or(0.0),
+    };
+    let doomed = if run.link_exists("doomed") {
+        let dg = run.group("doomed").map_err(|e| bad("/run/doomed", e.to_string()))?;
+        let u = |n: &str| u64::read(&dg, n).map_err(|e| bad(&format!("/run/doomed/{n}"), e.to_string()));
+        let f = |n: &str| f64::read(&dg, n).map_err(|e| bad(&format!("/run/doomed/{n}"), e.to_string()));
+        let (id, w_m, event, delta) = (u("id")?, f("w_m")?, u("event")?, f("delta")?);
+        if [w_m.len(), event.len(), delta.len()].iter().any(|&l| l != id.len()) {
+            return Err(bad("/run/doomed", "columns differ in length".into()));
+        }
+        (0..id.len()).map(|k| Doomed { id: id[k], w_m: w_m[k], event: event[k], delta: delta[k] }).collect()
+    } else {
+        Vec::new()
     };
     let eg = run.group("strike_events").map_err(|e| bad("/run/strike_events", e.to_string()))?;
     let col = |n: &str| -> Result<Vec<f64>, InputError> {
@@ -287,7 +327,17 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     {
         return Err(bad("/run/strike_events", "columns differ in length".into()));
     }
-    let events = (0..n_ev)
+    // Added to version 1 later: older files lack it (no per-sieve counts).
+    let by_sieve: Vec<u32> = match eg.dataset("fragments_by_sieve") {
+        Ok(ds) if ds.size() > 0 => {
+            ds.read_raw().map_err(|e| bad("/run/strike_events/fragments_by_sieve", e.to_string()))?
+        }
+        _ => vec![0; n_ev * MAX_SIEVES],
+    };
+    if by_sieve.len() != n_ev * MAX_SIEVES {
+        return Err(bad("/run/strike_events/fragments_by_sieve", format!("expected [{n_ev}, {MAX_SIEVES}]")));
+    }
+    let events: Vec<StrikeEvent> = (0..n_ev)
         .map(|k| StrikeEvent {
             impact: impact[k],
             time: time[k],
@@ -300,6 +350,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
             fragments: frags[k],
             injected_energy: inj[k],
             released_energy: rel[k],
+            fragments_by_sieve: by_sieve[k * MAX_SIEVES..(k + 1) * MAX_SIEVES].try_into().expect("MAX_SIEVES long"),
         })
         .collect();
     let flag = |n: &str| -> Result<bool, InputError> {
@@ -337,7 +388,11 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     } else {
         None
     };
+    if doomed.iter().any(|d: &Doomed| d.event >= events.len() as u64) {
+        return Err(bad("/run/doomed/event", "names a strike event the file does not hold".into()));
+    }
     let state = State {
+        doomed,
         ball,
         impact: ru("impact")?,
         cycle_start: ra("cycle_start")?,

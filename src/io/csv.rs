@@ -52,11 +52,36 @@ pub struct ImpactRow {
     pub max_overlap_ratio: f64,
     pub kinetic_energy: f64,
     pub class_mass: Vec<f64>,
+    /// The ball's kinetic energy at the strike's start (J).
+    pub ball_energy_in: f64,
+    /// The ball's kinetic energy when it left play, or at the cycle's end if it did not (J).
+    pub ball_energy_out: f64,
+    /// Σ `released_energy` over the strike's breakages: the fracture sink (J).
+    pub breakage_energy: f64,
+    /// Σ E_c over the strike's breakages (J).
+    pub collision_energy: f64,
+    /// Particles touching nothing and above the bed top at the cycle's end.
+    pub airborne: usize,
+    /// Largest particle speed at the cycle's end (m/s).
+    pub max_speed: f64,
+    /// Breakages placed by the crushed-parent fallback (neighbours as relatives).
+    pub crushed_placements: u64,
+    /// Breakages placed with offsets against the ball or the floor too.
+    pub offset_placements: u64,
+    /// Breakages not applied (no place for a fragment).
+    pub placement_skips: u64,
+    /// Height the ball was raised at placement to clear spheres in flight (m).
+    pub ball_raised: f64,
 }
+
+/// `impacts.csv` columns after the per-class masses.
+pub const IMPACT_EXTRA: &str = "ball_energy_in,ball_energy_out,breakage_energy,collision_energy,airborne,max_speed,crushed_placements,offset_placements,placement_skips,ball_raised";
 
 pub struct CsvOut {
     impacts: BufWriter<File>,
     collisions: BufWriter<File>,
+    /// Number of sieves (per-sieve fragment columns).
+    sieves: usize,
 }
 
 impl CsvOut {
@@ -73,17 +98,18 @@ impl CsvOut {
         if fresh_i {
             writeln!(
                 impacts,
-                "impact,time,particles,collisions,breakages,total_mass,fines_mass,top_mass,max_overlap_ratio,kinetic_energy,{}",
+                "impact,time,particles,collisions,breakages,total_mass,fines_mass,top_mass,max_overlap_ratio,kinetic_energy,{},{IMPACT_EXTRA}",
                 classes.columns().join(",")
             )?;
         }
         if fresh_c {
             writeln!(
                 collisions,
-                "impact,time,particle_id,diameter,normal_speed,specific_energy,energy,broke,fragments,injected_energy,released_energy"
+                "impact,time,particle_id,diameter,normal_speed,specific_energy,energy,broke,fragments,injected_energy,released_energy,{}",
+                classes.sieves.iter().map(|s| format!("fragments_{s}")).collect::<Vec<_>>().join(",")
             )?;
         }
-        Ok(CsvOut { impacts, collisions })
+        Ok(CsvOut { impacts, collisions, sieves: classes.sieves.len() })
     }
 
     /// Write one strike's rows and flush both files.
@@ -91,7 +117,7 @@ impl CsvOut {
         let masses: Vec<String> = row.class_mass.iter().map(|m| format!("{m:e}")).collect();
         writeln!(
             self.impacts,
-            "{},{:e},{},{},{},{:e},{:e},{:e},{:e},{:e},{}",
+            "{},{:e},{},{},{},{:e},{:e},{:e},{:e},{:e},{},{:e},{:e},{:e},{:e},{},{:e},{},{},{},{:e}",
             row.impact,
             row.time,
             row.particles,
@@ -102,12 +128,23 @@ impl CsvOut {
             row.top_mass,
             row.max_overlap_ratio,
             row.kinetic_energy,
-            masses.join(",")
+            masses.join(","),
+            row.ball_energy_in,
+            row.ball_energy_out,
+            row.breakage_energy,
+            row.collision_energy,
+            row.airborne,
+            row.max_speed,
+            row.crushed_placements,
+            row.offset_placements,
+            row.placement_skips,
+            row.ball_raised,
         )?;
         for e in events {
+            let by_sieve: Vec<String> = e.fragments_by_sieve[..self.sieves].iter().map(|n| n.to_string()).collect();
             writeln!(
                 self.collisions,
-                "{},{:e},{},{:e},{:e},{:e},{:e},{},{},{:e},{:e}",
+                "{},{:e},{},{:e},{:e},{:e},{:e},{},{},{:e},{:e},{}",
                 e.impact,
                 e.time,
                 e.particle_id,
@@ -118,7 +155,8 @@ impl CsvOut {
                 e.broke as u8,
                 e.fragments,
                 e.injected_energy,
-                e.released_energy
+                e.released_energy,
+                by_sieve.join(",")
             )?;
         }
         self.impacts.flush()?;

@@ -174,6 +174,22 @@ pub struct BreakageCfg {
     pub feed_diameter: Option<f64>,
     #[serde(default)]
     pub events: BreakageEvents,
+    /// When a particle the draw breaks is replaced (SPEC §6.5).
+    #[serde(default)]
+    pub replace_at: ReplaceAt,
+}
+
+/// When a struck particle that the draw breaks is replaced by its fragments (SPEC §6.5).
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ReplaceAt {
+    /// At peak compression: the particle is *doomed* at the strike event and replaced at the
+    /// end of the first step in which its geometric ball overlap does not grow, or its ball
+    /// contact closes. Until then it takes the ball's load like any sphere.
+    #[default]
+    Peak,
+    /// In the step the ball contact opens (the particle carries no load before it breaks).
+    Opening,
 }
 
 fn default_sieves() -> Vec<f64> {

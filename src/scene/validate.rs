@@ -100,6 +100,9 @@ impl Scene {
             if b.sieves.is_empty() {
                 return err("breakage.sieves", "at least one sieve is required".into());
             }
+            if b.sieves.len() > crate::strike::MAX_SIEVES {
+                return err("breakage.sieves", format!("at most {} sieves", crate::strike::MAX_SIEVES));
+            }
             for (i, s) in b.sieves.iter().enumerate() {
                 if !(*s > 0.0 && *s < 1.0) {
                     return err("breakage.sieves", format!("sieve {i} must lie in (0, 1), got {s}"));

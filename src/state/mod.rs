@@ -3,7 +3,7 @@
 
 mod particles;
 
-pub use particles::{FieldValue, FieldVisitor, FieldVisitorMut, ParticleRecord, Particles};
+pub use particles::{FieldValue, FieldVisitor, FieldVisitorMut, ParticleRecord, Particles, OPTIONAL_FIELDS};
 
 use glam::DVec3;
 use rand_xoshiro::rand_core::{Rng, SeedableRng};
@@ -72,6 +72,23 @@ pub struct State {
     pub in_cycle: bool,
     /// The bed has settled (always true for scenes without a bed).
     pub settled: bool,
+    /// Doomed particles: struck, broken by the draw, and waiting for peak compression to be
+    /// replaced (`breakage.replace_at = "peak"`), in the order they were doomed.
+    pub doomed: Vec<Doomed>,
+}
+
+/// A particle that the breakage draw has broken at its strike event, still whole until its
+/// ball contact stops loading (SPEC §6.5).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Doomed {
+    /// Stable id of the particle.
+    pub id: u64,
+    /// W_m of its strike event (J/kg): sizes the fragments.
+    pub w_m: f64,
+    /// Index of its strike event in the cycle's event list.
+    pub event: u64,
+    /// Geometric ball overlap δ at the end of the last step (m).
+    pub delta: f64,
 }
 
 impl State {
@@ -93,6 +110,7 @@ impl State {
             cycle_start: 0.0,
             in_cycle: false,
             settled: true,
+            doomed: Vec::new(),
         }
     }
 }

@@ -125,7 +125,16 @@ particle_fields! {
     ball_xi: DVec3, "m";
     /// 1 while touching the ball.
     ball_touch: u8, "-";
+    /// Force-free overlap with the ball (m): a fragment born overlapping the ball pushes only
+    /// beyond it, and it only falls as the two separate (the sibling offset rule); 0 otherwise.
+    ball_offset: f64, "m";
+    /// Force-free overlap with the floor (m), as `ball_offset`.
+    floor_offset: f64, "m";
 }
+
+/// Fields added to format version 1 after its first release: a file without them is read with
+/// zeros (no offsets), which is what the older engine simulated.
+pub const OPTIONAL_FIELDS: &[&str] = &["ball_offset", "floor_offset"];
 
 impl Particles {
     pub fn len(&self) -> usize {

@@ -508,37 +508,44 @@ impl Simulation {
         self.state.particles.velocity.iter().map(|v| v.length()).fold(0.0, f64::max)
     }
 
-    /// Total energy: kinetic + elastic (Hertz, of the force-bearing overlap δ − offset) +
-    /// gravitational potential (J), for conservation checks. Gravitational potential is
-    /// `−m g·x`, z unwrapped.
+    /// Total mechanical energy of the particles and the ball in play (J): kinetic
+    /// (translation + rotation), gravitational potential `−m g·x` (z unwrapped), and the
+    /// elastic energy of every touching contact (Hertz normal of the force-bearing overlap
+    /// δ − offset plus the tangential spring `½ k_t |ξ|²`; see
+    /// [`crate::breakage::commit::spring_energy`]): particle pairs, the floor and the ball.
     pub fn total_energy(&self) -> f64 {
+        use crate::breakage::commit::spring_energy;
         let p = &self.state.particles;
+        let (domain, table) = (&self.setup.domain, &self.setup.table);
         let mut e = p.kinetic_energy();
-        if let Some(b) = self.state.ball.filter(|b| b.active) {
-            e += 0.5 * b.mass * b.velocity.length_squared() + 0.5 * b.inertia() * b.angular_velocity.length_squared();
-            e -= b.mass * self.setup.domain.gravity.dot(b.position);
+        let ball = self.state.ball.filter(|b| b.active);
+        if let Some(b) = ball {
+            e += b.kinetic_energy() - b.mass * domain.gravity.dot(b.position);
+            if let (Some(fm), 1) = (domain.floor, b.floor_touch) {
+                e += spring_energy(table.get(b.material, fm), b.radius, b.radius - b.position.z, b.floor_xi);
+            }
         }
         for k in 0..p.len() {
-            e -= p.mass[k] * self.setup.domain.gravity.dot(p.position[k]);
+            e -= p.mass[k] * domain.gravity.dot(p.position[k]);
+            if let Some(fm) = domain.floor.filter(|_| p.floor_touch[k] != 0) {
+                let delta = p.radius[k] - p.position[k].z - p.floor_offset[k];
+                e += spring_energy(table.get(p.material[k], fm), p.radius[k], delta, p.floor_xi[k]);
+            }
+            if let Some(b) = ball.filter(|_| p.ball_touch[k] != 0) {
+                let sum = p.radius[k] + b.radius;
+                let delta = sum - domain.separation(p.position[k], b.position).length() - p.ball_offset[k];
+                e += spring_energy(table.get(p.material[k], b.material), p.radius[k] * b.radius / sum, delta, p.ball_xi[k]);
+            }
         }
         for s in 0..self.pairs.len() {
+            if self.pairs.touch[s] == 0 {
+                continue;
+            }
             let (a, b) = (self.pairs.i[s] as usize, self.pairs.j[s] as usize);
-            let d = self.setup.domain.separation(p.position[a], p.position[b]).length();
-            let delta = p.radius[a] + p.radius[b] - d - self.pairs.offset[s];
-            if delta > 0.0 {
-                let r_eff = p.radius[a] * p.radius[b] / (p.radius[a] + p.radius[b]);
-                let e_star = self.setup.table.get(p.material[a], p.material[b]).e_star;
-                e += crate::contact::hertz::energy(r_eff, e_star, delta);
-            }
-        }
-        if let Some(fm) = self.setup.domain.floor {
-            for k in 0..p.len() {
-                let delta = p.radius[k] - p.position[k].z;
-                if delta > 0.0 {
-                    let e_star = self.setup.table.get(p.material[k], fm).e_star;
-                    e += crate::contact::hertz::energy(p.radius[k], e_star, delta);
-                }
-            }
+            let sum = p.radius[a] + p.radius[b];
+            let delta = sum - domain.separation(p.position[a], p.position[b]).length() - self.pairs.offset[s];
+            let params = table.get(p.material[a], p.material[b]);
+            e += spring_energy(params, p.radius[a] * p.radius[b] / sum, delta, self.pairs.xi[s]);
         }
         e
     }

@@ -2,7 +2,7 @@
 //! particles, on a fixed-seed polydisperse bed with its contact histories.
 //! Run: `cargo bench --bench checkpoint`.
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{criterion_group, Criterion, Throughput};
 use dembreak::fixtures::polydisperse_bed;
 use dembreak::io::checkpoint;
 use std::time::Duration;
@@ -29,4 +29,10 @@ fn checkpoint_io(c: &mut Criterion) {
 }
 
 criterion_group!(benches, checkpoint_io);
-criterion_main!(benches);
+/// criterion's plots go through plotters' ab_glyph text (enabled by the analysis plots), which
+/// needs the bundled font registered first.
+fn main() {
+    dembreak::analysis::plot::register_fonts();
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

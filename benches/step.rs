@@ -5,7 +5,7 @@
 //! `run.json` says how often it happens). Run:
 //! `cargo bench --bench step` (add `-- --save-baseline NAME` to keep a baseline).
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{criterion_group, Criterion, Throughput};
 use dembreak::fixtures::polydisperse_bed;
 use std::time::Duration;
 
@@ -27,4 +27,10 @@ fn step(c: &mut Criterion) {
 }
 
 criterion_group!(benches, step);
-criterion_main!(benches);
+/// criterion's plots go through plotters' ab_glyph text (enabled by the analysis plots), which
+/// needs the bundled font registered first.
+fn main() {
+    dembreak::analysis::plot::register_fonts();
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

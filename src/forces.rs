@@ -259,16 +259,16 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                                 // At or inside a fragment's rest overlap: no force, no spring.
                                 *xi = DVec3::ZERO;
                             } else {
-                            let params: &PairParams = ctx.table.get(material[k], floor_mat);
-                            let o = evaluate::<T, R>(params, &g, xi, ctx.dt);
-                            f += o.force;
-                            if T {
-                                t += r * o.n_cross_ft;
-                            }
-                            if R {
-                                roll += r * o.rolling;
-                            }
-                            deepest = deepest.max(g.delta / r);
+                                let params: &PairParams = ctx.table.get(material[k], floor_mat);
+                                let o = evaluate::<T, R>(params, &g, xi, ctx.dt);
+                                f += o.force;
+                                if T {
+                                    t += r * o.n_cross_ft;
+                                }
+                                if R {
+                                    roll += r * o.rolling;
+                                }
+                                deepest = deepest.max(g.delta / r);
                             }
                         }
                         None => {

@@ -18,6 +18,7 @@
 //! | [`strike`] | the ball, its strike cycle and strike events |
 //! | [`run`] | the driver behind `dembreak run` / `extend`: settle, strike cycles, outputs, interrupts |
 //! | [`io`] | HDF5 checkpoints, CSV outputs, XDMF views, `inspect` |
+//! | [`analysis`] | `dembreak analyze`: kinetics fits with bootstrap intervals, energy spectra, size distributions, PBM check, plots |
 //!
 //! A step: half-kick + drift ([`forces::kick_drift`]) → pair-list update
 //! if a sphere moved more than its margin ([`neighbor::PairList::update`]) →
@@ -29,6 +30,7 @@
 //! Determinism: every floating-point sum has a fixed order (per-particle sums over the CSR
 //! index in slot order), so results are bit-identical for any thread count.
 
+pub mod analysis;
 pub mod breakage;
 pub mod contact;
 pub mod domain;

@@ -54,6 +54,15 @@ enum Command {
         /// Checkpoint (HDF5).
         file: PathBuf,
     },
+    /// Fits, tables and PNG plots from one or more run folders (seeds of a scene form an ensemble).
+    Analyze {
+        /// Run folders written by run or extend.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output folder for the tables and plots.
+        #[arg(long, default_value = "analysis")]
+        out: PathBuf,
+    },
 }
 
 fn report(info: &RunInfo, out: &std::path::Path, quiet: bool) {
@@ -88,6 +97,12 @@ fn main() {
                 .map(|i| report(&i, &out, quiet))
         }
         Command::Inspect { file } => dembreak::io::inspect::describe(&file).map(|s| print!("{s}")).map_err(Into::into),
+        Command::Analyze { dirs, out } => dembreak::analysis::analyze(&dirs, &out).map(|r| {
+            for w in &r.warnings {
+                eprintln!("{w}");
+            }
+            println!("analyze: {} runs; wrote {} files into {}", dirs.len(), r.files.len(), out.display());
+        }),
     };
     if let Err(e) = result {
         // One line: the outermost context and its root cause.

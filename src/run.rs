@@ -299,6 +299,9 @@ pub fn run_scene(scene_path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Re
         None => None,
     };
     std::fs::create_dir_all(out).with_context(|| format!("cannot create output folder {}", out.display()))?;
+    let scene_copy = out.join("scene.toml");
+    std::fs::write(&scene_copy, &sim.setup.scene_toml)
+        .with_context(|| format!("cannot write {}", scene_copy.display()))?;
     let mut reporter = Reporter::new(opts.quiet);
     let settle_start = sim.state.time;
     let settle_steps = match settle(&mut sim, &mut reporter) {

@@ -534,7 +534,12 @@ impl Simulation {
             if let Some(b) = ball.filter(|_| p.ball_touch[k] != 0) {
                 let sum = p.radius[k] + b.radius;
                 let delta = sum - domain.separation(p.position[k], b.position).length() - p.ball_offset[k];
-                e += spring_energy(table.get(p.material[k], b.material), p.radius[k] * b.radius / sum, delta, p.ball_xi[k]);
+                e += spring_energy(
+                    table.get(p.material[k], b.material),
+                    p.radius[k] * b.radius / sum,
+                    delta,
+                    p.ball_xi[k],
+                );
             }
         }
         for s in 0..self.pairs.len() {

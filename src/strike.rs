@@ -108,7 +108,16 @@ pub fn bed_top(p: &Particles, touching: &[bool]) -> f64 {
 /// lowest height at which it overlaps none. Its downward speed `v₀ = √(V² − 2 g h)`, with h the
 /// height of its lowest point above `top`, gives exactly `impact_speed` at the bed top.
 /// Returns the height it was raised by beyond the gap (m).
-pub fn place(ball: &mut Ball, x: f64, y: f64, top: f64, impact_speed: f64, g: f64, p: &Particles, domain: &Domain) -> f64 {
+pub fn place(
+    ball: &mut Ball,
+    x: f64,
+    y: f64,
+    top: f64,
+    impact_speed: f64,
+    g: f64,
+    p: &Particles,
+    domain: &Domain,
+) -> f64 {
     let mut z = top + GAP + ball.radius;
     // Raise the ball just above every sphere it would overlap; repeat, as the raised ball
     // may meet spheres higher up (a few passes at most: each pass clears at least one sphere).

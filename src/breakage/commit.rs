@@ -386,7 +386,12 @@ pub fn contact_energy(sim: &Simulation, k: usize) -> f64 {
         let sum = p.radius[k] + p.radius[j];
         let delta = sum - domain.separation(p.position[k], p.position[j]).length() - pairs.offset[slot];
         if pairs.touch[slot] != 0 {
-            u += spring_energy(table.get(p.material[k], p.material[j]), p.radius[k] * p.radius[j] / sum, delta, pairs.xi[slot]);
+            u += spring_energy(
+                table.get(p.material[k], p.material[j]),
+                p.radius[k] * p.radius[j] / sum,
+                delta,
+                pairs.xi[slot],
+            );
         }
     }
     if let Some(fm) = domain.floor.filter(|_| p.floor_touch[k] != 0) {

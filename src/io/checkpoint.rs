@@ -191,6 +191,15 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The scene text stored in a checkpoint (`/scene` attribute `toml`), without reading the rest.
+pub fn read_scene_toml(path: &Path) -> Result<String, InputError> {
+    hdf5::silence_errors(true);
+    let file = hdf5::File::open(path).map_err(|_| InputError::new(path, "", "not an HDF5 file, or truncated"))?;
+    file.group("scene")
+        .and_then(|g| h5::read_attr_str(&g, "toml"))
+        .map_err(|e| InputError::new(path, "/scene toml", e.to_string()))
+}
+
 /// Read and check a checkpoint. Any problem is an [`InputError`] naming the file and path.
 pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     let bad = |key: &str, reason: String| InputError::new(path, key, reason);

@@ -32,8 +32,10 @@ use dembreak::sim::Simulation;
 
 const D: f64 = 0.0254;
 const OFF_CENTRE: f64 = 0.003;
+/// The study's ball (1.8 kg).
+const BALL_D: f64 = 0.0762;
 
-fn scene(breaks: bool, speed: f64) -> String {
+fn scene(breaks: bool, speed: f64, ball_d: f64) -> String {
     let mut s = String::from("name = \"pinch\"\n[domain]\nsize = [0.1016, 0.1016]\nfloor = \"steel\"\n");
     s += &material("limestone", 2580.0, 1e7, 0.4);
     s += &material("steel", 7800.0, 1e7, 0.4);
@@ -44,7 +46,7 @@ fn scene(breaks: bool, speed: f64) -> String {
     // Resting on the floor at its static Hertz overlap under its own weight (3.9e-5 m).
     s += &particle("limestone", D, [0.0508 + OFF_CENTRE, 0.0508, 0.5 * D - 3.9e-5], [0.0; 3], [0.0; 3]);
     s += &format!(
-        "[ball]\nmaterial = \"steel\"\ndiameter = 0.0762\nimpact_speed = {speed}\nperiod = 0.5\nposition = \"centre\"\n"
+        "[ball]\nmaterial = \"steel\"\ndiameter = {ball_d}\nimpact_speed = {speed}\nperiod = 0.5\nposition = \"centre\"\n"
     );
     let (f_mat, d_w_min) = if breaks { (2000.0, 0.0214) } else { (9.24, 1.0e3) };
     s += &format!(
@@ -96,8 +98,8 @@ struct Strike {
     commit_error: f64,
 }
 
-fn strike(breaks: bool) -> Strike {
-    let mut sim = common::sim(&scene(breaks, 1.5), 1);
+fn strike(breaks: bool, ball_d: f64) -> Strike {
+    let mut sim = common::sim(&scene(breaks, 1.5, ball_d), 1);
     sim.start_cycle().unwrap();
     let energy_in = sim.state.ball.unwrap().kinetic_energy();
     let mut out = Strike {
@@ -129,9 +131,6 @@ fn strike(breaks: bool) -> Strike {
         };
         let events_before = sim.strike_events.len();
         sim.advance().unwrap();
-        if std::env::var("PRINT_DELTA").is_ok() && sim.state.particles.len() == 1 {
-            eprintln!("t {:.5e} ball overlap {:.5e}", sim.state.time - t_strike, ball_overlap(&sim, 0));
-        }
         if !replaced {
             let p = &sim.state.particles;
             let delta = ball_overlap(&sim, 0);
@@ -182,8 +181,8 @@ fn strike(breaks: bool) -> Strike {
 
 #[test]
 fn struck_sphere_is_replaced_at_peak_compression_and_releases_its_elastic_energy() {
-    let broken = strike(true);
-    let whole = strike(false);
+    let broken = strike(true, BALL_D);
+    let whole = strike(false, BALL_D);
     eprintln!(
         "doomed for {} steps; released {:.6e} J (computed {:.6e} J); deepest overlap {:.3} R; \
          ball in {:.4} J, rebound {:.4} J without breakage, {:.4} J with; commit energy error {:.3e} J",

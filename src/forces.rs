@@ -175,24 +175,97 @@ pub struct ParticlePassCtx<'a> {
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ExternalSum {
     pub force: DVec3,
+    /// Torque from the tangential forces (N·m).
     pub torque: DVec3,
     /// Rolling torque magnitude from these contacts before limiting (N·m).
     pub rolling: f64,
+    /// Normal damping and tangential parts of `force` (N), for the energy ledger.
+    pub damping: DVec3,
+    pub tangential: DVec3,
+}
+
+/// Work (J) of the non-conservative contact forces, by kind: normal damping, tangential
+/// (spring, friction and damping together) and rolling resistance. Negative when they take
+/// energy out.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Work {
+    pub damping: f64,
+    pub tangential: f64,
+    pub rolling: f64,
+}
+
+impl std::ops::AddAssign for Work {
+    fn add_assign(&mut self, o: Work) {
+        self.damping += o.damping;
+        self.tangential += o.tangential;
+        self.rolling += o.rolling;
+    }
+}
+
+impl Work {
+    /// As a vector (x damping, y tangential, z rolling), the layout of `open_work`.
+    pub fn to_vec3(self) -> DVec3 {
+        DVec3::new(self.damping, self.tangential, self.rolling)
+    }
+    pub fn from_vec3(v: DVec3) -> Work {
+        Work { damping: v.x, tangential: v.y, rolling: v.z }
+    }
+}
+
+/// What the particle pass found, per chunk and combined in chunk order (so sums do not
+/// depend on the thread count).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PassSummary {
+    /// Deepest force-bearing floor overlap over the radius.
+    pub deepest: f64,
+    /// Largest |v|² after the closing kick (m²/s²) and its particle index.
+    pub max_v2: f64,
+    pub fastest: usize,
+    /// First particle (index) with a non-finite position, velocity or spin, or entirely below
+    /// the floor (its top under z = 0).
+    pub bad: Option<usize>,
+    /// Work of this step's forces over their two half-kicks (this closing kick and the next
+    /// step's opening kick, booked now; see [`particle_pass`]).
+    pub work: Work,
+}
+
+impl PassSummary {
+    fn combine(mut self, o: &PassSummary) -> PassSummary {
+        self.deepest = self.deepest.max(o.deepest);
+        if o.max_v2 > self.max_v2 {
+            self.max_v2 = o.max_v2;
+            self.fastest = o.fastest;
+        }
+        self.bad = self.bad.or(o.bad);
+        self.work += o.work;
+        self
+    }
 }
 
 /// Pass 2 over all particles: sums, floor, gravity, rolling limiter, closing half-kick.
-/// Returns the deepest floor overlap over the radius.
-pub fn particle_pass(p: &mut Particles, pairs: &PairList, ctx: &ParticlePassCtx) -> f64 {
+///
+/// Energy ledger: the work of a force F over a half-kick from v to v' is exactly
+/// `(dt/2) F·(v + v')/2` (the kinetic-energy change it causes), and the next step's opening
+/// kick uses the same F, from v' to v'' = v' + (dt/2) F/m. Both halves of the work of the
+/// damping, tangential and rolling parts are booked here (their sum is `dt F·v'`, and
+/// `dt T·ω'` for torques); the opening half is also kept per particle in `open_work`, so that a
+/// particle removed by a breakage commit before its opening kick can take it back.
+pub fn particle_pass(
+    p: &mut Particles,
+    pairs: &PairList,
+    ctx: &ParticlePassCtx,
+    scratch: &mut Vec<PassSummary>,
+) -> PassSummary {
     let floor = ctx.domain.floor.is_some();
     match (ctx.features.tangential, ctx.features.rolling, floor) {
-        (false, false, false) => particle_pass_impl::<false, false, false>(p, pairs, ctx),
-        (false, false, true) => particle_pass_impl::<false, false, true>(p, pairs, ctx),
-        (true, false, false) => particle_pass_impl::<true, false, false>(p, pairs, ctx),
-        (true, false, true) => particle_pass_impl::<true, false, true>(p, pairs, ctx),
-        (false, true, false) => particle_pass_impl::<false, true, false>(p, pairs, ctx),
-        (false, true, true) => particle_pass_impl::<false, true, true>(p, pairs, ctx),
-        (true, true, false) => particle_pass_impl::<true, true, false>(p, pairs, ctx),
-        (true, true, true) => particle_pass_impl::<true, true, true>(p, pairs, ctx),
+        (false, false, false) => particle_pass_impl::<false, false, false>(p, pairs, ctx, scratch),
+        (false, false, true) => particle_pass_impl::<false, false, true>(p, pairs, ctx, scratch),
+        (true, false, false) => particle_pass_impl::<true, false, false>(p, pairs, ctx, scratch),
+        (true, false, true) => particle_pass_impl::<true, false, true>(p, pairs, ctx, scratch),
+        (false, true, false) => particle_pass_impl::<false, true, false>(p, pairs, ctx, scratch),
+        (false, true, true) => particle_pass_impl::<false, true, true>(p, pairs, ctx, scratch),
+        (true, true, false) => particle_pass_impl::<true, true, false>(p, pairs, ctx, scratch),
+        (true, true, true) => particle_pass_impl::<true, true, true>(p, pairs, ctx, scratch),
     }
 }
 
@@ -200,7 +273,8 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
     p: &mut Particles,
     pairs: &PairList,
     ctx: &ParticlePassCtx,
-) -> f64 {
+    scratch: &mut Vec<PassSummary>,
+) -> PassSummary {
     let n = p.len();
     let half = 0.5 * ctx.dt;
     let gravity = ctx.domain.gravity;
@@ -213,12 +287,13 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
     );
     let (floor_xi, floor_touch) = (Disjoint::new(&mut p.floor_xi), Disjoint::new(&mut p.floor_touch));
     let floor_offset = Disjoint::new(&mut p.floor_offset);
+    let open_work = Disjoint::new(&mut p.open_work);
     let offsets = ctx.offsets;
     let (radius, mass, material, position) = (&p.radius, &p.mass, &p.material, &p.position);
     (0..n.div_ceil(PARTICLE_CHUNK))
         .into_par_iter()
         .map(|c| {
-            let mut deepest = 0.0f64;
+            let mut sum = PassSummary::default();
             for k in c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(n) {
                 // SAFETY: particle k is handled by this task only.
                 let (fk, tk, vk, wk) = unsafe { (force.at(k), torque.at(k), vel.at(k), omega.at(k)) };
@@ -227,12 +302,21 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                 let mut f = m * gravity;
                 let mut t = DVec3::ZERO;
                 let mut roll = 0.0;
+                let (mut f_damp, mut f_tang) = (DVec3::ZERO, DVec3::ZERO);
                 for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
                     let o = &pairs.out[(e >> 1) as usize];
                     if e & 1 == 0 {
                         f += o.force;
+                        f_damp += o.damping;
+                        if T {
+                            f_tang += o.tangential;
+                        }
                     } else {
                         f -= o.force;
+                        f_damp -= o.damping;
+                        if T {
+                            f_tang -= o.tangential;
+                        }
                     }
                     if T {
                         t += r * o.n_cross_ft;
@@ -262,13 +346,15 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                                 let params: &PairParams = ctx.table.get(material[k], floor_mat);
                                 let o = evaluate::<T, R>(params, &g, xi, ctx.dt);
                                 f += o.force;
+                                f_damp += o.damping;
                                 if T {
+                                    f_tang += o.tangential;
                                     t += r * o.n_cross_ft;
                                 }
                                 if R {
                                     roll += r * o.rolling;
                                 }
-                                deepest = deepest.max(g.delta / r);
+                                sum.deepest = sum.deepest.max(g.delta / r);
                             }
                         }
                         None => {
@@ -286,19 +372,57 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                     f += e.force;
                     t += e.torque;
                     roll += e.rolling;
+                    f_damp += e.damping;
+                    f_tang += e.tangential;
                 }
+                let t_tang = t;
                 let inertia = 0.4 * m * r * r;
+                let mut t_roll = DVec3::ZERO;
                 if R && roll > 0.0 {
-                    t += rolling_torque(roll, *wk, t, inertia, ctx.dt);
+                    t_roll = rolling_torque(roll, *wk, t, inertia, ctx.dt);
+                    t += t_roll;
                 }
                 *fk = f;
                 *tk = t;
+                let (v_a, w_a) = (*vk, *wk);
                 *vk += (half / m) * f;
                 *wk += (half / inertia) * t;
+                // Work over this closing kick (v_a → v_b) and the next opening kick (v_b → v_c).
+                let (v_b, w_b) = (*vk, *wk);
+                let (v_c, w_c) = (v_b + (half / m) * f, w_b + (half / inertia) * t);
+                let close_v = 0.25 * ctx.dt * (v_a + v_b);
+                let close_w = 0.25 * ctx.dt * (w_a + w_b);
+                let open_v = 0.25 * ctx.dt * (v_b + v_c);
+                let open_w = 0.25 * ctx.dt * (w_b + w_c);
+                let open = Work {
+                    damping: f_damp.dot(open_v),
+                    tangential: f_tang.dot(open_v) + t_tang.dot(open_w),
+                    rolling: t_roll.dot(open_w),
+                };
+                sum.work += Work {
+                    damping: f_damp.dot(close_v),
+                    tangential: f_tang.dot(close_v) + t_tang.dot(close_w),
+                    rolling: t_roll.dot(close_w),
+                };
+                sum.work += open;
+                // SAFETY: as above.
+                unsafe { *open_work.at(k) = open.to_vec3() };
+                let v2 = v_b.length_squared();
+                if v2 > sum.max_v2 {
+                    sum.max_v2 = v2;
+                    sum.fastest = k;
+                }
+                if sum.bad.is_none()
+                    && (!(v2.is_finite() && position[k].is_finite() && w_b.is_finite())
+                        || (FLOOR && position[k].z + r < 0.0))
+                {
+                    sum.bad = Some(k);
+                }
             }
-            deepest
+            sum
         })
-        .reduce(|| 0.0, f64::max)
+        .collect_into_vec(scratch);
+    scratch.iter().fold(PassSummary::default(), |a, b| a.combine(b))
 }
 
 /// Rolling resistance on a sphere: a torque of magnitude up to `M = Σ μ_r R F_n` over its

@@ -222,8 +222,18 @@ pub fn run_strikes(
             }
         }
         sim.end_cycle()?;
+        sim.check_residual()?;
         sim.state.impact += 1;
         sim.state.in_cycle = false;
+        if sim.stats.engulfed > 0 {
+            reporter.line(&format!(
+                "warning: strike {}: up to {} spheres at once had their centre inside another body (engulfed){}; \
+                 if they come with fast spheres, a smaller time.step_factor may help",
+                sim.state.impact,
+                sim.stats.engulfed,
+                if sim.setup.crush { "" } else { " (breakage.crush = false keeps them)" }
+            ));
+        }
         if sim.stats.alpha_clamps > 0 {
             reporter.line(&format!(
                 "warning: strike {}: α = A ln(d W_m) + B fell below {} in {} breakages and was clamped",
@@ -285,7 +295,34 @@ fn impact_row(sim: &Simulation, classes: &SizeClasses) -> ImpactRow {
         offset_placements: sim.stats.offset_placements,
         placement_skips: sim.stats.placement_skips,
         ball_raised: sim.stats.ball_raised,
+        crushed: sim.stats.crushed,
+        crush_energy: sim.stats.crush_energy,
+        engulfed: sim.stats.engulfed,
+        fines_placements: sim.stats.fines_placements,
+        ledger: ledger_row(sim),
     }
+}
+
+/// The energy ledger's columns (J), in `crate::io::csv::LEDGER_COLUMNS` order.
+fn ledger_row(sim: &Simulation) -> Vec<f64> {
+    let now = sim.energy_parts();
+    let (d_n, d_t, d_r) = sim.dissipated(&now);
+    let l = &sim.state.ledger;
+    vec![
+        now.kinetic,
+        now.potential,
+        now.normal + now.tangential,
+        d_n,
+        d_t,
+        d_r,
+        l.fines,
+        l.sink,
+        l.crush,
+        l.injected,
+        l.ball_added,
+        l.ball_removed,
+        sim.energy_residual(),
+    ]
 }
 
 /// `dembreak run SCENE --out DIR`.
@@ -306,18 +343,21 @@ pub fn run_scene(scene_path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Re
     let settle_start = sim.state.time;
     let settle_steps = match settle(&mut sim, &mut reporter) {
         Err(e) if stop_requested() => return Err(interrupt(&sim, out).context(e)),
-        r => r?,
+        Err(e) => return Err(diagnose(&sim, out, e.into())),
+        Ok(n) => n,
     };
     let settle_time = sim.state.time - settle_start;
     sim.canonicalize()?;
+    sim.start_ledger();
     let (steps0, wall0) = (sim.state.step, Instant::now());
-    match impacts {
-        Some(n) => run_strikes(&mut sim, n, out, false, &mut reporter)?,
+    let r = match impacts {
+        Some(n) => run_strikes(&mut sim, n, out, false, &mut reporter),
         None => {
             let duration = sim.setup.scene.run.duration.unwrap_or(0.0);
-            run_duration(&mut sim, duration, out, &mut reporter)?
+            run_duration(&mut sim, duration, out, &mut reporter)
         }
-    }
+    };
+    r.map_err(|e| diagnose(&sim, out, e))?;
     finish(&sim, scene_path, out, settle_steps, settle_time, wall, (steps0, wall0))
 }
 
@@ -341,8 +381,22 @@ pub fn extend(path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<RunI
     let mut reporter = Reporter::new(opts.quiet);
     let (steps0, wall0) = (sim.state.step, Instant::now());
     let target = sim.state.impact + n;
-    run_strikes(&mut sim, target, out, true, &mut reporter)?;
+    let r = run_strikes(&mut sim, target, out, true, &mut reporter);
+    r.map_err(|e| diagnose(&sim, out, e))?;
     finish(&sim, path, out, 0, 0.0, wall, (steps0, wall0))
+}
+
+/// When a guard stopped the run (an unstable step), write `DIR/diagnostic.h5`: the full state
+/// at the failing step, for a look in ParaView or `inspect`. The error passes through.
+fn diagnose(sim: &Simulation, out: &Path, e: anyhow::Error) -> anyhow::Error {
+    if sim.guard_tripped.is_none() {
+        return e;
+    }
+    let path = out.join("diagnostic.h5");
+    match checkpoint::write(&path, &sim.checkpoint(size_class_view(sim))) {
+        Ok(()) => e.context(format!("unstable step; the state is in {}", path.display())),
+        Err(w) => e.context(format!("unstable step, and {} could not be written: {w:#}", path.display())),
+    }
 }
 
 /// Write `final.h5`, the XDMF and `run.json`.

@@ -79,6 +79,8 @@ pub struct Setup {
     pub contact_events: bool,
     /// When struck particles that break are replaced (`breakage.replace_at`).
     pub replace_at: ReplaceAt,
+    /// Crush spheres pressed deeper than their radius (`breakage.crush`).
+    pub crush: bool,
 }
 
 impl Setup {
@@ -108,6 +110,7 @@ impl Setup {
         let breakage = scene.breakage.as_ref().map(|b| crate::breakage::BreakageLaw::from_cfg(b, feed));
         let contact_events = scene.breakage.as_ref().is_some_and(|b| b.events == crate::scene::BreakageEvents::All);
         let replace_at = scene.breakage.as_ref().map_or(ReplaceAt::Opening, |b| b.replace_at);
+        let crush = scene.breakage.as_ref().is_some_and(|b| b.crush);
         Setup {
             scene,
             scene_toml,
@@ -120,6 +123,7 @@ impl Setup {
             breakage,
             contact_events,
             replace_at,
+            crush,
         }
     }
 
@@ -142,6 +146,38 @@ impl Setup {
     }
 }
 
+/// Elastic energy (normal, tangential) of the ball's floor contact (J).
+fn ball_floor_energy(b: &strike::Ball, table: &PairTable, domain: &Domain) -> (f64, f64) {
+    match (domain.floor, b.floor_touch) {
+        (Some(fm), 1) => crate::breakage::commit::spring_parts(
+            table.get(b.material, fm),
+            b.radius,
+            b.radius - b.position.z,
+            b.floor_xi,
+        ),
+        _ => (0.0, 0.0),
+    }
+}
+
+/// The current energy (J), by kind.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EnergyParts {
+    /// Translation + rotation, particles and the ball in play.
+    pub kinetic: f64,
+    /// Gravitational, `−m g·x` (z above the floor).
+    pub potential: f64,
+    /// Hertz energy of the contacts' force-bearing overlaps.
+    pub normal: f64,
+    /// Tangential springs, `½ k_t |ξ|²`.
+    pub tangential: f64,
+}
+
+impl EnergyParts {
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.potential + self.normal + self.tangential
+    }
+}
+
 /// Diagnostics gathered while stepping.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Stats {
@@ -159,6 +195,9 @@ pub struct Stats {
     /// Breakages whose fragments could only be placed with offsets against the ball or the
     /// floor as well (a parent pressed into them at peak compression).
     pub offset_placements: u64,
+    /// Breakages where some fragments had no place outside the ball and above the floor and
+    /// joined the fines instead (fewer fragments).
+    pub fines_placements: u64,
     /// The ball's kinetic energy when placed at the cycle's start (J).
     pub ball_energy_in: f64,
     /// The ball's kinetic energy when it left play (J); see `ball_left`.
@@ -167,6 +206,13 @@ pub struct Stats {
     pub ball_left: bool,
     /// Height the ball was raised at placement to clear spheres in flight (m).
     pub ball_raised: f64,
+    /// Spheres crushed (SPEC §6.7): broken with S = 1, or turned to fines.
+    pub crushed: u64,
+    /// Elastic energy of the crushed spheres' contacts (J).
+    pub crush_energy: f64,
+    /// Most spheres engulfed at once (centre inside another body: force-bearing overlap
+    /// above the smaller radius, or the centre below the floor).
+    pub engulfed: u64,
 }
 
 /// A simulation: setup, state, workspace and the thread pool.
@@ -181,7 +227,26 @@ pub struct Simulation {
     pool: rayon::ThreadPool,
     threads: usize,
     pub stats: Stats,
+    /// Per-chunk results of the particle pass (reused).
+    summaries: Vec<forces::PassSummary>,
+    /// Deepest force-bearing overlap ratio of the last step (crushing is looked for above 1).
+    step_deepest: f64,
+    /// Speed above which a step counts as unstable (m/s).
+    speed_limit: f64,
+    /// Why a guard stopped the run, if one did.
+    pub guard_tripped: Option<String>,
+    /// What the last particle pass found (for the guards after the commit).
+    last_summary: forces::PassSummary,
 }
+
+/// A speed above this many times the impact speed is unstable.
+pub const SPEED_LIMIT_FACTOR: f64 = 100.0;
+/// The speed limit (m/s) of a scene without a ball.
+pub const SPEED_LIMIT: f64 = 1000.0;
+/// An energy residual above this fraction of the energy in play is unstable.
+pub const RESIDUAL_LIMIT: f64 = 1e-2;
+/// Steps between residual checks (it costs a pass over particles and contacts).
+pub const RESIDUAL_EVERY: u64 = 128;
 
 impl Simulation {
     /// A simulation on `threads` worker threads (0 = rayon's default).
@@ -252,10 +317,10 @@ impl Simulation {
     /// for [`Simulation::end_step`].
     pub fn advance(&mut self) -> Result<(), SimError> {
         let skin = self.skin();
-        let Simulation { pool, pairs, state, setup, stats, external, new_contacts, .. } = self;
+        let Simulation { pool, pairs, state, setup, stats, external, new_contacts, summaries, .. } = self;
         let dt = state.dt;
         new_contacts.clear();
-        pool.install(|| -> Result<(), SimError> {
+        let (summary, deep_pairs, deep_ball) = pool.install(|| -> Result<_, SimError> {
             let p = &mut state.particles;
             let domain = &setup.domain;
             let ball = state.ball.as_mut().filter(|b| b.active);
@@ -272,11 +337,11 @@ impl Simulation {
                 setup.contact_events,
                 setup.breakage.is_some(),
             );
-            let (mut deep_ball, mut on_ball) = (0.0, 0);
+            let (mut deep_ball, mut on_ball, mut parts) = (0.0, 0, strike::BallParts::default());
             let ext = match ball {
                 Some(ball) => {
                     strike::kick_drift(ball, domain, dt);
-                    (deep_ball, on_ball) =
+                    (deep_ball, on_ball, parts) =
                         strike::contacts(ball, p, external, &setup.table, domain, setup.features, dt, new_contacts);
                     Some(&external[..])
                 }
@@ -290,20 +355,121 @@ impl Simulation {
                 external: ext,
                 offsets: setup.breakage.is_some(),
             };
-            let deep_floor = forces::particle_pass(p, pairs, &ctx);
+            let mut summary = forces::particle_pass(p, pairs, &ctx, summaries);
             if let Some(ball) = state.ball.as_mut().filter(|b| b.active) {
-                strike::kick_close(ball, on_ball, dt);
+                summary.work += strike::kick_close(ball, on_ball, dt, &parts);
                 if !ball.active {
+                    // It leaves play with its energy, including a floor contact's (a ball
+                    // that struck the floor through a gap in the bed may leave while pressed in).
                     stats.ball_left = true;
                     stats.ball_energy_out = ball.kinetic_energy();
+                    let (n, t) = ball_floor_energy(ball, &setup.table, domain);
+                    let l = &mut state.ledger;
+                    l.ball_removed += ball.kinetic_energy() - ball.mass * domain.gravity.dot(ball.position) + n + t;
+                    l.spring_released += t;
                 }
             }
-            stats.max_overlap_ratio = stats.max_overlap_ratio.max(deep_pairs).max(deep_floor).max(deep_ball);
-            Ok(())
+            Ok((summary, deep_pairs, deep_ball))
         })?;
+        let ledger = &mut state.ledger;
+        ledger.work_damping += summary.work.damping;
+        ledger.work_tangential += summary.work.tangential;
+        ledger.work_rolling += summary.work.rolling;
+        self.step_deepest = deep_pairs.max(summary.deepest).max(deep_ball);
+        stats.max_overlap_ratio = stats.max_overlap_ratio.max(self.step_deepest);
         state.time += dt;
         state.step += 1;
+        self.last_summary = summary;
         Ok(())
+    }
+
+    /// Stop the run when the step went wrong (SPEC's guards): a non-finite value, a sphere
+    /// entirely below the floor, a speed above [`SPEED_LIMIT_FACTOR`] × the impact speed (or
+    /// [`SPEED_LIMIT`] without a ball), or an energy residual above [`RESIDUAL_LIMIT`] of the
+    /// energy in play (checked every [`RESIDUAL_EVERY`] steps). The reason is kept in
+    /// `guard_tripped` so the driver can write `diagnostic.h5`.
+    fn guard(&mut self) -> Result<(), SimError> {
+        let summary = self.last_summary;
+        let p = &self.state.particles;
+        let step = self.state.step;
+        // The commit may have crushed the sphere the pass found below the floor (indices have
+        // changed since): look again.
+        let bad = summary.bad.and_then(|_| {
+            (0..p.len()).find(|&k| {
+                !(p.position[k].is_finite() && p.velocity[k].is_finite() && p.angular_velocity[k].is_finite())
+                    || (self.setup.domain.floor.is_some() && p.position[k].z + p.radius[k] < 0.0)
+            })
+        });
+        let reason = if let Some(k) = bad {
+            let what = if p.position[k].is_finite() && p.velocity[k].is_finite() && p.angular_velocity[k].is_finite() {
+                format!("lies entirely below the floor (top at z = {:.3e} m)", p.position[k].z + p.radius[k])
+            } else {
+                format!(
+                    "has a non-finite value (position {}, velocity {}, angular velocity {})",
+                    p.position[k], p.velocity[k], p.angular_velocity[k]
+                )
+            };
+            Some(format!("particle {} {what} at step {step}", p.id[k]))
+        } else if summary.max_v2 > self.speed_limit * self.speed_limit && self.max_speed() > self.speed_limit {
+            let k =
+                (0..p.len()).max_by(|&a, &b| p.velocity[a].length().total_cmp(&p.velocity[b].length())).unwrap_or(0);
+            Some(format!(
+                "particle {} moves at {:.4e} m/s at step {step}, above the stability limit {:.4e} m/s: the step is \
+                 unstable (try a smaller time.step_factor)",
+                p.id[k],
+                p.velocity[k].length(),
+                self.speed_limit
+            ))
+        } else if self.state.ledger.started && step % RESIDUAL_EVERY == 0 {
+            self.residual_guard()
+        } else {
+            None
+        };
+        match reason {
+            Some(r) => {
+                self.guard_tripped = Some(r.clone());
+                Err(SimError(r))
+            }
+            None => Ok(()),
+        }
+    }
+
+    /// The residual guard's reason, if the residual is too large.
+    fn residual_guard(&self) -> Option<String> {
+        let residual = self.energy_residual();
+        let in_play = self.energy_in_play();
+        (residual.abs() > RESIDUAL_LIMIT * in_play).then(|| {
+            let k = self.state.particles.velocity.iter().enumerate().max_by(|a, b| a.1.length().total_cmp(&b.1.length()));
+            let fastest = k.map_or(String::new(), |(k, v)| {
+                format!(" (fastest: particle {} at {:.3e} m/s)", self.state.particles.id[k], v.length())
+            });
+            format!(
+                "energy residual {residual:.4e} J at step {}, above {RESIDUAL_LIMIT} of the {in_play:.4e} J in play{fastest}: \
+                 the step is unstable (try a smaller time.step_factor)",
+                self.state.step
+            )
+        })
+    }
+
+    /// The energy the residual guard compares with (J): the ball's energy fed in so far, or
+    /// the total energy at the ledger's start in a scene without a ball.
+    pub fn energy_in_play(&self) -> f64 {
+        let l = &self.state.ledger;
+        if self.setup.scene.ball.is_some() { l.ball_added } else { l.e0.abs() }.max(f64::MIN_POSITIVE)
+    }
+
+    /// Check the residual guard now (at a cycle's end, say).
+    pub fn check_residual(&mut self) -> Result<(), SimError> {
+        if !self.state.ledger.started {
+            return Ok(());
+        }
+        match self.residual_guard() {
+            Some(r) => {
+                self.guard_tripped = Some(r.clone());
+                Err(SimError(r))
+            }
+            None => Ok(()),
+        }
     }
 
     /// The end of a step: record the step's strike events; decide their breakage (doom them,
@@ -317,7 +483,14 @@ impl Simulation {
             let (k, v_n) = (op.index, op.normal_speed);
             let p = &self.state.particles;
             let w_m = 0.5 * v_n * v_n;
-            let cand = Candidate { index: k, id: p.id[k], w_m, event: Some(self.strike_events.len()), decided: false };
+            let cand = Candidate {
+                index: k,
+                id: p.id[k],
+                w_m,
+                event: Some(self.strike_events.len()),
+                decided: false,
+                crush: false,
+            };
             if peak {
                 strikes.push((cand, op.delta));
             } else {
@@ -346,21 +519,29 @@ impl Simulation {
                             continue; // already decided
                         }
                         let w_m = 0.5 * v_n * v_n;
-                        candidates.push(Candidate { index: k, id: p.id[k], w_m, event: None, decided: false });
+                        candidates.push(Candidate {
+                            index: k,
+                            id: p.id[k],
+                            w_m,
+                            event: None,
+                            decided: false,
+                            crush: false,
+                        });
                     }
                 }
             }
         }
         if self.setup.breakage.is_none() {
-            return Ok(());
+            return self.guard();
         }
-        if peak {
-            if !self.state.doomed.is_empty() {
-                self.ready_doomed(false, &mut candidates);
-            }
-            if !strikes.is_empty() {
-                self.doom(strikes);
-            }
+        if peak && !self.state.doomed.is_empty() {
+            self.ready_doomed(false, &mut candidates);
+        }
+        if self.step_deepest > 1.0 {
+            self.crush_scan(&mut candidates);
+        }
+        if peak && !strikes.is_empty() {
+            self.doom(strikes);
         }
         if !candidates.is_empty() {
             let law = self.setup.breakage.take().expect("checked above");
@@ -368,7 +549,72 @@ impl Simulation {
             self.setup.breakage = Some(law);
             r?;
         }
-        Ok(())
+        self.guard()
+    }
+
+    /// Spheres pressed deeper than their own radius this step (SPEC §6.7), found by a serial
+    /// scan of the contacts (only in steps whose deepest overlap ratio exceeds 1). Counts the
+    /// engulfed spheres; with `breakage.crush`, makes the breakable ones crush candidates: a
+    /// doomed one is replaced as its strike event decided, a larger one breaks with S = 1 and
+    /// W_m = its contacts' elastic energy per kg, one of the smallest class becomes fines.
+    fn crush_scan(&mut self, candidates: &mut Vec<crate::breakage::commit::Candidate>) {
+        let p = &self.state.particles;
+        let domain = &self.setup.domain;
+        let mut deep = vec![false; p.len()];
+        for s in 0..self.pairs.len() {
+            if self.pairs.touch[s] == 0 {
+                continue;
+            }
+            let (a, b) = (self.pairs.i[s] as usize, self.pairs.j[s] as usize);
+            let delta = p.radius[a] + p.radius[b]
+                - domain.separation(p.position[a], p.position[b]).length()
+                - self.pairs.offset[s];
+            deep[a] |= delta > p.radius[a];
+            deep[b] |= delta > p.radius[b];
+        }
+        let ball = self.state.ball.filter(|b| b.active);
+        for k in 0..p.len() {
+            if domain.floor.is_some() && p.floor_touch[k] != 0 && p.position[k].z + p.floor_offset[k] < 0.0 {
+                deep[k] = true;
+            }
+            if let Some(b) = ball.filter(|_| p.ball_touch[k] != 0) {
+                let delta =
+                    b.radius + p.radius[k] - domain.separation(p.position[k], b.position).length() - p.ball_offset[k];
+                deep[k] |= delta > p.radius[k];
+            }
+        }
+        let engulfed = deep.iter().filter(|&&d| d).count() as u64;
+        self.stats.engulfed = self.stats.engulfed.max(engulfed);
+        if !self.setup.crush || engulfed == 0 {
+            return;
+        }
+        let law = self.setup.breakage.as_ref().expect("crush needs a breakage law");
+        for k in (0..p.len()).filter(|&k| deep[k] && self.setup.materials[p.material[k] as usize].breakable) {
+            let id = p.id[k];
+            if let Some(c) = candidates.iter_mut().find(|c| c.id == id) {
+                // Already to be replaced this step (doomed and at peak, or a contact event):
+                // an undecided one breaks for sure now.
+                if !c.decided {
+                    c.decided = true;
+                    c.crush = true;
+                    c.w_m = crate::breakage::commit::contact_energy(self, k) / p.mass[k];
+                }
+                continue;
+            }
+            use crate::breakage::commit::Candidate;
+            if let Some(n) = self.state.doomed.iter().position(|d| d.id == id) {
+                let d = self.state.doomed.remove(n);
+                let event = Some(d.event as usize);
+                candidates.push(Candidate { index: k, id, w_m: d.w_m, event, decided: true, crush: false });
+                continue;
+            }
+            let w_m = if law.can_break(2.0 * p.radius[k]) {
+                crate::breakage::commit::contact_energy(self, k) / p.mass[k]
+            } else {
+                0.0
+            };
+            candidates.push(Candidate { index: k, id, w_m, event: None, decided: true, crush: true });
+        }
     }
 
     /// Decide the breakage of this step's strike events (one draw each, in particle-id
@@ -425,6 +671,7 @@ impl Simulation {
                     w_m: d.w_m,
                     event: Some(d.event as usize),
                     decided: true,
+                    crush: false,
                 });
             }
             !ready
@@ -468,11 +715,32 @@ impl Simulation {
             }
         };
         let g = -self.setup.domain.gravity.z;
+        // A ball still in play (resting on the bed at the cycle's end) leaves it now, with the
+        // elastic energy of its contacts; its booked opening kick will not happen.
+        let old = self.state.ball.expect("a scene with [ball] has a ball");
+        if old.active {
+            let (n, t) = self.ball_contact_energy(&old);
+            let floor = ball_floor_energy(&old, &self.setup.table, &self.setup.domain);
+            let l = &mut self.state.ledger;
+            l.ball_removed += old.kinetic_energy() - old.mass * self.setup.domain.gravity.dot(old.position)
+                + n
+                + t
+                + floor.0
+                + floor.1;
+            l.spring_released += t + floor.1;
+            l.work_damping -= old.open_work.x;
+            l.work_tangential -= old.open_work.y;
+            l.work_rolling -= old.open_work.z;
+        }
+        let p = &self.state.particles;
         let ball = self.state.ball.as_mut().expect("a scene with [ball] has a ball");
         let raised = strike::place(ball, x, y, top, cfg.impact_speed, g, p, &self.setup.domain);
         self.state.cycle_start = self.state.time;
         self.state.in_cycle = true;
         self.strike_events.clear();
+        ball.open_work = DVec3::ZERO;
+        self.state.ledger.ball_added +=
+            ball.kinetic_energy() - ball.mass * self.setup.domain.gravity.dot(ball.position);
         self.stats = Stats { ball_energy_in: ball.kinetic_energy(), ball_raised: raised, ..Stats::default() };
         Ok(())
     }
@@ -509,38 +777,36 @@ impl Simulation {
     }
 
     /// Total mechanical energy of the particles and the ball in play (J): kinetic
-    /// (translation + rotation), gravitational potential `−m g·x` (z unwrapped), and the
+    /// (translation + rotation), gravitational potential `−m g·x` (z above the floor), and the
     /// elastic energy of every touching contact (Hertz normal of the force-bearing overlap
     /// δ − offset plus the tangential spring `½ k_t |ξ|²`; see
     /// [`crate::breakage::commit::spring_energy`]): particle pairs, the floor and the ball.
     pub fn total_energy(&self) -> f64 {
-        use crate::breakage::commit::spring_energy;
+        self.energy_parts().total()
+    }
+
+    /// The parts of [`Simulation::total_energy`].
+    pub fn energy_parts(&self) -> EnergyParts {
+        use crate::breakage::commit::spring_parts;
         let p = &self.state.particles;
         let (domain, table) = (&self.setup.domain, &self.setup.table);
-        let mut e = p.kinetic_energy();
+        let mut e = EnergyParts { kinetic: p.kinetic_energy(), ..Default::default() };
+        let mut add = |(n, t): (f64, f64)| {
+            e.normal += n;
+            e.tangential += t;
+        };
         let ball = self.state.ball.filter(|b| b.active);
         if let Some(b) = ball {
-            e += b.kinetic_energy() - b.mass * domain.gravity.dot(b.position);
-            if let (Some(fm), 1) = (domain.floor, b.floor_touch) {
-                e += spring_energy(table.get(b.material, fm), b.radius, b.radius - b.position.z, b.floor_xi);
-            }
+            add(ball_floor_energy(&b, table, domain));
         }
         for k in 0..p.len() {
-            e -= p.mass[k] * domain.gravity.dot(p.position[k]);
             if let Some(fm) = domain.floor.filter(|_| p.floor_touch[k] != 0) {
                 let delta = p.radius[k] - p.position[k].z - p.floor_offset[k];
-                e += spring_energy(table.get(p.material[k], fm), p.radius[k], delta, p.floor_xi[k]);
+                add(spring_parts(table.get(p.material[k], fm), p.radius[k], delta, p.floor_xi[k]));
             }
-            if let Some(b) = ball.filter(|_| p.ball_touch[k] != 0) {
-                let sum = p.radius[k] + b.radius;
-                let delta = sum - domain.separation(p.position[k], b.position).length() - p.ball_offset[k];
-                e += spring_energy(
-                    table.get(p.material[k], b.material),
-                    p.radius[k] * b.radius / sum,
-                    delta,
-                    p.ball_xi[k],
-                );
-            }
+        }
+        if let Some(b) = ball {
+            add(self.ball_contact_energy(&b));
         }
         for s in 0..self.pairs.len() {
             if self.pairs.touch[s] == 0 {
@@ -550,9 +816,56 @@ impl Simulation {
             let sum = p.radius[a] + p.radius[b];
             let delta = sum - domain.separation(p.position[a], p.position[b]).length() - self.pairs.offset[s];
             let params = table.get(p.material[a], p.material[b]);
-            e += spring_energy(params, p.radius[a] * p.radius[b] / sum, delta, self.pairs.xi[s]);
+            add(spring_parts(params, p.radius[a] * p.radius[b] / sum, delta, self.pairs.xi[s]));
+        }
+        e.potential = -(0..p.len()).map(|k| p.mass[k] * domain.gravity.dot(p.position[k])).sum::<f64>();
+        if let Some(b) = ball {
+            e.kinetic += b.kinetic_energy();
+            e.potential -= b.mass * domain.gravity.dot(b.position);
         }
         e
+    }
+
+    /// Elastic energy (normal, tangential) of the ball's contacts with particles (J).
+    fn ball_contact_energy(&self, b: &strike::Ball) -> (f64, f64) {
+        let p = &self.state.particles;
+        let (domain, table) = (&self.setup.domain, &self.setup.table);
+        let mut e = (0.0, 0.0);
+        for k in (0..p.len()).filter(|&k| p.ball_touch[k] != 0) {
+            let sum = p.radius[k] + b.radius;
+            let delta = sum - domain.separation(p.position[k], b.position).length() - p.ball_offset[k];
+            let (n, t) = crate::breakage::commit::spring_parts(
+                table.get(p.material[k], b.material),
+                p.radius[k] * b.radius / sum,
+                delta,
+                p.ball_xi[k],
+            );
+            e.0 += n;
+            e.1 += t;
+        }
+        e
+    }
+
+    /// Start the energy ledger now (when the bed has settled).
+    pub fn start_ledger(&mut self) {
+        let e = self.energy_parts();
+        self.state.ledger =
+            crate::state::Ledger { started: true, e0: e.total(), spring0: e.tangential, ..Default::default() };
+    }
+
+    /// The ledger's dissipated energies (J): normal damping, tangential (friction and
+    /// damping, the springs' stored energy taken out), rolling.
+    pub fn dissipated(&self, now: &EnergyParts) -> (f64, f64, f64) {
+        let l = &self.state.ledger;
+        (-l.work_damping, -l.work_tangential - now.tangential + l.spring0 - l.spring_released, -l.work_rolling)
+    }
+
+    /// The ledger's residual (J); see [`crate::state::Ledger`].
+    pub fn energy_residual(&self) -> f64 {
+        let now = self.energy_parts();
+        let l = &self.state.ledger;
+        let (d_n, d_t, d_r) = self.dissipated(&now);
+        now.total() + d_n + d_t + d_r + l.fines + l.sink + l.crush - l.injected - l.ball_added + l.ball_removed - l.e0
     }
 
     /// Largest surface speed |v| + R|ω| over all particles (m/s).
@@ -652,7 +965,14 @@ impl Simulation {
             pool,
             threads,
             stats: Stats::default(),
+            summaries: Vec::new(),
+            step_deepest: 0.0,
+            speed_limit: 0.0,
+            guard_tripped: None,
+            last_summary: forces::PassSummary::default(),
         };
+        sim.speed_limit =
+            sim.setup.scene.ball.as_ref().map_or(SPEED_LIMIT, |b| SPEED_LIMIT_FACTOR * b.impact_speed.max(1e-3));
         sim.rebuild()?;
         Ok(sim)
     }

@@ -17,7 +17,7 @@
 use crate::contact::geometry::Body;
 use crate::contact::{evaluate_with, Features, Geometry, PairTable};
 use crate::domain::Domain;
-use crate::forces::{rolling_torque, sibling_overlap, ExternalSum};
+use crate::forces::{rolling_torque, sibling_overlap, ExternalSum, Work};
 use crate::state::Particles;
 use glam::DVec3;
 
@@ -43,6 +43,9 @@ pub struct Ball {
     /// Floor contact history of the ball.
     pub floor_xi: DVec3,
     pub floor_touch: u8,
+    /// Energy ledger: work of its next opening half-kick, already booked (see
+    /// [`kick_close`]); x damping, y tangential, z rolling (J).
+    pub open_work: DVec3,
 }
 
 impl Ball {
@@ -175,10 +178,11 @@ pub fn contacts(
     features: Features,
     dt: f64,
     events: &mut Vec<Opening>,
-) -> (f64, usize) {
+) -> (f64, usize, BallParts) {
     let bb = Body { radius: ball.radius, velocity: ball.velocity, angular_velocity: ball.angular_velocity };
     let mut force = ball.mass * domain.gravity;
     let mut torque = DVec3::ZERO;
+    let mut parts = BallParts::default();
     let mut roll = 0.0;
     let mut deepest = 0.0f64;
     let mut touching = 0usize;
@@ -209,8 +213,12 @@ pub fn contacts(
                     force: o.force,
                     torque: p.radius[k] * o.n_cross_ft,
                     rolling: p.radius[k] * o.rolling,
+                    damping: o.damping,
+                    tangential: o.tangential,
                 };
                 force -= o.force;
+                parts.damping -= o.damping;
+                parts.tangential -= o.tangential;
                 torque += ball.radius * o.n_cross_ft;
                 roll += ball.radius * o.rolling;
                 deepest = deepest.max(g.delta / p.radius[k].min(ball.radius));
@@ -231,6 +239,8 @@ pub fn contacts(
                 }
                 let o = evaluate_with(features, table.get(ball.material, fm), &g, &mut ball.floor_xi, dt);
                 force += o.force;
+                parts.damping += o.damping;
+                parts.tangential += o.tangential;
                 torque += ball.radius * o.n_cross_ft;
                 roll += ball.radius * o.rolling;
             }
@@ -240,18 +250,33 @@ pub fn contacts(
             }
         }
     }
+    parts.t_tang = torque;
     if roll > 0.0 {
-        torque += rolling_torque(roll, ball.angular_velocity, torque, ball.inertia(), dt);
+        parts.t_roll = rolling_torque(roll, ball.angular_velocity, torque, ball.inertia(), dt);
+        torque += parts.t_roll;
     }
     ball.force = force;
     ball.torque = torque;
-    (deepest, touching)
+    (deepest, touching, parts)
+}
+
+/// The ball's force and torque split for the energy ledger: normal damping and tangential
+/// forces, tangential and rolling torques.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BallParts {
+    pub damping: DVec3,
+    pub tangential: DVec3,
+    pub t_tang: DVec3,
+    pub t_roll: DVec3,
 }
 
 /// Closing half-kick of the ball; updates the descending flag and takes the ball out of play
 /// once it rises clear of every particle (`touching` = particles in contact this step).
-pub fn kick_close(ball: &mut Ball, touching: usize, dt: f64) {
+/// Returns the work of the non-conservative parts over this kick and, if the ball stays in
+/// play, the next opening kick (kept in `open_work`), as [`crate::forces::particle_pass`] does.
+pub fn kick_close(ball: &mut Ball, touching: usize, dt: f64, parts: &BallParts) -> Work {
     let half = 0.5 * dt;
+    let (v_a, w_a) = (ball.velocity, ball.angular_velocity);
     ball.velocity += (half / ball.mass) * ball.force;
     ball.angular_velocity += (half / ball.inertia()) * ball.torque;
     if ball.velocity.z > 0.0 {
@@ -260,4 +285,19 @@ pub fn kick_close(ball: &mut Ball, touching: usize, dt: f64) {
     if !ball.descending && touching == 0 {
         ball.active = false;
     }
+    let (v_b, w_b) = (ball.velocity, ball.angular_velocity);
+    let work = |v: DVec3, w: DVec3| Work {
+        damping: parts.damping.dot(v),
+        tangential: parts.tangential.dot(v) + parts.t_tang.dot(w),
+        rolling: parts.t_roll.dot(w),
+    };
+    let mut total = work(0.25 * dt * (v_a + v_b), 0.25 * dt * (w_a + w_b));
+    ball.open_work = DVec3::ZERO;
+    if ball.active {
+        let (v_c, w_c) = (v_b + (half / ball.mass) * ball.force, w_b + (half / ball.inertia()) * ball.torque);
+        let open = work(0.25 * dt * (v_b + v_c), 0.25 * dt * (w_b + w_c));
+        ball.open_work = open.to_vec3();
+        total += open;
+    }
+    total
 }

@@ -49,7 +49,7 @@ fn energy(sim: &Simulation) -> f64 {
 fn break_it(sim: &mut Simulation) {
     let law = sim.setup.breakage.clone().unwrap();
     let id = sim.state.particles.id[0];
-    let mut c = [Candidate { index: 0, id, w_m: 58.0, event: None, decided: false }];
+    let mut c = [Candidate { index: 0, id, w_m: 58.0, event: None, decided: false, crush: false }];
     assert_eq!(commit(sim, &law, &mut c).unwrap(), 1, "the sphere broke");
 }
 

@@ -67,6 +67,9 @@ pub struct Candidate {
     pub event: Option<usize>,
     /// Already decided to break (a doomed particle at peak compression): no draw.
     pub decided: bool,
+    /// Crushed (SPEC §6.7): breaks with S = 1 (`decided`), or becomes fines if it is of the
+    /// smallest class; its contacts' energy goes to the crush energy, not the fracture sink.
+    pub crush: bool,
 }
 
 struct Placed {
@@ -84,12 +87,14 @@ struct Placed {
 /// (centre `centre`, radius `big_r`): each centre is drawn uniformly in the ball of radius
 /// `R − r`; of the first [`CANDIDATES`] draws that `admissible(pos, r)` accepts, the one with
 /// the least overlap with the siblings placed so far (as a fraction of the smaller radius) is
-/// kept. `None` when some fragment finds no admissible draw in [`TRIES`].
+/// kept. `None` when some fragment finds no admissible draw in [`TRIES`], unless `drop`: then
+/// that fragment is left out (its mass goes to the fines).
 fn place(
     classes: &[(f64, u32)],
     centre: DVec3,
     big_r: f64,
     rng: &mut crate::state::RunRng,
+    drop: bool,
     admissible: impl Fn(DVec3, f64) -> bool,
 ) -> Option<Vec<Placed>> {
     let mut siblings: Vec<Placed> = Vec::new();
@@ -116,11 +121,54 @@ fn place(
                     break;
                 }
             }
-            let (_, pos) = best?;
-            siblings.push(Placed { pos, radius: r, material: 0, relative: false, key: 0 });
+            match best {
+                Some((_, pos)) => siblings.push(Placed { pos, radius: r, material: 0, relative: false, key: 0 }),
+                // With `drop`, a fragment with no admissible place joins the fines.
+                None if drop => {}
+                None => return None,
+            }
         }
     }
     Some(siblings)
+}
+
+/// The work (J) that the elastic forces of particle k's contacts will still do in the next
+/// opening half-kick of its neighbours and the ball once k is gone: velocity Verlet kicks with
+/// the stored forces, which still hold k's contacts. A neighbour j kicks from v_j to
+/// v_j + h F_j/m_j (h the next half step), so the elastic force f of its contact with k does
+/// `h f·v_j + h² f·F_j/(2 m_j)`; returned as the two sums (a, b) of `W = h a + h² b`. The damping and tangential parts are already booked as
+/// dissipation (see the particle pass); this elastic part is energy the commit injects.
+/// Neighbours removed in the same commit (not `keep`) do not kick again.
+fn stale_kick_work(sim: &Simulation, k: usize, keep: &[bool]) -> (f64, f64) {
+    let (p, pairs) = (&sim.state.particles, &sim.pairs);
+    let mut w = (0.0, 0.0);
+    for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
+        let slot = (e >> 1) as usize;
+        let o = &pairs.out[slot];
+        // k is side i when e & 1 == 0; the force on its partner j is then −o.force.
+        let (j, sign) = if e & 1 == 0 { (pairs.j[slot] as usize, -1.0) } else { (pairs.i[slot] as usize, 1.0) };
+        if !keep[j] || pairs.touch[slot] == 0 {
+            continue;
+        }
+        let f_el = sign * (o.force - o.damping - o.tangential);
+        w.0 += f_el.dot(p.velocity[j]);
+        w.1 += f_el.dot(p.force[j]) / (2.0 * p.mass[j]);
+    }
+    if let Some(b) = sim.state.ball.filter(|b| b.active && p.ball_touch[k] != 0) {
+        if let Some(x) = sim.external.get(k) {
+            let f_el = -(x.force - x.damping - x.tangential);
+            w.0 += f_el.dot(b.velocity);
+            w.1 += f_el.dot(b.force) / (2.0 * b.mass);
+        }
+    }
+    w
+}
+
+/// Take back the booked opening-kick work of a particle removed before its opening kick.
+fn unbook(l: &mut crate::state::Ledger, open_work: DVec3) {
+    l.work_damping -= open_work.x;
+    l.work_tangential -= open_work.y;
+    l.work_rolling -= open_work.z;
 }
 
 /// Is the unordered id pair (a, b) in the sorted list?
@@ -139,6 +187,7 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
     let mut keep = vec![true; n_old];
     let mut fresh: Vec<ParticleRecord> = Vec::new();
     let mut broken = 0;
+    let mut stale = (0.0, 0.0);
     for cand in candidates.iter() {
         let k = cand.index;
         if !keep[k] {
@@ -147,7 +196,32 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
         let p = &sim.state.particles;
         let mat = p.material[k] as usize;
         let d = 2.0 * p.radius[k];
-        if !sim.setup.materials[mat].breakable || !law.can_break(d) {
+        if !sim.setup.materials[mat].breakable {
+            continue;
+        }
+        if cand.crush && !law.can_break(d) {
+            // A crushed sphere of the smallest class becomes fines.
+            let (a, b) = stale_kick_work(sim, k, &keep);
+            stale.0 += a;
+            stale.1 += b;
+            let (n, t) = contact_energy_parts(sim, k);
+            let p = &sim.state.particles;
+            let (m, v) = (p.mass[k], p.velocity[k]);
+            let l = &mut sim.state.ledger;
+            l.fines += 0.5 * m * v.length_squared() + 0.5 * p.inertia(k) * p.angular_velocity[k].length_squared()
+                - m * sim.setup.domain.gravity.dot(p.position[k]);
+            l.crush += n + t;
+            l.spring_released += t;
+            unbook(l, p.open_work[k]);
+            sim.state.fines_mass += m;
+            sim.state.fines_momentum += m * v;
+            sim.stats.crushed += 1;
+            sim.stats.crush_energy += n + t;
+            keep[k] = false;
+            broken += 1;
+            continue;
+        }
+        if !law.can_break(d) {
             continue;
         }
         if !cand.decided {
@@ -195,17 +269,26 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
         // The ball and the floor are relatives of a parent that touches them through an
         // offset (it was itself born overlapping them); see the module docs.
         let (mut ball_rel, mut floor_rel) = (parent.ball_offset > 0.0, parent.floor_offset > 0.0);
+        // With the ball or floor as relatives, a fragment may overlap them (the overlap
+        // starts as an offset) but not be born engulfed: its centre stays outside the ball
+        // and above the floor.
         let admissible = |pos: DVec3, r: f64, others: &[Placed], ball_rel: bool, floor_rel: bool| {
             let limit = MAX_START_OVERLAP * r;
-            let floor_ok = floor_rel || domain.floor.is_none() || r - pos.z <= limit;
-            let ball_ok =
-                ball_rel || ball.is_none_or(|b| b.radius + r - domain.separation(pos, b.position).length() <= limit);
+            let floor_ok = domain.floor.is_none() || if floor_rel { pos.z >= 0.0 } else { r - pos.z <= limit };
+            let ball_ok = ball.is_none_or(|b| {
+                let gap = domain.separation(pos, b.position).length() - b.radius;
+                if ball_rel {
+                    gap >= 0.0
+                } else {
+                    r - gap <= limit
+                }
+            });
             floor_ok
                 && ball_ok
                 && others.iter().all(|o| o.relative || o.radius + r - domain.separation(pos, o.pos).length() <= limit)
         };
         let big_r = parent.radius;
-        let mut placed = place(&frag.classes, parent.position, big_r, &mut sim.state.rng, |pos, r| {
+        let mut placed = place(&frag.classes, parent.position, big_r, &mut sim.state.rng, false, |pos, r| {
             admissible(pos, r, &others, ball_rel, floor_rel)
         });
         if placed.is_none() {
@@ -217,7 +300,7 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
                     relatives.push((parent_id_k.min(o.key), parent_id_k.max(o.key)));
                 }
             }
-            placed = place(&frag.classes, parent.position, big_r, &mut sim.state.rng, |pos, r| {
+            placed = place(&frag.classes, parent.position, big_r, &mut sim.state.rng, false, |pos, r| {
                 admissible(pos, r, &others, ball_rel, floor_rel)
             });
             sim.stats.crushed_placements += placed.is_some() as u64;
@@ -229,10 +312,18 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
             // parent, so it overlaps only what the parent overlaps, and no deeper).
             ball_rel |= ball.is_some();
             floor_rel |= domain.floor.is_some();
-            placed = place(&frag.classes, parent.position, big_r, &mut sim.state.rng, |pos, r| {
+            placed = place(&frag.classes, parent.position, big_r, &mut sim.state.rng, false, |pos, r| {
                 admissible(pos, r, &others, ball_rel, floor_rel)
             });
             sim.stats.offset_placements += placed.is_some() as u64;
+        }
+        if placed.is_none() {
+            // Lastly, fewer fragments: those with no place outside the ball and above the
+            // floor within the parent join the fines (a parent engulfed at peak compression).
+            placed = place(&frag.classes, parent.position, big_r, &mut sim.state.rng, true, |pos, r| {
+                admissible(pos, r, &others, ball_rel, floor_rel)
+            });
+            sim.stats.fines_placements += 1;
         }
         let Some(siblings) = placed else {
             sim.stats.placement_skips += 1;
@@ -240,7 +331,8 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
         };
         offset_pairs.extend(relatives);
         offset_pairs.sort_unstable();
-        let parent_elastic = contact_energy(sim, k);
+        let (parent_normal, parent_spring) = contact_energy_parts(sim, k);
+        let parent_elastic = parent_normal + parent_spring;
         // Rigid motion of the cluster about its centre of mass c (see the module docs).
         let mass_of = |r: f64| parent.mass * (2.0 * r / d).powi(3);
         let frag_mass: f64 = siblings.iter().map(|s| mass_of(s.radius)).sum();
@@ -323,25 +415,50 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
                 }
             }
         }
+        let frag_moment: DVec3 = records.iter().zip(&siblings).map(|(r, s)| r.mass * s.pos).sum();
         let count = records.len() as u32;
         for mut rec in records {
             rec.id = sim.state.next_id;
             sim.state.next_id += 1;
             fresh.push(rec);
         }
+        // The energy ledger: what the commit added, what left with the parent's contacts, the
+        // fines' kinetic and potential energy (their mass sits where it balances the fragments'
+        // centre of mass against the parent's), and the parent's booked opening kick.
+        let injected = (ke_after - ke_parent) + elastic;
+        let (a, b) = stale_kick_work(sim, k, &keep);
+        stale.0 += a;
+        stale.1 += b;
+        let fines_pe = -domain.gravity.dot(parent.mass * parent.position - frag_moment);
+        let fines_ke = if fines_mass > 0.0 { 0.5 * fines_momentum.length_squared() / fines_mass } else { 0.0 };
+        let l = &mut sim.state.ledger;
+        l.injected += injected;
+        l.fines += fines_ke + fines_pe;
+        l.spring_released += parent_spring;
+        unbook(l, parent.open_work);
+        if cand.crush && cand.event.is_none() {
+            l.crush += parent_elastic;
+            sim.stats.crushed += 1;
+            sim.stats.crush_energy += parent_elastic;
+        } else {
+            l.sink += parent_elastic;
+        }
         match cand.event {
             Some(e) => {
                 let ev = &mut sim.strike_events[e];
                 ev.broke = true;
                 ev.fragments = count;
-                ev.injected_energy = (ke_after - ke_parent) + elastic;
+                ev.injected_energy = injected;
                 ev.released_energy = parent_elastic;
-                // classes are the sieves below the parent, so they are the last ones.
-                let first = law.sieves.len() - frag.classes.len();
-                for (c, &(_, n)) in frag.classes.iter().enumerate() {
-                    ev.fragments_by_sieve[first + c] = n;
+                // Count the placed fragments per sieve (a fragment has a sieve's diameter).
+                for s in &siblings {
+                    let size = 2.0 * s.radius / law.feed_diameter;
+                    if let Some(k) = law.sieves.iter().position(|&x| (x - size).abs() <= 1e-9 * x) {
+                        ev.fragments_by_sieve[k] += 1;
+                    }
                 }
             }
+            None if cand.crush => {}
             None => sim.stats.contact_breakages += 1,
         }
         keep[k] = false;
@@ -366,7 +483,31 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
         p.push(rec);
     }
     sim.pairs.remap(&new_index);
+    let old_dt = sim.state.dt;
     sim.state.dt = sim.setup.dt_for(&p.radius, &p.material);
+    // The ledger: the neighbours' stale elastic kicks (see `stale_kick_work`) happen with
+    // the new half step h: W = h a + h² b.
+    let h = 0.5 * sim.state.dt;
+    sim.state.ledger.injected += h * stale.0 + h * h * stale.1;
+    if sim.state.dt != old_dt {
+        // The booked opening kicks happen with the new step too: rescale them (the kick's
+        // work is h F·v̄ with v̄ = v + (h/2) F/m; the h² part is not rescaled exactly, an
+        // O(h²) error once per change of dt).
+        let ratio = sim.state.dt / old_dt;
+        let mut extra = DVec3::ZERO;
+        for w in sim.state.particles.open_work.iter_mut() {
+            extra += (ratio - 1.0) * *w;
+            *w *= ratio;
+        }
+        if let Some(b) = sim.state.ball.as_mut().filter(|b| b.active) {
+            extra += (ratio - 1.0) * b.open_work;
+            b.open_work *= ratio;
+        }
+        let l = &mut sim.state.ledger;
+        l.work_damping += extra.x;
+        l.work_tangential += extra.y;
+        l.work_rolling += extra.z;
+    }
     sim.canonicalize()?;
     set_offsets(sim, first_fresh, &offset_pairs);
     check_invariants(sim, first_fresh, momentum_before)?;
@@ -378,30 +519,40 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
 /// spring's `½ k_t |ξ|²` with `k_t = 8 G* √(R* δ)`; pairs, the floor and the ball. This is what
 /// the breakage releases (the fracture sink, `released_energy`).
 pub fn contact_energy(sim: &Simulation, k: usize) -> f64 {
+    let (n, t) = contact_energy_parts(sim, k);
+    n + t
+}
+
+/// [`contact_energy`] as (normal, tangential) parts.
+pub fn contact_energy_parts(sim: &Simulation, k: usize) -> (f64, f64) {
     let (p, pairs, domain, table) = (&sim.state.particles, &sim.pairs, &sim.setup.domain, &sim.setup.table);
-    let mut u = 0.0;
+    let mut u = (0.0, 0.0);
+    let mut add = |(n, t): (f64, f64)| {
+        u.0 += n;
+        u.1 += t;
+    };
     for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
         let slot = (e >> 1) as usize;
         let j = if e & 1 == 0 { pairs.j[slot] } else { pairs.i[slot] } as usize;
         let sum = p.radius[k] + p.radius[j];
         let delta = sum - domain.separation(p.position[k], p.position[j]).length() - pairs.offset[slot];
         if pairs.touch[slot] != 0 {
-            u += spring_energy(
+            add(spring_parts(
                 table.get(p.material[k], p.material[j]),
                 p.radius[k] * p.radius[j] / sum,
                 delta,
                 pairs.xi[slot],
-            );
+            ));
         }
     }
     if let Some(fm) = domain.floor.filter(|_| p.floor_touch[k] != 0) {
         let delta = p.radius[k] - p.position[k].z - p.floor_offset[k];
-        u += spring_energy(table.get(p.material[k], fm), p.radius[k], delta, p.floor_xi[k]);
+        add(spring_parts(table.get(p.material[k], fm), p.radius[k], delta, p.floor_xi[k]));
     }
     if let Some(b) = sim.state.ball.filter(|b| b.active && p.ball_touch[k] != 0) {
         let sum = p.radius[k] + b.radius;
         let delta = sum - domain.separation(p.position[k], b.position).length() - p.ball_offset[k];
-        u += spring_energy(table.get(p.material[k], b.material), p.radius[k] * b.radius / sum, delta, p.ball_xi[k]);
+        add(spring_parts(table.get(p.material[k], b.material), p.radius[k] * b.radius / sum, delta, p.ball_xi[k]));
     }
     u
 }
@@ -409,11 +560,17 @@ pub fn contact_energy(sim: &Simulation, k: usize) -> f64 {
 /// Elastic energy of one contact (J) at force-bearing overlap `delta` with tangential spring
 /// `xi`: Hertz `(8/15) E* √R* δ^{5/2}` + `½ k_t |ξ|²`, `k_t = 8 G* √(R* δ)`; 0 when δ ≤ 0.
 pub fn spring_energy(params: &crate::contact::PairParams, r_eff: f64, delta: f64, xi: DVec3) -> f64 {
+    let (n, t) = spring_parts(params, r_eff, delta, xi);
+    n + t
+}
+
+/// [`spring_energy`] as (normal, tangential) parts.
+pub fn spring_parts(params: &crate::contact::PairParams, r_eff: f64, delta: f64, xi: DVec3) -> (f64, f64) {
     if delta <= 0.0 {
-        return 0.0;
+        return (0.0, 0.0);
     }
     let k_t = 8.0 * params.g_star * (r_eff * delta).sqrt();
-    hertz::energy(r_eff, params.e_star, delta) + 0.5 * k_t * xi.length_squared()
+    (hertz::energy(r_eff, params.e_star, delta), 0.5 * k_t * xi.length_squared())
 }
 
 /// Is the pair (a, b) related through this commit: two fragments of one parent (siblings), or

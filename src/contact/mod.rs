@@ -106,6 +106,11 @@ pub struct ContactOut {
     pub n_cross_ft: DVec3,
     /// μ_r·F_n (N); the rolling torque magnitude on a side of radius R is R times this.
     pub rolling: f64,
+    /// The normal damping part of `force` (N): the clamped normal force minus its elastic
+    /// part, along −n. The energy ledger books its work as dissipation.
+    pub damping: DVec3,
+    /// The tangential part of `force` (N): F_t, spring and damping together.
+    pub tangential: DVec3,
 }
 
 /// Evaluate the contact law on shared geometry; `xi` is the contact's tangential spring,
@@ -127,7 +132,8 @@ pub fn evaluate<const TANG: bool, const ROLL: bool>(
     let two_e_sqrt_rd = 2.0 * p.e_star * sqrt_rd;
     // (4/3) E* √R* δ^{3/2} = (2/3) · (2 E* √(R* δ)) · δ
     let f_n = (two_e_sqrt_rd * ((2.0 / 3.0) * g.delta + p.damping * delta_dot)).max(0.0);
-    let mut out = ContactOut { force: -f_n * g.n, ..Default::default() };
+    let f_el = two_e_sqrt_rd * (2.0 / 3.0) * g.delta;
+    let mut out = ContactOut { force: -f_n * g.n, damping: -(f_n - f_el) * g.n, ..Default::default() };
     if TANG {
         let v_t = g.v_c - delta_dot * g.n;
         let len2 = xi.length_squared();
@@ -147,6 +153,7 @@ pub fn evaluate<const TANG: bool, const ROLL: bool>(
             *xi = -(f_t + damp_t) / k_t;
         }
         out.force += f_t;
+        out.tangential = f_t;
         out.n_cross_ft = g.n.cross(f_t);
     }
     if ROLL {

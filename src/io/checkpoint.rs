@@ -11,7 +11,9 @@
 use super::h5::{self, H5Field};
 use crate::error::InputError;
 use crate::sim::Stats;
-use crate::state::{Doomed, FieldValue, FieldVisitor, FieldVisitorMut, Particles, RunRng, State, OPTIONAL_FIELDS};
+use crate::state::{
+    Doomed, FieldValue, FieldVisitor, FieldVisitorMut, Ledger, Particles, RunRng, State, OPTIONAL_FIELDS,
+};
 use crate::strike::{StrikeEvent, MAX_SIEVES};
 use anyhow::Context;
 use glam::DVec3;
@@ -161,6 +163,15 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     h5::attr(&run, "ball_energy_out", ck.stats.ball_energy_out)?;
     h5::attr(&run, "ball_left", ck.stats.ball_left as u8)?;
     h5::attr(&run, "ball_raised", ck.stats.ball_raised)?;
+    h5::attr(&run, "crushed", ck.stats.crushed)?;
+    h5::attr(&run, "fines_placements", ck.stats.fines_placements)?;
+    h5::attr(&run, "crush_energy", ck.stats.crush_energy)?;
+    h5::attr(&run, "engulfed", ck.stats.engulfed)?;
+    let lg = file.create_group("ledger")?;
+    h5::attr(&lg, "started", s.ledger.started as u8)?;
+    for (name, value) in ledger_fields(&s.ledger) {
+        h5::attr(&lg, name, value)?;
+    }
     let dg = run.create_group("doomed")?;
     let dm = &s.doomed;
     u64::write(&dg, "id", &dm.iter().map(|d| d.id).collect::<Vec<_>>())?;
@@ -302,6 +313,10 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         ball_energy_out: rf("ball_energy_out").unwrap_or(0.0),
         ball_left: h5::read_attr::<u8>(&run, "ball_left").map(|v| v != 0).unwrap_or(false),
         ball_raised: rf("ball_raised").unwrap_or(0.0),
+        crushed: rn("crushed").unwrap_or(0),
+        fines_placements: rn("fines_placements").unwrap_or(0),
+        crush_energy: rf("crush_energy").unwrap_or(0.0),
+        engulfed: rn("engulfed").unwrap_or(0),
     };
     let doomed = if run.link_exists("doomed") {
         let dg = run.group("doomed").map_err(|e| bad("/run/doomed", e.to_string()))?;
@@ -393,14 +408,28 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
             descending: u("descending")? != 0,
             floor_xi: v("floor_xi")?,
             floor_touch: u("floor_touch")?,
+            // Added to version 1 with the energy ledger: older files lack it (zero).
+            open_work: if bg.attr("open_work").is_ok() { v("open_work")? } else { DVec3::ZERO },
         })
     } else {
         None
     };
+    // The ledger was added to version 1 later: an older file restarts without one.
+    let mut ledger = Ledger::default();
+    if let Ok(lg) = file.group("ledger") {
+        ledger.started = h5::read_attr::<u8>(&lg, "started").map_err(|e| bad("/ledger started", e.to_string()))? != 0;
+        let names: Vec<&str> = ledger_fields(&ledger).iter().map(|f| f.0).collect();
+        let mut values = Vec::with_capacity(names.len());
+        for n in &names {
+            values.push(h5::read_attr::<f64>(&lg, n).map_err(|e| bad(&format!("/ledger {n}"), e.to_string()))?);
+        }
+        set_ledger_fields(&mut ledger, &values);
+    }
     if doomed.iter().any(|d: &Doomed| d.event >= events.len() as u64) {
         return Err(bad("/run/doomed/event", "names a strike event the file does not hold".into()));
     }
     let state = State {
+        ledger,
         doomed,
         ball,
         impact: ru("impact")?,
@@ -420,7 +449,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     Ok(Checkpoint { scene_toml, state, history, events, stats, size_class: Vec::new() })
 }
 
-fn ball_vectors(b: &crate::strike::Ball) -> [(&'static str, DVec3); 6] {
+fn ball_vectors(b: &crate::strike::Ball) -> [(&'static str, DVec3); 7] {
     [
         ("position", b.position),
         ("velocity", b.velocity),
@@ -428,5 +457,41 @@ fn ball_vectors(b: &crate::strike::Ball) -> [(&'static str, DVec3); 6] {
         ("force", b.force),
         ("torque", b.torque),
         ("floor_xi", b.floor_xi),
+        ("open_work", b.open_work),
     ]
+}
+
+/// The ledger's numbers, in one order for writing and reading.
+fn ledger_fields(l: &Ledger) -> [(&'static str, f64); 12] {
+    [
+        ("e0", l.e0),
+        ("spring0", l.spring0),
+        ("work_damping", l.work_damping),
+        ("work_tangential", l.work_tangential),
+        ("work_rolling", l.work_rolling),
+        ("fines", l.fines),
+        ("sink", l.sink),
+        ("crush", l.crush),
+        ("injected", l.injected),
+        ("ball_added", l.ball_added),
+        ("ball_removed", l.ball_removed),
+        ("spring_released", l.spring_released),
+    ]
+}
+
+fn set_ledger_fields(l: &mut Ledger, v: &[f64]) {
+    [
+        l.e0,
+        l.spring0,
+        l.work_damping,
+        l.work_tangential,
+        l.work_rolling,
+        l.fines,
+        l.sink,
+        l.crush,
+        l.injected,
+        l.ball_added,
+        l.ball_removed,
+        l.spring_released,
+    ] = v.try_into().expect("twelve ledger values");
 }

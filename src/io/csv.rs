@@ -72,10 +72,25 @@ pub struct ImpactRow {
     pub placement_skips: u64,
     /// Height the ball was raised at placement to clear spheres in flight (m).
     pub ball_raised: f64,
+    /// Spheres crushed in the strike, and their contacts' elastic energy (J).
+    pub crushed: u64,
+    pub crush_energy: f64,
+    /// Most spheres engulfed at once in the strike.
+    pub engulfed: u64,
+    /// Breakages where fragments without a place joined the fines.
+    pub fines_placements: u64,
+    /// The energy ledger at the cycle's end, in [`LEDGER_COLUMNS`] order (J).
+    pub ledger: Vec<f64>,
 }
 
+/// The energy ledger's `impacts.csv` columns (J): current kinetic, potential and elastic
+/// energy; cumulative dissipation by normal damping, tangential friction and damping, rolling
+/// resistance; energy removed with fines; fracture sink; crush energy; injected by commits;
+/// ball energy added and removed; the residual.
+pub const LEDGER_COLUMNS: &str = "e_kinetic,e_potential,e_elastic,e_damping,e_friction,e_rolling,e_fines,e_sink,e_crush,e_injected,e_ball_added,e_ball_removed,energy_residual";
+
 /// `impacts.csv` columns after the per-class masses.
-pub const IMPACT_EXTRA: &str = "ball_energy_in,ball_energy_out,breakage_energy,collision_energy,airborne,max_speed,crushed_placements,offset_placements,placement_skips,ball_raised";
+pub const IMPACT_EXTRA: &str = "ball_energy_in,ball_energy_out,breakage_energy,collision_energy,airborne,max_speed,crushed_placements,offset_placements,placement_skips,ball_raised,crushed,crush_energy,engulfed,fines_placements";
 
 pub struct CsvOut {
     impacts: BufWriter<File>,
@@ -98,7 +113,7 @@ impl CsvOut {
         if fresh_i {
             writeln!(
                 impacts,
-                "impact,time,particles,collisions,breakages,total_mass,fines_mass,top_mass,max_overlap_ratio,kinetic_energy,{},{IMPACT_EXTRA}",
+                "impact,time,particles,collisions,breakages,total_mass,fines_mass,top_mass,max_overlap_ratio,kinetic_energy,{},{IMPACT_EXTRA},{LEDGER_COLUMNS}",
                 classes.columns().join(",")
             )?;
         }
@@ -117,7 +132,7 @@ impl CsvOut {
         let masses: Vec<String> = row.class_mass.iter().map(|m| format!("{m:e}")).collect();
         writeln!(
             self.impacts,
-            "{},{:e},{},{},{},{:e},{:e},{:e},{:e},{:e},{},{:e},{:e},{:e},{:e},{},{:e},{},{},{},{:e}",
+            "{},{:e},{},{},{},{:e},{:e},{:e},{:e},{:e},{},{:e},{:e},{:e},{:e},{},{:e},{},{},{},{:e},{},{:e},{},{},{}",
             row.impact,
             row.time,
             row.particles,
@@ -139,6 +154,11 @@ impl CsvOut {
             row.offset_placements,
             row.placement_skips,
             row.ball_raised,
+            row.crushed,
+            row.crush_energy,
+            row.engulfed,
+            row.fines_placements,
+            row.ledger.iter().map(|v| format!("{v:e}")).collect::<Vec<_>>().join(","),
         )?;
         for e in events {
             let by_sieve: Vec<String> = e.fragments_by_sieve[..self.sieves].iter().map(|n| n.to_string()).collect();

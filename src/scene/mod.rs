@@ -177,6 +177,13 @@ pub struct BreakageCfg {
     /// When a particle the draw breaks is replaced (SPEC §6.5).
     #[serde(default)]
     pub replace_at: ReplaceAt,
+    /// Crush spheres pressed deeper than their own radius (SPEC §6.7).
+    #[serde(default = "default_true")]
+    pub crush: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 /// When a struck particle that the draw breaks is replaced by its fragments (SPEC §6.5).

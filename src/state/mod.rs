@@ -75,6 +75,50 @@ pub struct State {
     /// Doomed particles: struck, broken by the draw, and waiting for peak compression to be
     /// replaced (`breakage.replace_at = "peak"`), in the order they were doomed.
     pub doomed: Vec<Doomed>,
+    /// The energy ledger.
+    pub ledger: Ledger,
+}
+
+/// The energy ledger (J), cumulative since it started (when the bed has settled; at once for a
+/// scene without a bed). With the current energy `E` (kinetic + gravitational potential +
+/// elastic, of the particles and the ball in play) it closes as
+///
+/// `residual = E + dissipated_damping + dissipated_tangential + dissipated_rolling + fines
+///             + sink + crush − injected − ball_added + ball_removed − e0`,
+///
+/// which is zero up to the integrator's error (O(dt²) for conservative motion).
+/// `dissipated_tangential = −work_tangential − U_t + spring0 − spring_released`, with U_t the
+/// tangential springs' energy now: the springs store energy and the rest of the tangential
+/// work is friction and damping.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Ledger {
+    /// The ledger runs (set when the bed has settled).
+    pub started: bool,
+    /// Total energy when it started.
+    pub e0: f64,
+    /// Tangential spring energy when it started.
+    pub spring0: f64,
+    /// Work of the normal damping, tangential and rolling parts of the contact forces
+    /// (negative: energy taken out).
+    pub work_damping: f64,
+    pub work_tangential: f64,
+    pub work_rolling: f64,
+    /// Kinetic + potential energy of the mass that became fines.
+    pub fines: f64,
+    /// Fracture sink: elastic energy of broken parents' contacts (strike-event breakages).
+    pub sink: f64,
+    /// Elastic energy of crushed spheres' contacts.
+    pub crush: f64,
+    /// Energy the breakage commits added (kinetic change + fragments' force-bearing start
+    /// overlaps), the sum of the events' `injected_energy` and the crushes'.
+    pub injected: f64,
+    /// The ball's energy (kinetic + potential) when placed, summed over cycles.
+    pub ball_added: f64,
+    /// The ball's energy when it left play (or was placed again while still in play, with the
+    /// elastic energy of its contacts then).
+    pub ball_removed: f64,
+    /// Tangential spring energy that left with broken parents and with the ball.
+    pub spring_released: f64,
 }
 
 /// A particle that the breakage draw has broken at its strike event, still whole until its
@@ -111,6 +155,7 @@ impl State {
             in_cycle: false,
             settled: true,
             doomed: Vec::new(),
+            ledger: Ledger::default(),
         }
     }
 }

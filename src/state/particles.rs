@@ -130,11 +130,14 @@ particle_fields! {
     ball_offset: f64, "m";
     /// Force-free overlap with the floor (m), as `ball_offset`.
     floor_offset: f64, "m";
+    /// Energy ledger (J): the work the next opening half-kick will do with the last forces'
+    /// normal damping (x), tangential (y) and rolling (z) parts, already booked.
+    open_work: DVec3, "J";
 }
 
 /// Fields added to format version 1 after its first release: a file without them is read with
 /// zeros (no offsets), which is what the older engine simulated.
-pub const OPTIONAL_FIELDS: &[&str] = &["ball_offset", "floor_offset"];
+pub const OPTIONAL_FIELDS: &[&str] = &["ball_offset", "floor_offset", "open_work"];
 
 impl Particles {
     pub fn len(&self) -> usize {

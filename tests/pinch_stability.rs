@@ -9,17 +9,17 @@
 //! and the ejection speed is a property of the model, not of the step.
 //!
 //! Checks. (1) At the default step (0.1 of the fragment's Rayleigh time) the worst energy
-//! error over the squeeze stays below 2e-5 relative (measured 8.3e-6, falling as dt²: 2.1e-6
-//! at dt/2, 3.3e-7 at dt/5); a step too coarse for the deep, stiff contact would show as an
-//! energy gain; at dt/16 it must be at least 100× smaller (dt² gives 256×). (2) The ejection
-//! speed at the default step agrees with dt/16 within 1e-3 relative (measured 1.5e-4), so the
-//! high speed is converged physics, not a numerical kick. The speed's convergence is not
-//! cleanly second order (successive halvings change it by ratios from 1.1 to 12): contact
-//! onsets fall between steps, and the δ^{3/2} force has an unbounded second derivative there.
+//! error over the squeeze stays below 2e-5 relative (measured 8e-6), and at dt/16 it is at
+//! least 100× smaller (dt² gives 256×): a step too coarse for the deep, stiff contact would
+//! show as an energy gain. (2) The squeeze goes on until the fragment lies entirely below the
+//! floor (its top under z = 0, about 2 radii into the floor), and there the engine's guard
+//! stops the run with a message naming the particle and the step (a scene that breaks
+//! particles crushes such a fragment before: SPEC §6.7). Before the guards existed, the
+//! fragment was squeezed out at 169 m/s, converged in dt; that state is no longer reached.
 
 mod common;
 
-fn pinch(step_factor: f64) -> (f64, f64, f64) {
+fn pinch(step_factor: f64) -> (f64, f64, String) {
     let text = format!(
         "name = \"pinch\"\n[domain]\nfloor = \"steel\"\ngravity = [0.0, 0.0, 0.0]\n{}{}{}[time]\nstep_factor = {step_factor}\n",
         common::elastic_limestone_and_steel(),
@@ -31,24 +31,23 @@ fn pinch(step_factor: f64) -> (f64, f64, f64) {
     let mut worst = 0.0f64;
     let steps = (0.02 / sim.state.dt) as usize;
     for _ in 0..steps {
-        sim.step().unwrap();
+        if let Err(e) = sim.step() {
+            return (worst, sim.stats.max_overlap_ratio, e.0);
+        }
         worst = worst.max((sim.total_energy() - e0).abs() / e0);
     }
-    let p = &sim.state.particles;
-    (worst, p.velocity[0].length(), sim.stats.max_overlap_ratio)
+    (worst, sim.stats.max_overlap_ratio, String::new())
 }
 
 #[test]
-fn a_fragment_pinched_by_the_ball_conserves_energy_and_converges() {
-    let (worst, v1, deepest) = pinch(0.1);
-    let (worst_fine, v_ref, _) = pinch(0.00625);
-    eprintln!(
-        "energy error {worst:.3e} (dt/16: {worst_fine:.3e}); ejected at {v1:.4} m/s (dt/16: {v_ref:.4}); \
-         deepest {deepest:.2} radii"
-    );
-    assert!(deepest > 2.0, "the squeeze is deep ({deepest} radii)");
-    assert!(v1 > 50.0, "the fragment is squeezed out ({v1} m/s)");
+fn a_fragment_pinched_by_the_ball_conserves_energy_until_the_guard_stops_it() {
+    let (worst, deepest, stop) = pinch(0.1);
+    let (worst_fine, _, stop_fine) = pinch(0.00625);
+    eprintln!("energy error {worst:.3e} (dt/16: {worst_fine:.3e}); deepest {deepest:.2} radii; stopped: {stop}");
+    assert!(deepest > 1.5, "the squeeze is deep ({deepest} radii)");
     assert!(worst < 2e-5, "energy error {worst:e}");
     assert!(worst_fine < worst / 100.0, "energy error falls as dt²: {worst_fine:e} at dt/16");
-    assert!((v1 - v_ref).abs() < 1e-3 * v_ref, "{v1} vs {v_ref} m/s");
+    for s in [&stop, &stop_fine] {
+        assert!(s.starts_with("particle 1 lies entirely below the floor") && s.contains("at step"), "{s}");
+    }
 }

@@ -484,7 +484,8 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
     }
     sim.pairs.remap(&new_index);
     let old_dt = sim.state.dt;
-    sim.state.dt = sim.setup.dt_for(&p.radius, &p.material);
+    // With no particle left (all crushed to fines) the step stays as it was.
+    sim.state.dt = Some(sim.setup.dt_for(&p.radius, &p.material)).filter(|dt| dt.is_finite()).unwrap_or(old_dt);
     // The ledger: the neighbours' stale elastic kicks (see `stale_kick_work`) happen with
     // the new half step h: W = h a + h² b.
     let h = 0.5 * sim.state.dt;

@@ -171,6 +171,7 @@ fn run_duration(sim: &mut Simulation, duration: f64, out: &Path, reporter: &mut 
             reporter.set(done);
         }
     }
+    sim.check_residual()?;
     reporter.finish(&format!("ran {done} steps"));
     Ok(())
 }

@@ -445,7 +445,7 @@ impl Simulation {
             });
             format!(
                 "energy residual {residual:.4e} J at step {}, above {RESIDUAL_LIMIT} of the {in_play:.4e} J in play{fastest}: \
-                 the step is unstable (try a smaller time.step_factor)",
+                 the step is unstable (try a smaller time step: time.step_factor or time.step)",
                 self.state.step
             )
         })
@@ -799,8 +799,10 @@ impl Simulation {
         if let Some(b) = ball {
             add(ball_floor_energy(&b, table, domain));
         }
+        // Geometric overlaps count whether or not a contact has been evaluated yet (spheres
+        // that start overlapping hold energy before their first step).
         for k in 0..p.len() {
-            if let Some(fm) = domain.floor.filter(|_| p.floor_touch[k] != 0) {
+            if let Some(fm) = domain.floor {
                 let delta = p.radius[k] - p.position[k].z - p.floor_offset[k];
                 add(spring_parts(table.get(p.material[k], fm), p.radius[k], delta, p.floor_xi[k]));
             }
@@ -809,9 +811,6 @@ impl Simulation {
             add(self.ball_contact_energy(&b));
         }
         for s in 0..self.pairs.len() {
-            if self.pairs.touch[s] == 0 {
-                continue;
-            }
             let (a, b) = (self.pairs.i[s] as usize, self.pairs.j[s] as usize);
             let sum = p.radius[a] + p.radius[b];
             let delta = sum - domain.separation(p.position[a], p.position[b]).length() - self.pairs.offset[s];

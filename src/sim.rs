@@ -451,11 +451,12 @@ impl Simulation {
         })
     }
 
-    /// The energy the residual guard compares with (J): the ball's energy fed in so far, or
-    /// the total energy at the ledger's start in a scene without a ball.
+    /// The energy the residual guard compares with (J): the ball's energy fed in so far plus
+    /// the total energy at the ledger's start (the bed's, before any strike; without a ball,
+    /// that alone).
     pub fn energy_in_play(&self) -> f64 {
         let l = &self.state.ledger;
-        if self.setup.scene.ball.is_some() { l.ball_added } else { l.e0.abs() }.max(f64::MIN_POSITIVE)
+        (l.ball_added + l.e0.abs()).max(f64::MIN_POSITIVE)
     }
 
     /// Check the residual guard now (at a cycle's end, say).

@@ -12,6 +12,11 @@ use std::path::Path;
 /// steel floor in a periodic box sized for about 60 small spheres per row. Friction, rolling
 /// resistance and damping as in the study. `threads` = 0 uses every core.
 pub fn polydisperse_bed(n: usize, seed: u64, threads: usize) -> Simulation {
+    polydisperse_bed_with(n, seed, threads, "")
+}
+
+/// [`polydisperse_bed`] with extra scene text (e.g. a `[breakage]` table) appended.
+pub fn polydisperse_bed_with(n: usize, seed: u64, threads: usize, extra: &str) -> Simulation {
     let mut rng = RunRng::seeded(seed);
     let d_feed = 0.0254;
     let sieve = [1.0, 0.5, 0.25, 0.16, 0.1];
@@ -54,5 +59,6 @@ pub fn polydisperse_bed(n: usize, seed: u64, threads: usize) -> Simulation {
         let layers = count.div_ceil(per_row * per_row);
         z += layers as f64 * 0.995 * d;
     }
+    text.push_str(extra);
     simulation_from_toml(&text, Path::new("bench-bed"), threads).expect("the fixture is a valid scene")
 }

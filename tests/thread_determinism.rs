@@ -1,4 +1,6 @@
-//! `--threads 1` and `--threads 2` give bit-identical `final.h5` particle datasets.
+//! `--threads 1` and `--threads 2` give bit-identical `final.h5` particle datasets; and a bed
+//! of 8,000 polydisperse spheres (several parallel chunks of 1,024 particles and 2,048 pairs)
+//! through a breakage commit is bit-identical on 1, 2 and 3 threads.
 //!
 //! Every floating-point sum in the engine has a fixed order (per-contact results, then
 //! per-particle sums over the CSR index in slot order; maxima only as reductions), so the
@@ -34,4 +36,47 @@ fn one_and_two_threads_give_identical_snapshots() {
     assert_eq!(format!("{a:?}"), format!("{b:?}"));
     assert_eq!(snaps[0].history, snaps[1].history);
     assert_eq!(snaps[0].state.step, snaps[1].state.step);
+}
+
+/// 8,000 polydisperse spheres on the floor (diameters 2.54–25.4 mm; ~8 particle chunks and
+/// ~10 pair chunks): 40 steps, a breakage commit of twenty spheres (decided, as at peak
+/// compression: placement draws, offsets, a dt change and a rebuild), 60 steps more.
+#[test]
+fn eight_thousand_spheres_through_a_commit_on_one_two_and_three_threads() {
+    use dembreak::breakage::commit::{commit, Candidate};
+    let breakage = "[breakage]\nf_mat = 9.24\nd_w_min = 0.0214\nalpha = [-0.353, 1.93]\nfeed_diameter = 0.0254\n";
+    let mut results = Vec::new();
+    for threads in [1, 2, 3] {
+        let mut sim = dembreak::fixtures::polydisperse_bed_with(8000, 7, threads, breakage);
+        assert_eq!(sim.threads(), threads);
+        for _ in 0..40 {
+            sim.step().unwrap();
+        }
+        let p = &sim.state.particles;
+        let mut cands: Vec<Candidate> = (0..p.len())
+            .filter(|&k| p.radius[k] > 0.3 * 0.0254)
+            .take(20)
+            .map(|k| Candidate { index: k, id: p.id[k], w_m: 40.0, event: None, decided: true, crush: false })
+            .collect();
+        let law = sim.setup.breakage.clone().unwrap();
+        let n_before = sim.state.particles.len();
+        assert_eq!(commit(&mut sim, &law, &mut cands).unwrap(), 20);
+        assert!(sim.state.particles.len() > n_before);
+        for _ in 0..60 {
+            sim.step().unwrap();
+        }
+        assert!(sim.pairs().len() > 3 * 2048, "several pair chunks");
+        results.push((
+            format!("{:?}", sim.state.particles),
+            sim.contact_history(),
+            sim.state.ledger,
+            sim.state.rng.clone(),
+        ));
+    }
+    for r in &results[1..] {
+        assert_eq!(r.0, results[0].0, "particle datasets differ between thread counts");
+        assert_eq!(r.1, results[0].1);
+        assert_eq!(r.2, results[0].2, "the energy ledger differs");
+        assert_eq!(r.3, results[0].3);
+    }
 }

@@ -11,17 +11,12 @@
 
 mod common;
 
-use common::{material, pair, particle};
+use common::particle;
 use dembreak::sim::Simulation;
 
 fn scene(d: f64, speed: f64, crush: bool) -> String {
     let mut s = String::from("name = \"press\"\n[domain]\nsize = [0.1016, 0.1016]\nfloor = \"steel\"\n");
-    s += &material("limestone", 2580.0, 1e7, 0.4);
-    s += &material("steel", 7800.0, 1e7, 0.4);
-    s += "breakable = false\n";
-    s += &pair("limestone", "limestone", 0.75, 0.02, 3.0e-5);
-    s += &pair("steel", "limestone", 0.45, 0.02, 1.8e-5);
-    s += &pair("steel", "steel", 0.45, 0.02, 1.8e-5);
+    s += &common::study_materials();
     s += &particle("limestone", d, [0.0508, 0.0508, 0.5 * d], [0.0; 3], [0.0; 3]);
     s += &format!(
         "[ball]\nmaterial = \"steel\"\ndiameter = 0.0762\nimpact_speed = {speed}\nperiod = 0.3\nposition = \"centre\"\n"

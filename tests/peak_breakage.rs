@@ -25,7 +25,7 @@
 
 mod common;
 
-use common::{material, pair, particle};
+use common::particle;
 use dembreak::contact::hertz;
 use dembreak::io::checkpoint;
 use dembreak::sim::Simulation;
@@ -37,12 +37,7 @@ const BALL_D: f64 = 0.0762;
 
 fn scene(breaks: bool, speed: f64, ball_d: f64) -> String {
     let mut s = String::from("name = \"pinch\"\n[domain]\nsize = [0.1016, 0.1016]\nfloor = \"steel\"\n");
-    s += &material("limestone", 2580.0, 1e7, 0.4);
-    s += &material("steel", 7800.0, 1e7, 0.4);
-    s += "breakable = false\n";
-    s += &pair("limestone", "limestone", 0.75, 0.02, 3.0e-5);
-    s += &pair("steel", "limestone", 0.45, 0.02, 1.8e-5);
-    s += &pair("steel", "steel", 0.45, 0.02, 1.8e-5);
+    s += &common::study_materials();
     // Resting on the floor at its static Hertz overlap under its own weight (3.9e-5 m).
     s += &particle("limestone", D, [0.0508 + OFF_CENTRE, 0.0508, 0.5 * D - 3.9e-5], [0.0; 3], [0.0; 3]);
     s += &format!(

@@ -31,6 +31,20 @@ pub fn register_fonts() {
 
 const SIZE: (u32, u32) = (1000, 650);
 
+/// Draw a chart's legend (series labels) on a translucent white box at `pos`.
+macro_rules! legend {
+    ($chart:expr, $pos:expr, $size:expr) => {
+        $chart
+            .configure_series_labels()
+            .position($pos)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", $size))
+            .draw()
+            .map_err(err)?
+    };
+}
+
 fn colour(k: usize) -> RGBColor {
     const C: [RGBColor; 8] = [
         RGBColor(31, 119, 180),
@@ -158,14 +172,7 @@ fn topsize(ens: &[Ensemble], path: &Path) -> anyhow::Result<()> {
             chart.draw_series(DashedLineSeries::new(line, 6, 4, c.stroke_width(1))).map_err(err)?;
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()
-        .map_err(err)?;
+    legend!(chart, SeriesLabelPosition::LowerLeft, 15);
     root.draw(&Text::new(
         "points: mean over seeds; band: seeds' range; solid: Bilgili–Scarlett; dashed: first order (early part)",
         (80, SIZE.1 as i32 - 18),
@@ -222,14 +229,7 @@ fn lambda_energy(fits: &[LambdaFit], path: &Path) -> anyhow::Result<()> {
             .map_err(err)?;
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .draw()
-        .map_err(err)?;
+    legend!(chart, SeriesLabelPosition::LowerRight, 13);
     root.present().map_err(err)
 }
 
@@ -273,13 +273,7 @@ fn energy_plot(e: &Ensemble, path: &Path) -> anyhow::Result<()> {
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
         chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, c.filled()))).map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()
-        .map_err(err)?;
+    legend!(chart, SeriesLabelPosition::UpperRight, 15);
     root.present().map_err(err)
 }
 
@@ -319,14 +313,7 @@ fn psd_plot(e: &Ensemble, path: &Path) -> anyhow::Result<()> {
         }
         chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, c.filled()))).map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()
-        .map_err(err)?;
+    legend!(chart, SeriesLabelPosition::UpperLeft, 15);
     root.present().map_err(err)
 }
 
@@ -359,13 +346,6 @@ fn pbm_plot(c: &PbmCheck, path: &Path) -> anyhow::Result<()> {
             .legend(move |(x, y)| Circle::new((x + 10, y), 4, col.filled()));
         chart.draw_series(LineSeries::new(model, col.stroke_width(2))).map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()
-        .map_err(err)?;
+    legend!(chart, SeriesLabelPosition::UpperRight, 15);
     root.present().map_err(err)
 }

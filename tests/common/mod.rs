@@ -125,3 +125,15 @@ impl ContactClock {
         self.end.expect("contact ended") - self.start.expect("contact began")
     }
 }
+
+/// The study's limestone and steel (SPEC §2) with the study's pair values: limestone pairs use
+/// the limestone column, steel–limestone and steel–steel the steel column.
+pub fn study_materials() -> String {
+    let mut s = material("limestone", 2580.0, 1e7, 0.4);
+    s += &material("steel", 7800.0, 1e7, 0.4);
+    s += "breakable = false\n";
+    s += &pair("limestone", "limestone", 0.75, 0.02, 3.0e-5);
+    s += &pair("steel", "limestone", 0.45, 0.02, 1.8e-5);
+    s += &pair("steel", "steel", 0.45, 0.02, 1.8e-5);
+    s
+}

@@ -91,10 +91,15 @@ struct Strike {
     /// Total energy after the commit − (before − sink + injected − fines' kinetic and potential
     /// energy) (J).
     commit_error: f64,
+    /// The energy ledger's residual when the ball has left (or 50 ms after the strike), J, and
+    /// the sibling offsets still open then.
+    residual: f64,
+    offsets_open: usize,
 }
 
 fn strike(breaks: bool, ball_d: f64) -> Strike {
     let mut sim = common::sim(&scene(breaks, 1.5, ball_d), 1);
+    sim.start_ledger();
     sim.start_cycle().unwrap();
     let energy_in = sim.state.ball.unwrap().kinetic_energy();
     let mut out = Strike {
@@ -105,6 +110,8 @@ fn strike(breaks: bool, ball_d: f64) -> Strike {
         rebound: 0.0,
         energy_in,
         commit_error: 0.0,
+        residual: 0.0,
+        offsets_open: 0,
     };
     // Up to the strike event: the sphere is doomed, not replaced.
     while sim.strike_events.is_empty() {
@@ -171,6 +178,8 @@ fn strike(breaks: bool, ball_d: f64) -> Strike {
             break;
         }
     }
+    out.residual = sim.energy_residual();
+    out.offsets_open = sim.pairs().offset.iter().filter(|&&o| o > 0.0).count();
     out
 }
 
@@ -205,6 +214,11 @@ fn struck_sphere_is_replaced_at_peak_compression_and_releases_its_elastic_energy
     let damping = whole.energy_in - whole.rebound;
     assert!(damping > 0.0 && damping < 0.05 * whole.energy_in, "{damping}");
     assert!(whole.rebound - broken.rebound >= broken.released);
+    // Following the fragments on until the ball has left (their offsets relax as they move
+    // apart), the energy ledger still closes: no energy appears beyond the commit's column
+    // (the residual is the integrator's error, damped contacts included).
+    eprintln!("residual after the strike {:.3e} J; {} offsets still open", broken.residual, broken.offsets_open);
+    assert!(broken.residual.abs() < 1e-3 * broken.energy_in, "{}", broken.residual);
 }
 
 /// Fragments born touching the ball inherit the parent's contact: no strike event, until they

@@ -75,6 +75,33 @@ pub fn describe(path: &Path) -> Result<String, InputError> {
         let broke = ck.events.iter().filter(|e| e.broke).count();
         let _ = writeln!(o, "{} strike events so far in this cycle, {broke} breakages", ck.events.len());
     }
+    if !s.doomed.is_empty() {
+        let ids: Vec<String> = s.doomed.iter().map(|d| d.id.to_string()).collect();
+        let _ = writeln!(
+            o,
+            "{} doomed particles (broken by the draw, waiting for peak compression): {}",
+            s.doomed.len(),
+            ids.join(", ")
+        );
+    }
+    let l = &s.ledger;
+    if l.started {
+        let _ = writeln!(
+            o,
+            "energy ledger since the bed settled: ball in {:.4e} J, out {:.4e} J; dissipated by damping {:.4e} J, \
+             tangential work {:.4e} J, rolling {:.4e} J; fracture sink {:.4e} J, crushing {:.4e} J, fines {:.4e} J, \
+             injected {:.4e} J",
+            l.ball_added,
+            l.ball_removed,
+            -l.work_damping,
+            -l.work_tangential,
+            -l.work_rolling,
+            l.sink,
+            l.crush,
+            l.fines,
+            l.injected
+        );
+    }
     let w = s.rng.words();
     let _ = writeln!(o, "RNG (xoshiro256++) state {:016x} {:016x} {:016x} {:016x}", w[0], w[1], w[2], w[3]);
     Ok(o)

@@ -167,7 +167,7 @@ fn run_duration(sim: &mut Simulation, duration: f64, out: &Path, reporter: &mut 
             return Err(interrupt(sim, out));
         }
         done += 1;
-        if done % 256 == 0 {
+        if done.is_multiple_of(256) {
             reporter.set(done);
         }
     }
@@ -258,7 +258,7 @@ pub fn run_strikes(
         let row = impact_row(sim, &classes);
         csv.write_strike(&row, &sim.strike_events).context("cannot write the CSV outputs")?;
         sim.strike_events.clear();
-        if every.is_some_and(|n| sim.state.impact % n == 0) {
+        if every.is_some_and(|n| sim.state.impact.is_multiple_of(n)) {
             snapshot(sim, out, &format!("checkpoints/impact-{:06}.h5", sim.state.impact))?;
         }
         reporter.set(sim.state.impact - first);

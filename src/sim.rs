@@ -420,7 +420,7 @@ impl Simulation {
                 p.velocity[k].length(),
                 self.speed_limit
             ))
-        } else if self.state.ledger.started && step % RESIDUAL_EVERY == 0 {
+        } else if self.state.ledger.started && step.is_multiple_of(RESIDUAL_EVERY) {
             self.residual_guard()
         } else {
             None
@@ -574,14 +574,14 @@ impl Simulation {
             deep[b] |= delta > p.radius[b];
         }
         let ball = self.state.ball.filter(|b| b.active);
-        for k in 0..p.len() {
+        for (k, deep_k) in deep.iter_mut().enumerate() {
             if domain.floor.is_some() && p.floor_touch[k] != 0 && p.position[k].z + p.floor_offset[k] < 0.0 {
-                deep[k] = true;
+                *deep_k = true;
             }
             if let Some(b) = ball.filter(|_| p.ball_touch[k] != 0) {
                 let delta =
                     b.radius + p.radius[k] - domain.separation(p.position[k], b.position).length() - p.ball_offset[k];
-                deep[k] |= delta > p.radius[k];
+                *deep_k |= delta > p.radius[k];
             }
         }
         let engulfed = deep.iter().filter(|&&d| d).count() as u64;

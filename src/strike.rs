@@ -111,6 +111,7 @@ pub fn bed_top(p: &Particles, touching: &[bool]) -> f64 {
 /// lowest height at which it overlaps none. Its downward speed `v₀ = √(V² − 2 g h)`, with h the
 /// height of its lowest point above `top`, gives exactly `impact_speed` at the bed top.
 /// Returns the height it was raised by beyond the gap (m).
+#[allow(clippy::too_many_arguments)]
 pub fn place(
     ball: &mut Ball,
     x: f64,

@@ -457,13 +457,10 @@ pub fn analyze(dirs: &[PathBuf], out: &Path) -> anyhow::Result<Report> {
         }
     }
     if usable == 0 {
-        return Err(InputError::new(&dirs[0], "impacts.csv", "no run can be fitted (see the warnings)").into())
-            .map_err(|e: anyhow::Error| {
-                for w in &report.warnings {
-                    eprintln!("{w}");
-                }
-                e
-            });
+        for w in &report.warnings {
+            eprintln!("{w}");
+        }
+        return Err(InputError::new(&dirs[0], "impacts.csv", "no run can be fitted (see the warnings)").into());
     }
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
 

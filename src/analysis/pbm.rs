@@ -18,13 +18,9 @@ pub struct Pbm {
 impl Pbm {
     /// dm/dt at m.
     fn rate(&self, m: &[f64], out: &mut [f64]) {
-        let k = m.len();
-        for i in 0..k {
-            let mut r = -self.s[i] * m[i];
-            for j in 0..i {
-                r += self.b[i][j] * self.s[j] * m[j];
-            }
-            out[i] = r;
+        for (i, o) in out.iter_mut().enumerate().take(m.len()) {
+            let gain: f64 = (0..i).map(|j| self.b[i][j] * self.s[j] * m[j]).sum();
+            *o = gain - self.s[i] * m[i];
         }
     }
 

@@ -187,7 +187,8 @@ fn lambda_energy(fits: &[LambdaFit], path: &Path) -> anyhow::Result<()> {
     root.fill(&WHITE).map_err(err)?;
     let pts: Vec<&(f64, f64, Option<super::fit::Interval>, String)> =
         fits.iter().flat_map(|f| f.points.iter()).collect();
-    let (x0, x1) = span(0.0, pts.iter().map(|p| p.0).fold(1.0, f64::max));
+    // Room on the right for the points' labels.
+    let (x0, x1) = span(0.0, 1.3 * pts.iter().map(|p| p.0).fold(1.0, f64::max));
     let lo = pts.iter().map(|p| p.2.map_or(p.1, |c| c.lo)).fold(0.0, f64::min);
     let hi = pts.iter().map(|p| p.2.map_or(p.1, |c| c.hi)).fold(0.0, f64::max);
     let (y0, y1) = span(lo, hi);
@@ -212,6 +213,13 @@ fn lambda_energy(fits: &[LambdaFit], path: &Path) -> anyhow::Result<()> {
                 f.points.iter().filter_map(|p| {
                     p.2.map(|ci| ErrorBar::new_vertical(p.0, ci.lo, p.1, ci.hi, c.stroke_width(2), 10))
                 }),
+            )
+            .map_err(err)?;
+        chart
+            .draw_series(
+                f.points
+                    .iter()
+                    .map(|p| Text::new(format!("  {}", p.3), (p.0, p.1), ("sans-serif", 13).into_font().color(&c))),
             )
             .map_err(err)?;
         if let Some((a, b, _)) = f.fit {
@@ -292,7 +300,7 @@ fn psd_plot(e: &Ensemble, path: &Path) -> anyhow::Result<()> {
         .map_err(err)?;
     chart
         .configure_mesh()
-        .x_desc("size x (m)")
+        .x_desc("size x (mm, log scale; points at the sieve sizes and the feed size)")
         .y_desc("mass fraction finer than x")
         .x_label_formatter(&|v| format!("{:.1} mm", v * 1e3))
         .draw()

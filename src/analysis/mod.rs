@@ -603,7 +603,7 @@ fn write_runs(runs: &[RunData], out: &Path, report: &mut Report) -> anyhow::Resu
             r.scene.name,
             r.seed,
             r.strikes.len(),
-            r.outcome,
+            r.outcome.replace([',', '\n'], ";"),
             opt(r.wall_s),
             opt(r.broken_fraction(1)),
             opt(r.broken_fraction(5)),
@@ -630,7 +630,7 @@ fn write_runs(runs: &[RunData], out: &Path, report: &mut Report) -> anyhow::Resu
         let strikes = if r.outcome == "complete" {
             r.strikes.len().to_string()
         } else {
-            format!("{} ({})", r.strikes.len(), r.outcome)
+            format!("{} ({})", r.strikes.len(), r.outcome.replace('|', "/"))
         };
         writeln!(
             md,

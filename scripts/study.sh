@@ -82,4 +82,4 @@ export -f one make_scene
 export out strikes limit bin
 printf '%s\n' "${queue[@]}" | xargs -P "$jobs" -I{} bash -c 'one {}'
 
-"$bin" analyze "$out"/run*-seed* --out "$out/analysis"
+"$bin" analyze "$out"/run*-seed*/ --out "$out/analysis"

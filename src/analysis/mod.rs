@@ -416,6 +416,19 @@ fn study_s1_init(speed: f64) -> Option<f64> {
     [(10.8, 1.1), (7.7, 0.47), (4.7, 0.26), (3.5, 0.17)].iter().find(|(v, _)| (v - speed).abs() < 1e-9).map(|p| p.1)
 }
 
+/// An outcome for a table cell: a guard's message cut to its reason ("stopped by a guard in
+/// strike 2: particle 364 lies entirely below the floor").
+fn short_outcome(o: &str) -> String {
+    match (o.split(": dembreak:").next(), o.split("diagnostic.h5: ").nth(1)) {
+        (Some(head), Some(why)) => {
+            let why = why.split(" (top at").next().unwrap_or(why);
+            let why = why.split(" at step").next().unwrap_or(why);
+            format!("{head}: {why}")
+        }
+        _ => o.to_string(),
+    }
+}
+
 /// Format an optional number (empty when absent or not finite).
 fn opt(v: Option<f64>) -> String {
     match v {
@@ -630,7 +643,7 @@ fn write_runs(runs: &[RunData], out: &Path, report: &mut Report) -> anyhow::Resu
         let strikes = if r.outcome == "complete" {
             r.strikes.len().to_string()
         } else {
-            format!("{} ({})", r.strikes.len(), r.outcome.replace('|', "/"))
+            format!("{} ({})", r.strikes.len(), short_outcome(&r.outcome).replace('|', "/"))
         };
         writeln!(
             md,

@@ -2,7 +2,8 @@
 //! compiled into the binary (`data/fonts/DejaVuSans.ttf`, free licence beside it) and
 //! registered once, so no system font is needed.
 //!
-//! * `topsize.png`: ln(m₁/m₁(0)) against grinding time per ensemble, the seeds' range as a
+//! * `topsize.png` (and `topsize-MODE.png` per breakage mode when a call holds several):
+//!   ln(m₁/m₁(0)) against grinding time per ensemble, the seeds' range as a
 //!   band, the first-order line and the Bilgili–Scarlett curve;
 //! * `lambda_energy.png`: λ against the strike energy ½V² with 95 % intervals and the
 //!   exponential fit;
@@ -95,7 +96,22 @@ pub fn all(
         report.files.push(path);
         Ok(())
     };
-    put("topsize.png".into(), &|p| topsize(ens, p))?;
+    put("topsize.png".into(), &|p| topsize(&all_refs(ens), "", p))?;
+    // One plot per breakage mode, when a call holds several (peak, peak without crushing,
+    // opening): the curves of one mode side by side.
+    let mut modes: Vec<(String, Vec<&Ensemble>)> = Vec::new();
+    for e in ens {
+        let m = mode_of(e);
+        match modes.iter_mut().find(|(k, _)| *k == m) {
+            Some((_, v)) => v.push(e),
+            None => modes.push((m, vec![e])),
+        }
+    }
+    if modes.len() > 1 {
+        for (m, group) in &modes {
+            put(format!("topsize-{m}.png"), &|p| topsize(group, &format!(" ({m})"), p))?;
+        }
+    }
     put("lambda_energy.png".into(), &|p| lambda_energy(lambda, p))?;
     for e in ens {
         if energy_pdf(e).is_some() {
@@ -109,7 +125,22 @@ pub fn all(
     Ok(())
 }
 
-fn topsize(ens: &[Ensemble], path: &Path) -> anyhow::Result<()> {
+fn all_refs<'a, 'b>(ens: &'a [Ensemble<'b>]) -> Vec<&'a Ensemble<'b>> {
+    ens.iter().collect()
+}
+
+/// The breakage mode of an ensemble: `peak`, `opening`, with `-nocrush` when crushing is off.
+fn mode_of(e: &Ensemble) -> String {
+    match &e.runs[0].scene.breakage {
+        Some(b) => {
+            let at = if b.replace_at == crate::scene::ReplaceAt::Peak { "peak" } else { "opening" };
+            format!("{at}{}", if b.crush { "" } else { "-nocrush" })
+        }
+        None => "no-breakage".into(),
+    }
+}
+
+fn topsize(ens: &[&Ensemble], title: &str, path: &Path) -> anyhow::Result<()> {
     let root = BitMapBackend::new(path, SIZE).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let t_max = ens.iter().map(|e| e.strikes() as f64 * e.period()).fold(0.0, f64::max).max(1e-3);
@@ -119,7 +150,10 @@ fn topsize(ens: &[Ensemble], path: &Path) -> anyhow::Result<()> {
         .fold(0.0, f64::min);
     let (y0, _) = span(y_min, 0.0);
     let mut chart = ChartBuilder::on(&root)
-        .caption("Top-size decay: ln(m₁/m₁(0)) with first-order and Bilgili–Scarlett fits", ("sans-serif", 22))
+        .caption(
+            format!("Top-size decay{title}: ln(m₁/m₁(0)), first-order and Bilgili–Scarlett fits"),
+            ("sans-serif", 22),
+        )
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(70)
@@ -175,7 +209,7 @@ fn topsize(ens: &[Ensemble], path: &Path) -> anyhow::Result<()> {
     legend!(chart, SeriesLabelPosition::LowerLeft, 15);
     root.draw(&Text::new(
         "points: mean over seeds; band: seeds' range; solid: Bilgili–Scarlett; dashed: first order (early part)",
-        (80, SIZE.1 as i32 - 18),
+        (90, 42),
         ("sans-serif", 14),
     ))
     .map_err(err)?;

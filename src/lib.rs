@@ -20,12 +20,16 @@
 //! | [`io`] | HDF5 checkpoints, CSV outputs, XDMF views, `inspect` |
 //! | [`analysis`] | `dembreak analyze`: kinetics fits with bootstrap intervals, energy spectra, size distributions, PBM check, plots |
 //!
-//! A step: half-kick + drift ([`forces::kick_drift`]) → pair-list update
-//! if a sphere moved more than its margin ([`neighbor::PairList::update`]) →
-//! per-pair contact pass ([`forces::pair_pass`]) → ball contacts and strike events
-//! ([`strike::contacts`]) → per-particle sums, walls, gravity, rolling limiter and closing
-//! half-kick ([`forces::particle_pass`]) → breakage commit of the step's strike events
-//! ([`breakage::commit`]), which ends at a canonical point ([`sim::Simulation::canonicalize`]).
+//! A step ([`sim::Simulation::step`]) is [`sim::Simulation::advance`], the dynamics: half-kick
+//! + drift ([`forces::kick_drift`]) → pair-list update if a sphere moved more than its margin
+//! ([`neighbor::PairList::update`]) → per-pair contact pass ([`forces::pair_pass`]) → ball
+//! contacts and strike events ([`strike::contacts`]) → per-particle sums, floor, gravity,
+//! rolling limiter, closing half-kick and the energy ledger's work ([`forces::particle_pass`]);
+//! then [`sim::Simulation::end_step`]: record the strike events, replace doomed spheres whose
+//! ball overlap stopped growing, find crushed spheres, decide the new strike events' breakage
+//! (doom them), and commit ([`breakage::commit`], which ends at a canonical point,
+//! [`sim::Simulation::canonicalize`]); last, the guards (non-finite, below the floor, speed,
+//! energy residual).
 //!
 //! Determinism: every floating-point sum has a fixed order (per-particle sums over the CSR
 //! index in slot order), so results are bit-identical for any thread count.

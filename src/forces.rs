@@ -207,9 +207,6 @@ impl Work {
     pub fn to_vec3(self) -> DVec3 {
         DVec3::new(self.damping, self.tangential, self.rolling)
     }
-    pub fn from_vec3(v: DVec3) -> Work {
-        Work { damping: v.x, tangential: v.y, rolling: v.z }
-    }
 }
 
 /// What the particle pass found, per chunk and combined in chunk order (so sums do not

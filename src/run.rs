@@ -322,7 +322,7 @@ fn ledger_row(sim: &Simulation) -> Vec<f64> {
         l.injected,
         l.ball_added,
         l.ball_removed,
-        sim.energy_residual(),
+        sim.residual_of(&now),
     ]
 }
 

@@ -579,9 +579,7 @@ impl Simulation {
                 *deep_k = true;
             }
             if let Some(b) = ball.filter(|_| p.ball_touch[k] != 0) {
-                let delta =
-                    b.radius + p.radius[k] - domain.separation(p.position[k], b.position).length() - p.ball_offset[k];
-                *deep_k |= delta > p.radius[k];
+                *deep_k |= b.overlap_with(p, k, domain) - p.ball_offset[k] > p.radius[k];
             }
         }
         let engulfed = deep.iter().filter(|&&d| d).count() as u64;
@@ -660,7 +658,7 @@ impl Simulation {
             let ready = all
                 || p.ball_touch[k] == 0
                 || ball.is_none_or(|b| {
-                    let delta = b.radius + p.radius[k] - domain.separation(p.position[k], b.position).length();
+                    let delta = b.overlap_with(p, k, &domain);
                     let stopped = delta <= d.delta;
                     d.delta = delta;
                     stopped
@@ -803,10 +801,7 @@ impl Simulation {
         // Geometric overlaps count whether or not a contact has been evaluated yet (spheres
         // that start overlapping hold energy before their first step).
         for k in 0..p.len() {
-            if let Some(fm) = domain.floor {
-                let delta = p.radius[k] - p.position[k].z - p.floor_offset[k];
-                add(spring_parts(table.get(p.material[k], fm), p.radius[k], delta, p.floor_xi[k]));
-            }
+            add(crate::breakage::commit::floor_spring_parts(p, k, table, domain));
         }
         if let Some(b) = ball {
             add(self.ball_contact_energy(&b));
@@ -829,21 +824,10 @@ impl Simulation {
     /// Elastic energy (normal, tangential) of the ball's contacts with particles (J).
     fn ball_contact_energy(&self, b: &strike::Ball) -> (f64, f64) {
         let p = &self.state.particles;
-        let (domain, table) = (&self.setup.domain, &self.setup.table);
-        let mut e = (0.0, 0.0);
-        for k in (0..p.len()).filter(|&k| p.ball_touch[k] != 0) {
-            let sum = p.radius[k] + b.radius;
-            let delta = sum - domain.separation(p.position[k], b.position).length() - p.ball_offset[k];
-            let (n, t) = crate::breakage::commit::spring_parts(
-                table.get(p.material[k], b.material),
-                p.radius[k] * b.radius / sum,
-                delta,
-                p.ball_xi[k],
-            );
-            e.0 += n;
-            e.1 += t;
-        }
-        e
+        (0..p.len()).filter(|&k| p.ball_touch[k] != 0).fold((0.0, 0.0), |e, k| {
+            let (n, t) = crate::breakage::commit::ball_spring_parts(b, p, k, &self.setup.table, &self.setup.domain);
+            (e.0 + n, e.1 + t)
+        })
     }
 
     /// Start the energy ledger now (when the bed has settled).
@@ -862,9 +846,13 @@ impl Simulation {
 
     /// The ledger's residual (J); see [`crate::state::Ledger`].
     pub fn energy_residual(&self) -> f64 {
-        let now = self.energy_parts();
+        self.residual_of(&self.energy_parts())
+    }
+
+    /// The ledger's residual for the current energy `now` (J).
+    pub fn residual_of(&self, now: &EnergyParts) -> f64 {
         let l = &self.state.ledger;
-        let (d_n, d_t, d_r) = self.dissipated(&now);
+        let (d_n, d_t, d_r) = self.dissipated(now);
         now.total() + d_n + d_t + d_r + l.fines + l.sink + l.crush - l.injected - l.ball_added + l.ball_removed - l.e0
     }
 

@@ -53,6 +53,12 @@ impl Ball {
         0.4 * self.mass * self.radius * self.radius
     }
 
+    /// Geometric overlap δ = R_ball + r_k − |x_k − x_ball| with particle k (m; negative apart).
+    #[inline]
+    pub fn overlap_with(&self, p: &Particles, k: usize, domain: &Domain) -> f64 {
+        self.radius + p.radius[k] - domain.separation(p.position[k], self.position).length()
+    }
+
     /// Kinetic energy, translation + rotation (J).
     pub fn kinetic_energy(&self) -> f64 {
         0.5 * self.mass * self.velocity.length_squared() + 0.5 * self.inertia() * self.angular_velocity.length_squared()

@@ -546,16 +546,43 @@ pub fn contact_energy_parts(sim: &Simulation, k: usize) -> (f64, f64) {
             ));
         }
     }
-    if let Some(fm) = domain.floor.filter(|_| p.floor_touch[k] != 0) {
-        let delta = p.radius[k] - p.position[k].z - p.floor_offset[k];
-        add(spring_parts(table.get(p.material[k], fm), p.radius[k], delta, p.floor_xi[k]));
+    if p.floor_touch[k] != 0 {
+        add(floor_spring_parts(p, k, table, domain));
     }
     if let Some(b) = sim.state.ball.filter(|b| b.active && p.ball_touch[k] != 0) {
-        let sum = p.radius[k] + b.radius;
-        let delta = sum - domain.separation(p.position[k], b.position).length() - p.ball_offset[k];
-        add(spring_parts(table.get(p.material[k], b.material), p.radius[k] * b.radius / sum, delta, p.ball_xi[k]));
+        add(ball_spring_parts(&b, p, k, table, domain));
     }
     u
+}
+
+/// [`spring_parts`] of particle k's floor contact (force-bearing overlap r − z − floor offset);
+/// zeros without a floor.
+pub fn floor_spring_parts(
+    p: &crate::state::Particles,
+    k: usize,
+    table: &crate::contact::PairTable,
+    domain: &crate::domain::Domain,
+) -> (f64, f64) {
+    match domain.floor {
+        Some(fm) => {
+            let delta = p.radius[k] - p.position[k].z - p.floor_offset[k];
+            spring_parts(table.get(p.material[k], fm), p.radius[k], delta, p.floor_xi[k])
+        }
+        None => (0.0, 0.0),
+    }
+}
+
+/// [`spring_parts`] of particle k's contact with the ball (force-bearing overlap δ − ball offset).
+pub fn ball_spring_parts(
+    b: &crate::strike::Ball,
+    p: &crate::state::Particles,
+    k: usize,
+    table: &crate::contact::PairTable,
+    domain: &crate::domain::Domain,
+) -> (f64, f64) {
+    let r_eff = p.radius[k] * b.radius / (p.radius[k] + b.radius);
+    let delta = b.overlap_with(p, k, domain) - p.ball_offset[k];
+    spring_parts(table.get(p.material[k], b.material), r_eff, delta, p.ball_xi[k])
 }
 
 /// Elastic energy of one contact (J) at force-bearing overlap `delta` with tangential spring
@@ -643,9 +670,7 @@ fn check_invariants(sim: &Simulation, first_fresh: u64, momentum_before: DVec3) 
     for k in (0..p.len()).filter(|&k| fresh(k)) {
         let floor =
             if sim.setup.domain.floor.is_some() { p.radius[k] - p.position[k].z - p.floor_offset[k] } else { 0.0 };
-        let on_ball = ball.map_or(0.0, |b| {
-            b.radius + p.radius[k] - sim.setup.domain.separation(p.position[k], b.position).length() - p.ball_offset[k]
-        });
+        let on_ball = ball.map_or(0.0, |b| b.overlap_with(p, k, &sim.setup.domain) - p.ball_offset[k]);
         if too_deep(k, floor) || too_deep(k, on_ball) {
             return Err(SimError(format!("fragment placement: particle {} starts deep in the floor or ball", p.id[k])));
         }

@@ -169,8 +169,9 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     h5::attr(&run, "engulfed", ck.stats.engulfed)?;
     let lg = file.create_group("ledger")?;
     h5::attr(&lg, "started", s.ledger.started as u8)?;
-    for (name, value) in ledger_fields(&s.ledger) {
-        h5::attr(&lg, name, value)?;
+    let mut ledger = s.ledger;
+    for (name, value) in ledger_fields(&mut ledger) {
+        h5::attr(&lg, name, *value)?;
     }
     let dg = run.create_group("doomed")?;
     let dm = &s.doomed;
@@ -418,12 +419,9 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     let mut ledger = Ledger::default();
     if let Ok(lg) = file.group("ledger") {
         ledger.started = h5::read_attr::<u8>(&lg, "started").map_err(|e| bad("/ledger started", e.to_string()))? != 0;
-        let names: Vec<&str> = ledger_fields(&ledger).iter().map(|f| f.0).collect();
-        let mut values = Vec::with_capacity(names.len());
-        for n in &names {
-            values.push(h5::read_attr::<f64>(&lg, n).map_err(|e| bad(&format!("/ledger {n}"), e.to_string()))?);
+        for (n, value) in ledger_fields(&mut ledger) {
+            *value = h5::read_attr::<f64>(&lg, n).map_err(|e| bad(&format!("/ledger {n}"), e.to_string()))?;
         }
-        set_ledger_fields(&mut ledger, &values);
     }
     if doomed.iter().any(|d: &Doomed| d.event >= events.len() as u64) {
         return Err(bad("/run/doomed/event", "names a strike event the file does not hold".into()));
@@ -461,37 +459,20 @@ fn ball_vectors(b: &crate::strike::Ball) -> [(&'static str, DVec3); 7] {
     ]
 }
 
-/// The ledger's numbers, in one order for writing and reading.
-fn ledger_fields(l: &Ledger) -> [(&'static str, f64); 12] {
+/// The ledger's numbers with their attribute names: the one list writing and reading follow.
+fn ledger_fields(l: &mut Ledger) -> [(&'static str, &mut f64); 12] {
     [
-        ("e0", l.e0),
-        ("spring0", l.spring0),
-        ("work_damping", l.work_damping),
-        ("work_tangential", l.work_tangential),
-        ("work_rolling", l.work_rolling),
-        ("fines", l.fines),
-        ("sink", l.sink),
-        ("crush", l.crush),
-        ("injected", l.injected),
-        ("ball_added", l.ball_added),
-        ("ball_removed", l.ball_removed),
-        ("spring_released", l.spring_released),
+        ("e0", &mut l.e0),
+        ("spring0", &mut l.spring0),
+        ("work_damping", &mut l.work_damping),
+        ("work_tangential", &mut l.work_tangential),
+        ("work_rolling", &mut l.work_rolling),
+        ("fines", &mut l.fines),
+        ("sink", &mut l.sink),
+        ("crush", &mut l.crush),
+        ("injected", &mut l.injected),
+        ("ball_added", &mut l.ball_added),
+        ("ball_removed", &mut l.ball_removed),
+        ("spring_released", &mut l.spring_released),
     ]
-}
-
-fn set_ledger_fields(l: &mut Ledger, v: &[f64]) {
-    [
-        l.e0,
-        l.spring0,
-        l.work_damping,
-        l.work_tangential,
-        l.work_rolling,
-        l.fines,
-        l.sink,
-        l.crush,
-        l.injected,
-        l.ball_added,
-        l.ball_removed,
-        l.spring_released,
-    ] = v.try_into().expect("twelve ledger values");
 }

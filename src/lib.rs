@@ -20,8 +20,8 @@
 //! | [`io`] | HDF5 checkpoints, CSV outputs, XDMF views, `inspect` |
 //! | [`analysis`] | `dembreak analyze`: kinetics fits with bootstrap intervals, energy spectra, size distributions, PBM check, plots |
 //!
-//! A step ([`sim::Simulation::step`]) is [`sim::Simulation::advance`], the dynamics: half-kick
-//! + drift ([`forces::kick_drift`]) → pair-list update if a sphere moved more than its margin
+//! A step ([`sim::Simulation::step`]) is [`sim::Simulation::advance`], the dynamics: half-kick and
+//! drift ([`forces::kick_drift`]) → pair-list update if a sphere moved more than its margin
 //! ([`neighbor::PairList::update`]) → per-pair contact pass ([`forces::pair_pass`]) → ball
 //! contacts and strike events ([`strike::contacts`]) → per-particle sums, floor, gravity,
 //! rolling limiter, closing half-kick and the energy ledger's work ([`forces::particle_pass`]);

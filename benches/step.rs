@@ -4,10 +4,22 @@
 //! rebuild/step says how much a rebuild costs in steps (the run's `neighbour_builds` in
 //! `run.json` says how often it happens). Run:
 //! `cargo bench --bench step` (add `-- --save-baseline NAME` to keep a baseline).
+//!
+//! `strike/N` times one step while the study's 76.2 mm steel ball presses into the same beds at
+//! 10.8 m/s (from its first contact on): the ball's contacts, on top of the step. Each timed
+//! run of 200 steps restarts from the same state (the restore is not timed).
 
 use criterion::{criterion_group, Criterion, Throughput};
-use dembreak::fixtures::polydisperse_bed;
-use std::time::Duration;
+use dembreak::fixtures::{polydisperse_bed, polydisperse_bed_with};
+use dembreak::sim::Simulation;
+use std::time::{Duration, Instant};
+
+/// The study's ball, dropped at the centre.
+const BALL: &str =
+    "[ball]\nmaterial = \"steel\"\ndiameter = 0.0762\nimpact_speed = 10.8\nperiod = 0.5\nposition = \"centre\"\n";
+
+/// Steps timed per restart of a strike bench.
+const STRIKE_STEPS: u64 = 200;
 
 fn step(c: &mut Criterion) {
     for (n, samples) in [(2_500usize, 50usize), (50_000, 10)] {
@@ -26,7 +38,44 @@ fn step(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, step);
+fn strike(c: &mut Criterion) {
+    for (n, samples) in [(2_500usize, 20usize), (50_000, 10)] {
+        let mut group = c.benchmark_group(format!("strike/{n}"));
+        group.sample_size(samples).measurement_time(Duration::from_secs(if n > 10_000 { 20 } else { 8 }));
+        group.throughput(Throughput::Elements(n as u64));
+        for threads in [1usize, 2] {
+            let mut sim = polydisperse_bed_with(n, 42, threads, BALL);
+            for _ in 0..200 {
+                sim.step().expect("step");
+            }
+            sim.start_cycle().expect("start a cycle");
+            while sim.state.particles.ball_touch.iter().all(|&t| t == 0) {
+                sim.step().expect("step");
+            }
+            let ck = sim.checkpoint(Vec::new());
+            let setup = sim.setup.clone();
+            let fresh = || Simulation::restore(setup.clone(), ck.state.clone(), &ck.history, threads).expect("restore");
+            group.bench_function(format!("threads={threads}"), |b| {
+                b.iter_custom(|iters| {
+                    let mut total = Duration::ZERO;
+                    let mut s = fresh();
+                    for i in 0..iters {
+                        if i > 0 && i % STRIKE_STEPS == 0 {
+                            s = fresh();
+                        }
+                        let t = Instant::now();
+                        s.step().expect("step");
+                        total += t.elapsed();
+                    }
+                    total
+                })
+            });
+        }
+        group.finish();
+    }
+}
+
+criterion_group!(benches, step, strike);
 /// criterion's plots go through plotters' ab_glyph text (enabled by the analysis plots), which
 /// needs the bundled font registered first.
 fn main() {

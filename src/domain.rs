@@ -3,6 +3,7 @@
 
 use glam::DVec3;
 
+/// The periodic box (x, y) with an optional floor at z = 0, and gravity.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Domain {
     /// Periodic side lengths in x and y (m); `None` = unbounded in x and y.

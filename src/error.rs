@@ -12,12 +12,16 @@ use std::path::Path;
 /// `file` and `key` make the one-line message `FILE: KEY: reason`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct InputError {
+    /// The file.
     pub file: String,
+    /// The key (TOML key or HDF5 path) at fault.
     pub key: String,
+    /// What is wrong.
     pub reason: String,
 }
 
 impl InputError {
+    /// An error in `file` at `key`.
     pub fn new(file: impl AsRef<Path>, key: impl Into<String>, reason: impl Into<String>) -> Self {
         InputError { file: file.as_ref().display().to_string(), key: key.into(), reason: reason.into() }
     }

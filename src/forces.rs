@@ -161,9 +161,13 @@ fn pair_pass_impl<const T: bool, const R: bool, const OPEN: bool, const SIB: boo
 
 /// Wall and body inputs of pass 2.
 pub struct ParticlePassCtx<'a> {
+    /// Contact coefficients.
     pub table: &'a PairTable,
+    /// The box and floor.
     pub domain: &'a Domain,
+    /// Contact slots in use.
     pub features: Features,
+    /// Time step (s).
     pub dt: f64,
     /// Extra per-particle contact sums (the ball's contacts), when a ball is in play.
     pub external: Option<&'a [ExternalSum]>,
@@ -174,6 +178,7 @@ pub struct ParticlePassCtx<'a> {
 /// A contact sum computed outside the pair list for one particle (e.g. the ball's).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ExternalSum {
+    /// Total force (N).
     pub force: DVec3,
     /// Torque from the tangential forces (N·m).
     pub torque: DVec3,
@@ -181,6 +186,7 @@ pub struct ExternalSum {
     pub rolling: f64,
     /// Normal damping and tangential parts of `force` (N), for the energy ledger.
     pub damping: DVec3,
+    /// Tangential part of `force` (N).
     pub tangential: DVec3,
 }
 
@@ -189,8 +195,11 @@ pub struct ExternalSum {
 /// energy out.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Work {
+    /// Normal damping (J).
     pub damping: f64,
+    /// Tangential (J).
     pub tangential: f64,
+    /// Rolling resistance (J).
     pub rolling: f64,
 }
 
@@ -217,6 +226,7 @@ pub struct PassSummary {
     pub deepest: f64,
     /// Largest |v|² after the closing kick (m²/s²) and its particle index.
     pub max_v2: f64,
+    /// Index of the fastest particle.
     pub fastest: usize,
     /// First particle (index) with a non-finite position, velocity or spin, or entirely below
     /// the floor (its top under z = 0).

@@ -34,18 +34,23 @@
 //! Determinism: every floating-point sum has a fixed order (per-particle sums over the CSR
 //! index in slot order), so results are bit-identical for any thread count.
 
+#![warn(missing_docs)]
+
 pub mod analysis;
 pub mod breakage;
 pub mod contact;
 pub mod domain;
+pub mod energy;
 pub mod error;
 pub mod fixtures;
 pub mod forces;
+pub mod h5;
 pub mod io;
 pub mod neighbor;
 pub mod progress;
 pub mod run;
 pub mod scene;
+pub mod setup;
 pub mod sim;
 pub mod state;
 pub mod strike;

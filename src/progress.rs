@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 /// Plain-line mode prints at most one line per this interval.
 const PLAIN_INTERVAL: Duration = Duration::from_secs(10);
 
+/// Progress of a long run: a bar on a terminal, a line every 10 s otherwise, nothing when quiet.
 pub struct Reporter {
     quiet: bool,
     bar: Option<ProgressBar>,
@@ -18,6 +19,7 @@ pub struct Reporter {
 }
 
 impl Reporter {
+    /// A reporter; `quiet` prints nothing.
     pub fn new(quiet: bool) -> Self {
         let plain = !std::io::stderr().is_terminal();
         Reporter {

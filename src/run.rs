@@ -11,8 +11,9 @@ use crate::io::checkpoint;
 use crate::io::csv::{CsvOut, ImpactRow, SizeClasses};
 use crate::io::xdmf;
 use crate::progress::Reporter;
-use crate::scene::{build, Scene};
-use crate::sim::{Setup, Simulation};
+use crate::scene::Scene;
+use crate::setup::{build, Setup};
+use crate::sim::Simulation;
 use anyhow::Context;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -44,19 +45,31 @@ pub struct RunOptions {
 /// What `run.json` records.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunInfo {
+    /// dembreak's version.
     pub version: &'static str,
+    /// The scene file.
     pub scene: String,
+    /// Worker threads.
     pub threads: usize,
+    /// Particles at the end.
     pub particles: usize,
+    /// Strikes completed.
     pub impacts: u64,
+    /// Steps taken.
     pub steps: u64,
+    /// Time step at the end (s).
     pub dt: f64,
+    /// Simulated time (s).
     pub simulated_time: f64,
+    /// Steps of the settling.
     pub settle_steps: u64,
+    /// Simulated settling time (s).
     pub settle_time: f64,
+    /// Wall time of this invocation (s).
     pub wall_time_s: f64,
     /// Particle-steps per second of wall time over this invocation's steps.
     pub particle_steps_per_s: f64,
+    /// Full pair-list builds.
     pub neighbour_builds: u64,
     /// Partial pair-list updates (a few movers re-listed).
     pub neighbour_updates: u64,
@@ -79,7 +92,7 @@ pub fn simulation_from_toml(text: &str, label: &Path, threads: usize) -> anyhow:
 
 /// Size class of each particle (0 = top size).
 fn size_class_view(sim: &Simulation) -> Vec<u8> {
-    let classes = size_classes(&sim.setup.scene);
+    let classes = SizeClasses::of_scene(&sim.setup.scene);
     sim.state.particles.radius.iter().map(|r| classes.class_of(2.0 * r) as u8).collect()
 }
 
@@ -176,16 +189,6 @@ fn run_duration(sim: &mut Simulation, duration: f64, out: &Path, reporter: &mut 
     Ok(())
 }
 
-/// Size classes of a scene (sieves of `[breakage]`, or the default sieves, times d_feed).
-pub fn size_classes(scene: &Scene) -> SizeClasses {
-    let (sieves, feed) = match &scene.breakage {
-        Some(b) => (b.sieves.clone(), b.feed_diameter.or(scene.bed.as_ref().map(|b| b.diameter))),
-        None => (vec![0.5, 0.25, 0.16, 0.1], scene.bed.as_ref().map(|b| b.diameter)),
-    };
-    let feed = feed.unwrap_or_else(|| scene.particles.iter().map(|p| p.diameter).fold(0.0, f64::max));
-    SizeClasses { sieves, feed_diameter: feed }
-}
-
 /// Run strike cycles until `target` strikes are complete (finishing a cycle in progress
 /// first), writing one `impacts.csv` row per strike (and its events to `collisions.csv`) when
 /// its cycle ends, and a snapshot every `run.checkpoint_every` strikes.
@@ -196,7 +199,7 @@ pub fn run_strikes(
     append: bool,
     reporter: &mut Reporter,
 ) -> anyhow::Result<()> {
-    let classes = size_classes(&sim.setup.scene);
+    let classes = SizeClasses::of_scene(&sim.setup.scene);
     let mut csv = CsvOut::open(out, &classes, append).context("cannot open the CSV outputs")?;
     let period = sim.setup.scene.ball.as_ref().expect("scene has a ball").period;
     let every = sim.setup.scene.run.checkpoint_every;
@@ -226,38 +229,38 @@ pub fn run_strikes(
         sim.check_residual()?;
         sim.state.impact += 1;
         sim.state.in_cycle = false;
-        if sim.stats.engulfed > 0 {
+        if sim.state.stats.engulfed > 0 {
             reporter.line(&format!(
                 "warning: strike {}: up to {} spheres at once had their centre inside another body (engulfed){}; \
                  if they come with fast spheres, a smaller time.step_factor may help",
                 sim.state.impact,
-                sim.stats.engulfed,
+                sim.state.stats.engulfed,
                 if sim.setup.crush { "" } else { " (breakage.crush = false keeps them)" }
             ));
         }
-        if sim.stats.alpha_clamps > 0 {
+        if sim.state.stats.alpha_clamps > 0 {
             reporter.line(&format!(
                 "warning: strike {}: α = A ln(d W_m) + B fell below {} in {} breakages and was clamped",
                 sim.state.impact,
                 crate::breakage::ALPHA_MIN,
-                sim.stats.alpha_clamps
+                sim.state.stats.alpha_clamps
             ));
         }
-        if sim.stats.crushed_placements > 0 {
+        if sim.state.stats.crushed_placements > 0 {
             reporter.line(&format!(
                 "note: strike {}: {} breakages of crushed parents placed with offsets to the neighbours crushing them",
-                sim.state.impact, sim.stats.crushed_placements
+                sim.state.impact, sim.state.stats.crushed_placements
             ));
         }
-        if sim.stats.placement_skips > 0 {
+        if sim.state.stats.placement_skips > 0 {
             reporter.line(&format!(
                 "warning: strike {}: {} breakages not applied: no room for a fragment inside the crushed parent",
-                sim.state.impact, sim.stats.placement_skips
+                sim.state.impact, sim.state.stats.placement_skips
             ));
         }
         let row = impact_row(sim, &classes);
-        csv.write_strike(&row, &sim.strike_events).context("cannot write the CSV outputs")?;
-        sim.strike_events.clear();
+        csv.write_strike(&row, &sim.state.events).context("cannot write the CSV outputs")?;
+        sim.state.events.clear();
         if every.is_some_and(|n| sim.state.impact.is_multiple_of(n)) {
             snapshot(sim, out, &format!("checkpoints/impact-{:06}.h5", sim.state.impact))?;
         }
@@ -278,28 +281,28 @@ fn impact_row(sim: &Simulation, classes: &SizeClasses) -> ImpactRow {
         impact: sim.state.impact,
         time: sim.state.time,
         particles: p.len(),
-        collisions: sim.strike_events.len(),
-        breakages: sim.strike_events.iter().filter(|e| e.broke).count() + sim.stats.contact_breakages as usize,
+        collisions: sim.state.events.len(),
+        breakages: sim.state.events.iter().filter(|e| e.broke).count() + sim.state.stats.contact_breakages as usize,
         total_mass: p.total_mass() + sim.state.fines_mass,
         fines_mass: sim.state.fines_mass,
         top_mass: class_mass[0],
-        max_overlap_ratio: sim.stats.max_overlap_ratio,
+        max_overlap_ratio: sim.state.stats.max_overlap_ratio,
         kinetic_energy: p.kinetic_energy(),
         class_mass,
-        ball_energy_in: sim.stats.ball_energy_in,
-        ball_energy_out: sim.stats.ball_energy_out,
-        breakage_energy: sim.strike_events.iter().filter(|e| e.broke).map(|e| e.released_energy).sum(),
-        collision_energy: sim.strike_events.iter().filter(|e| e.broke).map(|e| e.energy).sum(),
+        ball_energy_in: sim.state.stats.ball_energy_in,
+        ball_energy_out: sim.state.stats.ball_energy_out,
+        breakage_energy: sim.state.events.iter().filter(|e| e.broke).map(|e| e.released_energy).sum(),
+        collision_energy: sim.state.events.iter().filter(|e| e.broke).map(|e| e.energy).sum(),
         airborne: sim.airborne(),
         max_speed: sim.max_speed(),
-        crushed_placements: sim.stats.crushed_placements,
-        offset_placements: sim.stats.offset_placements,
-        placement_skips: sim.stats.placement_skips,
-        ball_raised: sim.stats.ball_raised,
-        crushed: sim.stats.crushed,
-        crush_energy: sim.stats.crush_energy,
-        engulfed: sim.stats.engulfed,
-        fines_placements: sim.stats.fines_placements,
+        crushed_placements: sim.state.stats.crushed_placements,
+        offset_placements: sim.state.stats.offset_placements,
+        placement_skips: sim.state.stats.placement_skips,
+        ball_raised: sim.state.stats.ball_raised,
+        crushed: sim.state.stats.crushed,
+        crush_energy: sim.state.stats.crush_energy,
+        engulfed: sim.state.stats.engulfed,
+        fines_placements: sim.state.stats.fines_placements,
         ledger: ledger_row(sim),
     }
 }

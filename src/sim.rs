@@ -8,19 +8,15 @@
 //! 3. per-pair contact pass, then per-particle sums with floor, gravity, rolling limiter
 //!    and the closing half-kick ([`forces`]).
 
-use crate::contact::{rayleigh_time, Features, PairTable};
-use crate::domain::Domain;
 use crate::error::SimError;
 use crate::forces::{self, ExternalSum, ParticlePassCtx};
 use crate::neighbor::{HistoryRow, PairList};
-use crate::scene::{ReplaceAt, Scene, DEFAULT_STEP_FACTOR};
+use crate::scene::{ReplaceAt, Scene};
+use crate::setup::Setup;
 use crate::state::State;
 use crate::strike;
 use glam::DVec3;
 
-/// Default skin of the pair list, as a fraction of the smallest full radius present: every
-/// sphere's margin is at least half of it.
-pub const SKIN_FACTOR: f64 = 0.5;
 /// A moving sphere's margin covers this many steps of its current speed (capped at
 /// [`MARGIN_CAP`] radii), so spheres in fast flight do not force a rebuild every few steps.
 /// A fast sphere with a large margin moves to a coarse, sparse grid level that is scanned
@@ -43,190 +39,19 @@ fn margins(p: &crate::state::Particles, s_min: f64, dt: f64) -> Vec<f64> {
     p.velocity.par_iter().zip(p.radius.par_iter()).with_min_len(4096).map(|(v, r)| margin(*v, *r, s_min, dt)).collect()
 }
 
-/// Material properties by material index.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MaterialProps {
-    pub density: f64,
-    pub youngs_modulus: f64,
-    pub poisson_ratio: f64,
-    pub breakable: bool,
-}
-
-/// How dt is chosen.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum StepRule {
-    /// `factor` × the smallest Rayleigh time present (follows breakage).
-    Rayleigh(f64),
-    /// A fixed dt (s).
-    Fixed(f64),
-}
-
-/// Everything derived from the scene once: not saved, rebuilt from the scene text.
-#[derive(Debug, Clone)]
-pub struct Setup {
-    pub scene: Scene,
-    /// The scene text as given (saved in checkpoints).
-    pub scene_toml: String,
-    pub domain: Domain,
-    pub table: PairTable,
-    pub features: Features,
-    pub materials: Vec<MaterialProps>,
-    pub step_rule: StepRule,
-    pub skin_factor: f64,
-    /// Breakage law, for scenes with `[breakage]`.
-    pub breakage: Option<crate::breakage::BreakageLaw>,
-    /// Particle–particle contact openings are tested for breakage (`breakage.events = "all"`).
-    pub contact_events: bool,
-    /// When struck particles that break are replaced (`breakage.replace_at`).
-    pub replace_at: ReplaceAt,
-    /// Crush spheres pressed deeper than their radius (`breakage.crush`).
-    pub crush: bool,
-}
-
-impl Setup {
-    pub fn from_scene(scene: Scene, scene_toml: String) -> Setup {
-        let table = PairTable::from_scene(&scene);
-        let features = table.features();
-        let domain = Domain {
-            size: scene.domain.size,
-            floor: scene.domain.floor.as_deref().and_then(|f| scene.material_index(f)),
-            gravity: DVec3::from_array(scene.domain.gravity),
-        };
-        let materials = scene
-            .materials
-            .values()
-            .map(|m| MaterialProps {
-                density: m.density,
-                youngs_modulus: m.youngs_modulus,
-                poisson_ratio: m.poisson_ratio,
-                breakable: m.breakable,
-            })
-            .collect();
-        let step_rule = match scene.time.step {
-            Some(dt) => StepRule::Fixed(dt),
-            None => StepRule::Rayleigh(scene.time.step_factor.unwrap_or(DEFAULT_STEP_FACTOR)),
-        };
-        let feed = scene.bed.as_ref().map(|b| b.diameter).unwrap_or(0.0);
-        let breakage = scene.breakage.as_ref().map(|b| crate::breakage::BreakageLaw::from_cfg(b, feed));
-        let contact_events = scene.breakage.as_ref().is_some_and(|b| b.events == crate::scene::BreakageEvents::All);
-        let replace_at = scene.breakage.as_ref().map_or(ReplaceAt::Opening, |b| b.replace_at);
-        let crush = scene.breakage.as_ref().is_some_and(|b| b.crush);
-        Setup {
-            scene,
-            scene_toml,
-            domain,
-            table,
-            features,
-            materials,
-            step_rule,
-            skin_factor: SKIN_FACTOR,
-            breakage,
-            contact_events,
-            replace_at,
-            crush,
-        }
-    }
-
-    /// dt for the particles present (SPEC §4).
-    pub fn dt_for(&self, radius: &[f64], material: &[u32]) -> f64 {
-        match self.step_rule {
-            StepRule::Fixed(dt) => dt,
-            StepRule::Rayleigh(f) => {
-                let t = radius
-                    .iter()
-                    .zip(material)
-                    .map(|(&r, &m)| {
-                        let mp = &self.materials[m as usize];
-                        rayleigh_time(r, mp.density, mp.youngs_modulus, mp.poisson_ratio)
-                    })
-                    .fold(f64::INFINITY, f64::min);
-                f * t
-            }
-        }
-    }
-}
-
-/// Elastic energy (normal, tangential) of the ball's floor contact (J).
-fn ball_floor_energy(b: &strike::Ball, table: &PairTable, domain: &Domain) -> (f64, f64) {
-    match (domain.floor, b.floor_touch) {
-        (Some(fm), 1) => crate::breakage::commit::spring_parts(
-            table.get(b.material, fm),
-            b.radius,
-            b.radius - b.position.z,
-            b.floor_xi,
-        ),
-        _ => (0.0, 0.0),
-    }
-}
-
-/// The current energy (J), by kind.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct EnergyParts {
-    /// Translation + rotation, particles and the ball in play.
-    pub kinetic: f64,
-    /// Gravitational, `−m g·x` (z above the floor).
-    pub potential: f64,
-    /// Hertz energy of the contacts' force-bearing overlaps.
-    pub normal: f64,
-    /// Tangential springs, `½ k_t |ξ|²`.
-    pub tangential: f64,
-}
-
-impl EnergyParts {
-    pub fn total(&self) -> f64 {
-        self.kinetic + self.potential + self.normal + self.tangential
-    }
-}
-
-/// Diagnostics gathered while stepping.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Stats {
-    /// Deepest overlap over the smaller radius since the last reset.
-    pub max_overlap_ratio: f64,
-    /// Breakages whose α had to be clamped positive since the last reset.
-    pub alpha_clamps: u64,
-    /// Breakages not applied because a fragment found no room inside its crushed parent.
-    pub placement_skips: u64,
-    /// Breakages whose fragments were placed by the crushed-parent fallback (every particle
-    /// overlapping the parent treated as a relative).
-    pub crushed_placements: u64,
-    /// Breakages from particle–particle contact openings (`breakage.events = "all"`).
-    pub contact_breakages: u64,
-    /// Breakages whose fragments could only be placed with offsets against the ball or the
-    /// floor as well (a parent pressed into them at peak compression).
-    pub offset_placements: u64,
-    /// Breakages where some fragments had no place outside the ball and above the floor and
-    /// joined the fines instead (fewer fragments).
-    pub fines_placements: u64,
-    /// The ball's kinetic energy when placed at the cycle's start (J).
-    pub ball_energy_in: f64,
-    /// The ball's kinetic energy when it left play (J); see `ball_left`.
-    pub ball_energy_out: f64,
-    /// The ball has left play in this cycle (it rose clear of every particle).
-    pub ball_left: bool,
-    /// Height the ball was raised at placement to clear spheres in flight (m).
-    pub ball_raised: f64,
-    /// Spheres crushed (SPEC §6.7): broken with S = 1, or turned to fines.
-    pub crushed: u64,
-    /// Elastic energy of the crushed spheres' contacts (J).
-    pub crush_energy: f64,
-    /// Most spheres engulfed at once (centre inside another body: force-bearing overlap
-    /// above the smaller radius, or the centre below the floor).
-    pub engulfed: u64,
-}
-
 /// A simulation: setup, state, workspace and the thread pool.
 pub struct Simulation {
+    /// What the scene fixes.
     pub setup: Setup,
+    /// The restartable state.
     pub state: State,
     pub(crate) pairs: PairList,
     pub(crate) external: Vec<ExternalSum>,
-    /// Strike events of the current cycle, in the order found (step, then particle index).
-    pub strike_events: Vec<crate::strike::StrikeEvent>,
+    /// The ball's contact search (workspace).
+    ball_search: strike::BallSearch,
     new_contacts: Vec<strike::Opening>,
     pool: rayon::ThreadPool,
     threads: usize,
-    pub stats: Stats,
     /// Per-chunk results of the particle pass (reused).
     summaries: Vec<forces::PassSummary>,
     /// Deepest force-bearing overlap ratio of the last step (crushing is looked for above 1).
@@ -256,6 +81,7 @@ impl Simulation {
         Ok(sim)
     }
 
+    /// Worker threads in use.
     pub fn threads(&self) -> usize {
         self.threads
     }
@@ -285,6 +111,7 @@ impl Simulation {
         pool.install(|| pairs.build_with_margins(&p.position, &p.radius, margins(p, skin, dt), &setup.domain))?;
         self.external.clear();
         self.external.resize(self.state.particles.len(), ExternalSum::default());
+        self.ball_search.reset(&self.state.particles);
         Ok(())
     }
 
@@ -317,7 +144,7 @@ impl Simulation {
     /// for [`Simulation::end_step`].
     pub fn advance(&mut self) -> Result<(), SimError> {
         let skin = self.skin();
-        let Simulation { pool, pairs, state, setup, stats, external, new_contacts, summaries, .. } = self;
+        let Simulation { pool, pairs, state, setup, external, new_contacts, summaries, ball_search, .. } = self;
         let dt = state.dt;
         new_contacts.clear();
         let (summary, deep_pairs, deep_ball) = pool.install(|| -> Result<_, SimError> {
@@ -341,8 +168,18 @@ impl Simulation {
             let ext = match ball {
                 Some(ball) => {
                     strike::kick_drift(ball, domain, dt);
-                    (deep_ball, on_ball, parts) =
-                        strike::contacts(ball, p, external, &setup.table, domain, setup.features, dt, new_contacts);
+                    (deep_ball, on_ball, parts) = strike::contacts(
+                        ball,
+                        p,
+                        pairs,
+                        ball_search,
+                        external,
+                        &setup.table,
+                        domain,
+                        setup.features,
+                        dt,
+                        new_contacts,
+                    );
                     Some(&external[..])
                 }
                 None => None,
@@ -361,9 +198,9 @@ impl Simulation {
                 if !ball.active {
                     // It leaves play with its energy, including a floor contact's (a ball
                     // that struck the floor through a gap in the bed may leave while pressed in).
-                    stats.ball_left = true;
-                    stats.ball_energy_out = ball.kinetic_energy();
-                    let (n, t) = ball_floor_energy(ball, &setup.table, domain);
+                    state.stats.ball_left = true;
+                    state.stats.ball_energy_out = ball.kinetic_energy();
+                    let (n, t) = crate::energy::ball_floor_parts(ball, &setup.table, domain);
                     let l = &mut state.ledger;
                     l.ball_removed += ball.kinetic_energy() - ball.mass * domain.gravity.dot(ball.position) + n + t;
                     l.spring_released += t;
@@ -376,7 +213,7 @@ impl Simulation {
         ledger.work_tangential += summary.work.tangential;
         ledger.work_rolling += summary.work.rolling;
         self.step_deepest = deep_pairs.max(summary.deepest).max(deep_ball);
-        stats.max_overlap_ratio = stats.max_overlap_ratio.max(self.step_deepest);
+        state.stats.max_overlap_ratio = state.stats.max_overlap_ratio.max(self.step_deepest);
         state.time += dt;
         state.step += 1;
         self.last_summary = summary;
@@ -488,7 +325,7 @@ impl Simulation {
                 index: k,
                 id: p.id[k],
                 w_m,
-                event: Some(self.strike_events.len()),
+                event: Some(self.state.events.len()),
                 decided: false,
                 crush: false,
             };
@@ -497,7 +334,7 @@ impl Simulation {
             } else {
                 candidates.push(cand);
             }
-            self.strike_events.push(strike::StrikeEvent {
+            self.state.events.push(crate::state::StrikeEvent {
                 impact: self.state.impact + 1,
                 time: self.state.time,
                 particle_id: p.id[k],
@@ -545,10 +382,7 @@ impl Simulation {
             self.doom(strikes);
         }
         if !candidates.is_empty() {
-            let law = self.setup.breakage.take().expect("checked above");
-            let r = crate::breakage::commit::commit(self, &law, &mut candidates);
-            self.setup.breakage = Some(law);
-            r?;
+            self.commit(&mut candidates)?;
         }
         self.guard()
     }
@@ -583,7 +417,7 @@ impl Simulation {
             }
         }
         let engulfed = deep.iter().filter(|&&d| d).count() as u64;
-        self.stats.engulfed = self.stats.engulfed.max(engulfed);
+        self.state.stats.engulfed = self.state.stats.engulfed.max(engulfed);
         if !self.setup.crush || engulfed == 0 {
             return;
         }
@@ -596,7 +430,7 @@ impl Simulation {
                 if !c.decided {
                     c.decided = true;
                     c.crush = true;
-                    c.w_m = crate::breakage::commit::contact_energy(self, k) / p.mass[k];
+                    c.w_m = self.contact_energy(k) / p.mass[k];
                 }
                 continue;
             }
@@ -607,11 +441,7 @@ impl Simulation {
                 candidates.push(Candidate { index: k, id, w_m: d.w_m, event, decided: true, crush: false });
                 continue;
             }
-            let w_m = if law.can_break(2.0 * p.radius[k]) {
-                crate::breakage::commit::contact_energy(self, k) / p.mass[k]
-            } else {
-                0.0
-            };
+            let w_m = if law.can_break(2.0 * p.radius[k]) { self.contact_energy(k) / p.mass[k] } else { 0.0 };
             candidates.push(Candidate { index: k, id, w_m, event: None, decided: true, crush: true });
         }
     }
@@ -677,6 +507,29 @@ impl Simulation {
         });
     }
 
+    /// The breakage commit of `candidates` (see [`crate::breakage::commit`]): apply them, renew
+    /// dt for the particles now present, reorder at a canonical point, then set the fragments'
+    /// offsets and check the invariants. Returns the number of particles broken.
+    pub fn commit(&mut self, candidates: &mut [crate::breakage::commit::Candidate]) -> Result<usize, SimError> {
+        use crate::breakage::commit::{self, Ctx, Env};
+        let law = self.setup.breakage.as_ref().expect("a commit needs a breakage law");
+        let env = Env { domain: self.setup.domain, table: &self.setup.table, materials: &self.setup.materials };
+        let mut ctx = Ctx { state: &mut self.state, pairs: &mut self.pairs, external: &self.external, setup: env };
+        let applied = commit::apply(&mut ctx, law, candidates)?;
+        if applied.broken == 0 {
+            return Ok(0);
+        }
+        let old_dt = self.state.dt;
+        let p = &self.state.particles;
+        // With no particle left (all crushed to fines) the step stays as it was.
+        self.state.dt = Some(self.setup.dt_for(&p.radius, &p.material)).filter(|dt| dt.is_finite()).unwrap_or(old_dt);
+        commit::rebook_dt(&mut self.state, old_dt, &applied);
+        self.canonicalize()?;
+        let env = Env { domain: self.setup.domain, table: &self.setup.table, materials: &self.setup.materials };
+        let mut ctx = Ctx { state: &mut self.state, pairs: &mut self.pairs, external: &self.external, setup: env };
+        commit::finish(&mut ctx, &applied)
+    }
+
     /// End of a strike cycle: doomed particles still waiting are replaced now (their ball
     /// contact cannot stop loading after the cycle), and the ball's energy out is taken now if
     /// it is still in play.
@@ -684,13 +537,10 @@ impl Simulation {
         if !self.state.doomed.is_empty() {
             let mut candidates = Vec::new();
             self.ready_doomed(true, &mut candidates);
-            let law = self.setup.breakage.take().expect("doomed particles need a breakage law");
-            let r = crate::breakage::commit::commit(self, &law, &mut candidates);
-            self.setup.breakage = Some(law);
-            r?;
+            self.commit(&mut candidates)?;
         }
-        if !self.stats.ball_left {
-            self.stats.ball_energy_out = self.state.ball.map_or(0.0, |b| b.kinetic_energy());
+        if !self.state.stats.ball_left {
+            self.state.stats.ball_energy_out = self.state.ball.map_or(0.0, |b| b.kinetic_energy());
         }
         Ok(())
     }
@@ -719,7 +569,7 @@ impl Simulation {
         let old = self.state.ball.expect("a scene with [ball] has a ball");
         if old.active {
             let (n, t) = self.ball_contact_energy(&old);
-            let floor = ball_floor_energy(&old, &self.setup.table, &self.setup.domain);
+            let floor = crate::energy::ball_floor_parts(&old, &self.setup.table, &self.setup.domain);
             let l = &mut self.state.ledger;
             l.ball_removed += old.kinetic_energy() - old.mass * self.setup.domain.gravity.dot(old.position)
                 + n
@@ -736,11 +586,12 @@ impl Simulation {
         let raised = strike::place(ball, x, y, top, cfg.impact_speed, g, p, &self.setup.domain);
         self.state.cycle_start = self.state.time;
         self.state.in_cycle = true;
-        self.strike_events.clear();
+        self.state.events.clear();
         ball.open_work = DVec3::ZERO;
         self.state.ledger.ball_added +=
             ball.kinetic_energy() - ball.mass * self.setup.domain.gravity.dot(ball.position);
-        self.stats = Stats { ball_energy_in: ball.kinetic_energy(), ball_raised: raised, ..Stats::default() };
+        self.state.stats =
+            crate::state::Stats { ball_energy_in: ball.kinetic_energy(), ball_raised: raised, ..Default::default() };
         Ok(())
     }
 
@@ -779,29 +630,29 @@ impl Simulation {
     /// (translation + rotation), gravitational potential `−m g·x` (z above the floor), and the
     /// elastic energy of every touching contact (Hertz normal of the force-bearing overlap
     /// δ − offset plus the tangential spring `½ k_t |ξ|²`; see
-    /// [`crate::breakage::commit::spring_energy`]): particle pairs, the floor and the ball.
+    /// [`crate::energy::spring_energy`]): particle pairs, the floor and the ball.
     pub fn total_energy(&self) -> f64 {
         self.energy_parts().total()
     }
 
     /// The parts of [`Simulation::total_energy`].
-    pub fn energy_parts(&self) -> EnergyParts {
-        use crate::breakage::commit::spring_parts;
+    pub fn energy_parts(&self) -> crate::energy::EnergyParts {
+        use crate::energy::spring_parts;
         let p = &self.state.particles;
         let (domain, table) = (&self.setup.domain, &self.setup.table);
-        let mut e = EnergyParts { kinetic: p.kinetic_energy(), ..Default::default() };
+        let mut e = crate::energy::EnergyParts { kinetic: p.kinetic_energy(), ..Default::default() };
         let mut add = |(n, t): (f64, f64)| {
             e.normal += n;
             e.tangential += t;
         };
         let ball = self.state.ball.filter(|b| b.active);
         if let Some(b) = ball {
-            add(ball_floor_energy(&b, table, domain));
+            add(crate::energy::ball_floor_parts(&b, table, domain));
         }
         // Geometric overlaps count whether or not a contact has been evaluated yet (spheres
         // that start overlapping hold energy before their first step).
         for k in 0..p.len() {
-            add(crate::breakage::commit::floor_spring_parts(p, k, table, domain));
+            add(crate::energy::floor_spring_parts(p, k, table, domain));
         }
         if let Some(b) = ball {
             add(self.ball_contact_energy(&b));
@@ -821,11 +672,17 @@ impl Simulation {
         e
     }
 
+    /// Elastic energy of particle k's contacts (J); see [`crate::energy::contact_energy`].
+    pub fn contact_energy(&self, k: usize) -> f64 {
+        let (p, setup) = (&self.state.particles, &self.setup);
+        crate::energy::contact_energy(p, &self.pairs, self.state.ball, &setup.table, &setup.domain, k)
+    }
+
     /// Elastic energy (normal, tangential) of the ball's contacts with particles (J).
-    fn ball_contact_energy(&self, b: &strike::Ball) -> (f64, f64) {
+    fn ball_contact_energy(&self, b: &crate::state::Ball) -> (f64, f64) {
         let p = &self.state.particles;
         (0..p.len()).filter(|&k| p.ball_touch[k] != 0).fold((0.0, 0.0), |e, k| {
-            let (n, t) = crate::breakage::commit::ball_spring_parts(b, p, k, &self.setup.table, &self.setup.domain);
+            let (n, t) = crate::energy::ball_spring_parts(b, p, k, &self.setup.table, &self.setup.domain);
             (e.0 + n, e.1 + t)
         })
     }
@@ -839,7 +696,7 @@ impl Simulation {
 
     /// The ledger's dissipated energies (J): normal damping, tangential (friction and
     /// damping, the springs' stored energy taken out), rolling.
-    pub fn dissipated(&self, now: &EnergyParts) -> (f64, f64, f64) {
+    pub fn dissipated(&self, now: &crate::energy::EnergyParts) -> (f64, f64, f64) {
         let l = &self.state.ledger;
         (-l.work_damping, -l.work_tangential - now.tangential + l.spring0 - l.spring_released, -l.work_rolling)
     }
@@ -850,7 +707,7 @@ impl Simulation {
     }
 
     /// The ledger's residual for the current energy `now` (J).
-    pub fn residual_of(&self, now: &EnergyParts) -> f64 {
+    pub fn residual_of(&self, now: &crate::energy::EnergyParts) -> f64 {
         let l = &self.state.ledger;
         let (d_n, d_t, d_r) = self.dissipated(now);
         now.total() + d_n + d_t + d_r + l.fines + l.sink + l.crush - l.injected - l.ball_added + l.ball_removed - l.e0
@@ -884,8 +741,6 @@ impl Simulation {
             scene_toml: self.setup.scene_toml.clone(),
             state: self.state.clone(),
             history: self.contact_history(),
-            events: self.strike_events.clone(),
-            stats: self.stats,
             size_class,
         }
     }
@@ -909,9 +764,7 @@ impl Simulation {
             )
             .into());
         }
-        let mut sim = Simulation::restore(setup, ck.state, &ck.history, threads)?;
-        sim.strike_events = ck.events;
-        sim.stats = ck.stats;
+        let sim = Simulation::restore(setup, ck.state, &ck.history, threads)?;
         Ok(sim)
     }
 
@@ -948,11 +801,10 @@ impl Simulation {
             state,
             pairs,
             external: Vec::new(),
-            strike_events: Vec::new(),
+            ball_search: strike::BallSearch::default(),
             new_contacts: Vec::new(),
             pool,
             threads,
-            stats: Stats::default(),
             summaries: Vec::new(),
             step_deepest: 0.0,
             speed_limit: 0.0,

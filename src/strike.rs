@@ -11,87 +11,71 @@
 //! particle it leaves the game until the next cycle, so it never strikes twice.
 //!
 //! The ball touches particles through per-particle wall-like contacts (`ball_xi`,
-//! `ball_touch` in the particle store): an O(N) serial pass each step while the ball is in
-//! play, summed in index order, so the ball's force is deterministic.
+//! `ball_touch` in the particle store). Its candidates come from the pair list's grid
+//! ([`BallSearch`], [`crate::neighbor::PairList::near`]), not from a scan of all N, and its
+//! force is summed over them in index order, so it is deterministic and the same as a sum over
+//! every particle.
 
 use crate::contact::geometry::Body;
 use crate::contact::{evaluate_with, Features, Geometry, PairTable};
 use crate::domain::Domain;
 use crate::forces::{rolling_torque, sibling_overlap, ExternalSum, Work};
-use crate::state::Particles;
+use crate::neighbor::PairList;
+use crate::state::{Ball, Particles};
 use glam::DVec3;
 
 /// Gap between the ball's lowest point and the bed top at a cycle's start (m).
 pub const GAP: f64 = 1.0e-3;
 
-/// The striking sphere.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Ball {
-    pub material: u32,
-    pub radius: f64,
-    pub mass: f64,
-    pub position: DVec3,
-    pub velocity: DVec3,
-    pub angular_velocity: DVec3,
-    /// Total force and torque at the last evaluation (for the next half-kick).
-    pub force: DVec3,
-    pub torque: DVec3,
-    /// In play this cycle.
-    pub active: bool,
-    /// Still descending (its vertical velocity has not turned upward this cycle).
-    pub descending: bool,
-    /// Floor contact history of the ball.
-    pub floor_xi: DVec3,
-    pub floor_touch: u8,
-    /// Energy ledger: work of its next opening half-kick, already booked (see
-    /// [`kick_close`]); x damping, y tangential, z rolling (J).
-    pub open_work: DVec3,
+/// The ball's own skin, as a fraction of its radius: its candidates are searched again once it
+/// has moved this far (or the pair list has changed).
+pub const BALL_SKIN: f64 = 0.05;
+
+/// Workspace of the ball's contact search: the candidates near the ball, and the particles
+/// whose ball contact state (touch flag, spring, offset or contact sum) may be nonzero. Every
+/// particle outside `touched` has a zero ball state, so visiting the candidates and `touched`
+/// does what a pass over all particles would.
+#[derive(Debug, Clone, Default)]
+pub struct BallSearch {
+    near: Vec<u32>,
+    touched: Vec<u32>,
+    list: Vec<u32>,
+    /// Ball position, pair-list builds and updates at the last search.
+    anchor: Option<(DVec3, u64, u64)>,
 }
 
-impl Ball {
-    pub fn inertia(&self) -> f64 {
-        0.4 * self.mass * self.radius * self.radius
+impl BallSearch {
+    /// After the particles changed (reorder, commit, restore): find the particles with a ball
+    /// state again (O(N), as the rebuild that comes with it) and search anew.
+    pub fn reset(&mut self, p: &Particles) {
+        self.touched.clear();
+        self.touched.extend((0..p.len() as u32).filter(|&k| {
+            let k = k as usize;
+            p.ball_touch[k] != 0 || p.ball_offset[k] != 0.0 || p.ball_xi[k] != DVec3::ZERO
+        }));
+        self.anchor = None;
     }
 
-    /// Geometric overlap δ = R_ball + r_k − |x_k − x_ball| with particle k (m; negative apart).
-    #[inline]
-    pub fn overlap_with(&self, p: &Particles, k: usize, domain: &Domain) -> f64 {
-        self.radius + p.radius[k] - domain.separation(p.position[k], self.position).length()
-    }
-
-    /// Kinetic energy, translation + rotation (J).
-    pub fn kinetic_energy(&self) -> f64 {
-        0.5 * self.mass * self.velocity.length_squared() + 0.5 * self.inertia() * self.angular_velocity.length_squared()
+    /// The particles to visit this step, sorted: the candidates within reach of the ball (a new
+    /// grid search when the ball has moved more than its skin or the pair list has changed)
+    /// and those with a ball state.
+    pub fn visit(&mut self, ball: &Ball, pairs: &PairList, domain: &Domain) -> &[u32] {
+        let skin = BALL_SKIN * ball.radius;
+        let stale = self.anchor.is_none_or(|(x, b, u)| {
+            b != pairs.builds() || u != pairs.updates() || domain.separation(ball.position, x).length() > skin
+        });
+        if stale {
+            pairs.near(ball.position, ball.radius, skin, domain, &mut self.near);
+            self.anchor = Some((ball.position, pairs.builds(), pairs.updates()));
+        }
+        self.list.clear();
+        self.list.extend_from_slice(&self.near);
+        self.list.extend_from_slice(&self.touched);
+        self.list.sort_unstable();
+        self.list.dedup();
+        &self.list
     }
 }
-
-/// A strike event, as recorded in `collisions.csv`.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct StrikeEvent {
-    pub impact: u64,
-    pub time: f64,
-    pub particle_id: u64,
-    /// Diameter of the struck particle (m).
-    pub diameter: f64,
-    /// V_n = |(v_ball − v_p)·n| at the step the contact opened (m/s).
-    pub normal_speed: f64,
-    /// W_m = ½ V_n² (J/kg).
-    pub specific_energy: f64,
-    /// E_c = W_m · m_p (J).
-    pub energy: f64,
-    pub broke: bool,
-    pub fragments: u32,
-    /// Energy the breakage's commit added (J): kinetic change + Hertz energy of the fragments'
-    /// start overlaps; see the breakage commit.
-    pub injected_energy: f64,
-    /// Elastic energy of the parent's contacts, dropped with it at the commit (J).
-    pub released_energy: f64,
-    /// Fragments per sieve class: entry k counts fragments of diameter `sieves[k] · d_feed`.
-    pub fragments_by_sieve: [u32; MAX_SIEVES],
-}
-
-/// Most sieves a scene may list (the size of a strike event's per-sieve fragment counts).
-pub const MAX_SIEVES: usize = 8;
 
 /// A ball–particle contact that opened while the ball descends: a strike event.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -173,12 +157,15 @@ pub fn kick_drift(ball: &mut Ball, domain: &Domain, dt: f64) {
 
 /// Ball–particle (and ball–floor) contacts: fills `external` for the particle pass, records
 /// strike events (contact openings while the ball descends), and sets the ball's force and
-/// torque. Returns the deepest ball–particle overlap over the particle's radius and the number
+/// torque. Visits the particles `search` lists ([`BallSearch::visit`]), in index order.
+/// Returns the deepest ball–particle overlap over the particle's radius and the number
 /// of particles touching the ball.
 #[allow(clippy::too_many_arguments)]
 pub fn contacts(
     ball: &mut Ball,
     p: &mut Particles,
+    pairs: &PairList,
+    search: &mut BallSearch,
     external: &mut [ExternalSum],
     table: &PairTable,
     domain: &Domain,
@@ -193,7 +180,11 @@ pub fn contacts(
     let mut roll = 0.0;
     let mut deepest = 0.0f64;
     let mut touching = 0usize;
-    for k in 0..p.len() {
+    search.visit(ball, pairs, domain);
+    let BallSearch { list, touched, .. } = search;
+    touched.clear();
+    for &k in list.iter() {
+        let k = k as usize;
         external[k] = ExternalSum::default();
         let d = domain.separation(p.position[k], ball.position);
         let bk = Body { radius: p.radius[k], velocity: p.velocity[k], angular_velocity: p.angular_velocity[k] };
@@ -207,6 +198,7 @@ pub fn contacts(
                     }
                 }
                 touching += 1;
+                touched.push(k as u32);
                 if p.ball_offset[k] > 0.0 {
                     g.delta = sibling_overlap(g.delta, &mut p.ball_offset[k]);
                     if g.delta == 0.0 {
@@ -271,9 +263,13 @@ pub fn contacts(
 /// forces, tangential and rolling torques.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct BallParts {
+    /// Normal damping force on the ball (N).
     pub damping: DVec3,
+    /// Tangential force on the ball (N).
     pub tangential: DVec3,
+    /// Torque of the tangential forces (N·m).
     pub t_tang: DVec3,
+    /// Rolling torque after the limiter (N·m).
     pub t_roll: DVec3,
 }
 

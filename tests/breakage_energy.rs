@@ -23,7 +23,7 @@
 
 mod common;
 
-use dembreak::breakage::commit::{commit, Candidate};
+use dembreak::breakage::commit::Candidate;
 use dembreak::sim::Simulation;
 
 /// One feed sphere (d = 25.4 mm) at `z` m with velocity `v` and spin `w`, no gravity,
@@ -47,10 +47,9 @@ fn energy(sim: &Simulation) -> f64 {
 
 /// Break particle 0 with W_m = 58 J/kg (a 10.8 m/s strike; S = 1 − 1.6e-6).
 fn break_it(sim: &mut Simulation) {
-    let law = sim.setup.breakage.clone().unwrap();
     let id = sim.state.particles.id[0];
     let mut c = [Candidate { index: 0, id, w_m: 58.0, event: None, decided: false, crush: false }];
-    assert_eq!(commit(sim, &law, &mut c).unwrap(), 1, "the sphere broke");
+    assert_eq!(sim.commit(&mut c).unwrap(), 1, "the sphere broke");
 }
 
 #[test]

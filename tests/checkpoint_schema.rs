@@ -82,7 +82,7 @@ fn checkpoint_file_and_schema_agree_both_ways() {
     let mut sim = build_simulation(scene, 0).unwrap();
     settle(&mut sim, &mut dembreak::progress::Reporter::new(true)).unwrap();
     sim.start_cycle().unwrap();
-    while sim.strike_events.is_empty() || !sim.state.ball.unwrap().active {
+    while sim.state.events.is_empty() || !sim.state.ball.unwrap().active {
         sim.step().unwrap();
     }
     for _ in 0..5 {
@@ -92,7 +92,7 @@ fn checkpoint_file_and_schema_agree_both_ways() {
     let path = dir.path().join("mid.h5");
     checkpoint::write(&path, &sim.checkpoint(vec![0; sim.state.particles.len()])).unwrap();
     let ck = checkpoint::read(&path).unwrap();
-    assert!(!ck.history.is_empty() && !ck.events.is_empty() && ck.state.ball.is_some());
+    assert!(!ck.history.is_empty() && !ck.state.events.is_empty() && ck.state.ball.is_some());
 
     let file = hdf5::File::open(&path).unwrap();
     let mut found = BTreeMap::new();

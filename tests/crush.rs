@@ -36,7 +36,7 @@ fn press(d: f64, speed: f64, crush: bool, until_crush: bool) -> Simulation {
     let end = sim.state.cycle_start + 0.3;
     while sim.state.time < end - 0.5 * sim.state.dt {
         sim.step().unwrap();
-        if until_crush && sim.stats.crushed > 0 {
+        if until_crush && sim.state.stats.crushed > 0 {
             return sim;
         }
     }
@@ -49,7 +49,7 @@ fn a_fine_fragment_under_the_resting_ball_becomes_fines() {
     let d = 0.00254;
     let mass = 2580.0 * std::f64::consts::PI / 6.0 * d * d * d;
     let sim = press(d, 0.05, true, false);
-    let s = sim.stats;
+    let s = sim.state.stats;
     eprintln!(
         "crushed {}, crush energy {:.3e} J, fines {:.4e} kg, residual {:.3e} J of {:.3e} J in",
         s.crushed,
@@ -72,18 +72,18 @@ fn a_fine_fragment_under_the_resting_ball_becomes_fines() {
 #[test]
 fn without_crushing_the_fragment_is_engulfed() {
     let sim = press(0.00254, 0.05, false, false);
-    eprintln!("engulfed {}, deepest overlap {:.2} radii", sim.stats.engulfed, sim.stats.max_overlap_ratio);
-    assert_eq!(sim.stats.crushed, 0);
+    eprintln!("engulfed {}, deepest overlap {:.2} radii", sim.state.stats.engulfed, sim.state.stats.max_overlap_ratio);
+    assert_eq!(sim.state.stats.crushed, 0);
     assert_eq!(sim.state.particles.len(), 1);
-    assert!(sim.stats.engulfed >= 1, "the engulfed count says so");
-    assert!(sim.stats.max_overlap_ratio > 1.0);
+    assert!(sim.state.stats.engulfed >= 1, "the engulfed count says so");
+    assert!(sim.state.stats.max_overlap_ratio > 1.0);
 }
 
 #[test]
 fn a_larger_sphere_pressed_deep_breaks_by_the_breakage_function() {
     let d = 0.00635;
     let sim = press(d, 1.0, true, true);
-    let s = sim.stats;
+    let s = sim.state.stats;
     let p = &sim.state.particles;
     eprintln!(
         "crushed {}, {} fragments, diameters {:?}, fines {:.3e} kg, residual {:.3e} J",
@@ -94,7 +94,7 @@ fn a_larger_sphere_pressed_deep_breaks_by_the_breakage_function() {
         sim.energy_residual()
     );
     assert_eq!(s.crushed, 1);
-    assert_eq!(sim.strike_events.iter().filter(|e| e.broke).count(), 0, "not broken by the draw");
+    assert_eq!(sim.state.events.iter().filter(|e| e.broke).count(), 0, "not broken by the draw");
     // Fragments of the sieves below 6.35 mm: 0.16 and 0.1 d_feed (4.064 and 2.54 mm).
     assert!(p.len() >= 2);
     for &r in &p.radius {

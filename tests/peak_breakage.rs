@@ -114,10 +114,10 @@ fn strike(breaks: bool, ball_d: f64) -> Strike {
         offsets_open: 0,
     };
     // Up to the strike event: the sphere is doomed, not replaced.
-    while sim.strike_events.is_empty() {
+    while sim.state.events.is_empty() {
         sim.step().unwrap();
     }
-    assert_eq!(sim.strike_events.len(), 1);
+    assert_eq!(sim.state.events.len(), 1);
     assert_eq!(sim.state.particles.len(), 1, "the struck sphere is not replaced at opening");
     assert_eq!(sim.state.doomed.len(), breaks as usize);
     let mut prev = ball_overlap(&sim, 0);
@@ -131,7 +131,7 @@ fn strike(breaks: bool, ball_d: f64) -> Strike {
             let p = &sim.state.particles;
             (0..p.len()).filter(|&k| p.ball_touch[k] != 0).map(|k| p.id[k]).collect()
         };
-        let events_before = sim.strike_events.len();
+        let events_before = sim.state.events.len();
         sim.advance().unwrap();
         if !replaced {
             let p = &sim.state.particles;
@@ -145,7 +145,7 @@ fn strike(breaks: bool, ball_d: f64) -> Strike {
             if peak {
                 replaced = true;
                 out.computed = computed;
-                let ev = sim.strike_events[0];
+                let ev = sim.state.events[0];
                 out.released = ev.released_energy;
                 assert!(ev.broke);
                 assert!(sim.state.particles.id.iter().all(|&id| id >= first_fresh), "the parent is gone");
@@ -166,7 +166,7 @@ fn strike(breaks: bool, ball_d: f64) -> Strike {
         } else {
             sim.end_step().unwrap();
         }
-        for e in &sim.strike_events[events_before..] {
+        for e in &sim.state.events[events_before..] {
             assert!(!touching_before.contains(&e.particle_id), "particle {} was touching the ball", e.particle_id);
             assert!(e.particle_id < first_fresh || !sim.state.ball.unwrap().descending || e.time > t_strike);
         }
@@ -235,9 +235,9 @@ fn fragments_born_touching_the_ball_are_not_struck() {
     while sim.state.ball.unwrap().active {
         let p = &sim.state.particles;
         let touching: Vec<u64> = (0..p.len()).filter(|&k| p.ball_touch[k] != 0).map(|k| p.id[k]).collect();
-        let (events, next_id) = (sim.strike_events.len(), sim.state.next_id);
+        let (events, next_id) = (sim.state.events.len(), sim.state.next_id);
         sim.step().unwrap();
-        for e in &sim.strike_events[events..] {
+        for e in &sim.state.events[events..] {
             assert!(!touching.contains(&e.particle_id), "particle {} struck while touching the ball", e.particle_id);
         }
         let p = &sim.state.particles;
@@ -245,7 +245,7 @@ fn fragments_born_touching_the_ball_are_not_struck() {
     }
     eprintln!("{born_touching} fragments born touching the ball");
     assert!(born_touching > 0, "the check needs fragments born touching the ball");
-    assert!(sim.strike_events.iter().any(|e| e.particle_id >= first_fresh), "fragments are struck later");
+    assert!(sim.state.events.iter().any(|e| e.particle_id >= first_fresh), "fragments are struck later");
 }
 
 /// The bytes of every particle field, for bit-exact comparison.
@@ -280,7 +280,7 @@ fn checkpoint_while_doomed_restarts_bit_exact_on_one_and_two_threads() {
             again.step().unwrap();
         }
         assert_eq!(particle_bytes(&again), straight, "restart on {threads} threads differs");
-        assert_eq!(again.strike_events, sim.strike_events);
+        assert_eq!(again.state.events, sim.state.events);
         assert_eq!(again.state.rng, sim.state.rng);
     }
 }

@@ -32,11 +32,11 @@ fn pinch(step_factor: f64) -> (f64, f64, String) {
     let steps = (0.02 / sim.state.dt) as usize;
     for _ in 0..steps {
         if let Err(e) = sim.step() {
-            return (worst, sim.stats.max_overlap_ratio, e.0);
+            return (worst, sim.state.stats.max_overlap_ratio, e.0);
         }
         worst = worst.max((sim.total_energy() - e0).abs() / e0);
     }
-    (worst, sim.stats.max_overlap_ratio, String::new())
+    (worst, sim.state.stats.max_overlap_ratio, String::new())
 }
 
 #[test]

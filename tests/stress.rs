@@ -247,7 +247,7 @@ fn long_run_of_run_1() {
 #[test]
 #[ignore]
 fn fragments_inserted_into_the_packed_bed() {
-    use dembreak::breakage::commit::{commit, Candidate};
+    use dembreak::breakage::commit::Candidate;
     let scene = root().join("data/scenes/paper-run1.toml");
     let t0 = Instant::now();
     let mut sim = dembreak::run::build_simulation(&scene, 1).unwrap();
@@ -270,24 +270,23 @@ fn fragments_inserted_into_the_packed_bed() {
         .iter()
         .map(|&k| Candidate { index: k, id: p.id[k], w_m: 58.32, event: None, decided: true, crush: false })
         .collect();
-    let law = sim.setup.breakage.clone().unwrap();
-    let broken = commit(&mut sim, &law, &mut cands).unwrap();
+    let broken = sim.commit(&mut cands).unwrap();
     let injected = sim.state.ledger.injected;
     let (mut worst_res, mut deepest) = (0.0f64, 0.0f64);
     let steps = (0.2 / sim.state.dt) as usize;
     for _ in 0..steps {
         sim.step().unwrap();
         worst_res = worst_res.max(sim.energy_residual().abs());
-        deepest = deepest.max(sim.stats.max_overlap_ratio);
+        deepest = deepest.max(sim.state.stats.max_overlap_ratio);
     }
     let speed = sim.max_speed();
     let text = format!(
         "| fragments inserted into the packed settled bed: {broken} spheres broken in place at once, 0.2 s after | completed | – | {} | {deepest:.2} | {} | {:.2e} of the bed's {e_before:.3} J | {injected:.2e} J | {:.0} % | {speed:.3} | {} | {:.1} min | largest speed after 0.2 s |\n",
         sim.state.particles.len(),
-        sim.stats.engulfed,
+        sim.state.stats.engulfed,
         worst_res / e_before.abs(),
         100.0 * sim.airborne() as f64 / sim.state.particles.len() as f64,
-        sim.stats.placement_skips,
+        sim.state.stats.placement_skips,
         t0.elapsed().as_secs_f64() / 60.0
     );
     std::fs::write(work().join("inserted.md"), &text).unwrap();

@@ -43,12 +43,12 @@ fn ball_strikes_once_per_cycle_and_only_while_descending() {
         let top = b0.position.z - b0.radius - dembreak::strike::GAP;
         let mut speed_at_top = None;
         while sim.state.time < end - 0.5 * sim.state.dt {
-            let before = sim.strike_events.len();
+            let before = sim.state.events.len();
             sim.step().unwrap();
             let ball = sim.state.ball.unwrap();
-            if sim.strike_events.len() > before {
+            if sim.state.events.len() > before {
                 assert!(!rose, "a strike event after the ball turned upward");
-                first.get_or_insert(sim.strike_events[before]);
+                first.get_or_insert(sim.state.events[before]);
             }
             if ball.position.z - ball.radius <= top && speed_at_top.is_none() {
                 speed_at_top = Some(if first.is_none() { ball.velocity.length() } else { f64::NAN });

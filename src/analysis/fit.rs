@@ -25,12 +25,15 @@ pub struct FirstOrder {
 pub struct Bilgili {
     /// S₁init = a (1/s).
     pub s_init: f64,
+    /// Standard error of `s_init` (1/s).
     pub s_init_se: f64,
     /// λ = 2b/a (1/s).
     pub lambda: f64,
+    /// Standard error of `lambda` (1/s).
     pub lambda_se: f64,
     /// Uncentred R² = 1 − RSS/Σy² (the model has no intercept).
     pub r2: f64,
+    /// Points fitted.
     pub points: usize,
 }
 
@@ -120,7 +123,9 @@ pub fn t975(df: usize) -> f64 {
 /// A 95 % interval.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Interval {
+    /// Lower end.
     pub lo: f64,
+    /// Upper end.
     pub hi: f64,
     /// Bootstrap standard error (before the small-sample factor).
     pub se: f64,

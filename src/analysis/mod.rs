@@ -42,30 +42,46 @@ pub fn pbm_window(strikes: usize) -> usize {
 /// One strike's row of `impacts.csv`, the columns analyze reads.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct StrikeRow {
+    /// Strikes completed (`impact`).
     pub impact: u64,
+    /// Particles present (`particles`).
     pub particles: f64,
+    /// Breakages in the strike (`breakages`).
     pub breakages: f64,
+    /// Top-size mass (kg, `top_mass`).
     pub top_mass: f64,
+    /// Fines mass (kg, `fines_mass`).
     pub fines_mass: f64,
+    /// Particles + fines (kg, `total_mass`).
     pub total_mass: f64,
     /// Mass per size class (kg), top first, the smallest class last.
     pub class_mass: Vec<f64>,
     /// Optional columns (absent in older runs: NaN).
     pub airborne: f64,
+    /// Largest particle speed (m/s, `max_speed`).
     pub max_speed: f64,
+    /// The ball's kinetic energy when placed (J, `ball_energy_in`).
     pub ball_energy_in: f64,
+    /// The ball's kinetic energy when it left play (J, `ball_energy_out`).
     pub ball_energy_out: f64,
+    /// Fracture sink of the strike's breakages (J, `breakage_energy`).
     pub breakage_energy: f64,
+    /// Strike energy E_c of the broken particles (J, `collision_energy`).
     pub collision_energy: f64,
 }
 
 /// One strike event of `collisions.csv`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct EventRow {
+    /// Strike the event belongs to (`impact`).
     pub impact: u64,
+    /// Diameter of the struck particle (m).
     pub diameter: f64,
+    /// W_m = ½ V_n² (J/kg).
     pub specific_energy: f64,
+    /// E_c = W_m m (J).
     pub energy: f64,
+    /// The particle broke.
     pub broke: bool,
     /// Fragments per sieve (empty in older runs).
     pub fragments_by_sieve: Vec<f64>,
@@ -74,22 +90,32 @@ pub struct EventRow {
 /// A run folder, read.
 #[derive(Debug, Clone)]
 pub struct RunData {
+    /// The run folder.
     pub dir: PathBuf,
+    /// Its name in the outputs (the folder name).
     pub label: String,
+    /// The run's scene (its `scene.toml`).
     pub scene: Scene,
     /// The scene with seeds and run lengths removed: equal keys form an ensemble.
     pub ensemble_key: String,
     /// The ensemble key without the strike speed: ensembles that differ only in it are compared
     /// in λ against energy.
     pub series_key: String,
+    /// `bed.seed`.
     pub seed: u64,
+    /// `ball.period` (s).
     pub period: f64,
+    /// `ball.impact_speed` (m/s).
     pub impact_speed: f64,
+    /// The scene's size classes.
     pub classes: SizeClasses,
+    /// `impacts.csv`, one row per strike.
     pub strikes: Vec<StrikeRow>,
+    /// `collisions.csv`, one row per strike event.
     pub events: Vec<EventRow>,
     /// Wall time (s) and outcome, from `study.txt` (scripts/study.sh) or `run.json`.
     pub wall_s: Option<f64>,
+    /// How the run ended (`finished`, or the reason it stopped).
     pub outcome: String,
 }
 
@@ -197,7 +223,7 @@ impl RunData {
         series.extend([("", "name"), ("ball", "impact_speed")]);
         let series_key = key_without(&table, &series);
         let seed = scene.bed.as_ref().map_or(scene.run.seed, |b| b.seed);
-        let classes = crate::run::size_classes(&scene);
+        let classes = crate::io::csv::SizeClasses::of_scene(&scene);
 
         let t = Table::read(&impacts_path)?;
         let p = &impacts_path;
@@ -350,11 +376,17 @@ impl RunData {
 /// Fits of one run or one ensemble; `None` fields are empty in the outputs.
 #[derive(Debug, Clone, Default)]
 pub struct Kinetics {
+    /// The first-order fit of ln(m₁/m₁(0)) against time.
     pub first_order: Option<fit::FirstOrder>,
+    /// Bilgili's fit of S₁init and λ.
     pub bilgili: Option<fit::Bilgili>,
+    /// Bootstrap interval of S₁init (1/s).
     pub s1_init_ci: Option<fit::Interval>,
+    /// Bootstrap interval of λ (1/s).
     pub lambda_ci: Option<fit::Interval>,
+    /// Points fitted.
     pub points: usize,
+    /// Points dropped (top-size mass 0).
     pub dropped: usize,
 }
 
@@ -386,12 +418,16 @@ fn kinetics(runs: &[&RunData], bootstrap_seed: u64) -> Kinetics {
 
 /// An ensemble: runs of one scene over seeds.
 pub struct Ensemble<'a> {
+    /// Ensemble name (the first run's name without its seed).
     pub name: String,
+    /// Its runs.
     pub runs: Vec<&'a RunData>,
+    /// Fits of the pooled runs.
     pub kinetics: Kinetics,
 }
 
 impl Ensemble<'_> {
+    /// Strike speed (m/s).
     pub fn impact_speed(&self) -> f64 {
         self.runs[0].impact_speed
     }
@@ -399,9 +435,11 @@ impl Ensemble<'_> {
     pub fn strike_energy(&self) -> f64 {
         0.5 * self.impact_speed().powi(2)
     }
+    /// Strike period (s).
     pub fn period(&self) -> f64 {
         self.runs[0].period
     }
+    /// Size classes.
     pub fn classes(&self) -> &SizeClasses {
         &self.runs[0].classes
     }
@@ -448,7 +486,9 @@ fn short(v: Option<f64>, digits: usize) -> String {
 /// What `analyze` did: warnings and the files written.
 #[derive(Debug, Default)]
 pub struct Report {
+    /// Warnings (one line each).
     pub warnings: Vec<String>,
+    /// Files written.
     pub files: Vec<PathBuf>,
 }
 
@@ -676,11 +716,13 @@ pub const ENERGY_BINS: usize = 30;
 
 /// Energy densities per strike: (strike, bin edges, counts, density per J) of one ensemble.
 pub struct EnergyPdf {
+    /// Bin edges (J), logarithmic.
     pub edges: Vec<f64>,
     /// Per strike (1-based index into the vec + 1): counts and density (1/J).
     pub strikes: Vec<(Vec<usize>, Vec<f64>)>,
 }
 
+/// The strike-energy densities of an ensemble's events, per strike; `None` without events.
 pub fn energy_pdf(e: &Ensemble) -> Option<EnergyPdf> {
     let energies: Vec<f64> =
         e.runs.iter().flat_map(|r| r.events.iter().map(|x| x.energy)).filter(|&x| x > 0.0).collect();
@@ -789,17 +831,23 @@ fn write_psd(ens: &[Ensemble], out: &Path, report: &mut Report) -> anyhow::Resul
 
 /// The PBM of one ensemble and its comparison with the DEM.
 pub struct PbmCheck {
+    /// Ensemble name.
     pub name: String,
+    /// The fitted PBM.
     pub model: pbm::Pbm,
     /// Strikes whose breakage gave the selection rates.
     pub window: usize,
+    /// Times of the strikes compared (s).
     pub times: Vec<f64>,
     /// Class masses per strike (fraction of the feed): DEM (mean over seeds) and PBM.
     pub dem: Vec<Vec<f64>>,
+    /// The PBM's class masses per strike (fraction of the feed).
     pub pbm: Vec<Vec<f64>>,
+    /// Class names (`mass_<sieve>`).
     pub class_names: Vec<String>,
     /// The PBM on a fine time grid (20 points a strike), for plotting.
     pub fine_times: Vec<f64>,
+    /// The PBM's class masses on `fine_times`.
     pub fine: Vec<Vec<f64>>,
 }
 
@@ -921,8 +969,11 @@ fn write_pbm(ens: &[Ensemble], out: &Path, report: &mut Report) -> anyhow::Resul
 /// λ against strike energy: per series (ensembles differing only in strike speed), the
 /// exponential fit λ = A exp(B E).
 pub struct LambdaFit {
+    /// The series' name (its ensembles joined by +).
     pub label: String,
+    /// Per ensemble: strike energy (J/kg), λ (1/s), its interval, name.
     pub points: Vec<(f64, f64, Option<fit::Interval>, String)>,
+    /// The fit (A (1/s), B (kg/J), R² of ln|λ|), when λ keeps one sign.
     pub fit: Option<(f64, f64, f64)>,
 }
 

@@ -11,7 +11,9 @@
 /// class-j particle that lands in class i > j).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pbm {
+    /// Selection rates per class (1/s).
     pub s: Vec<f64>,
+    /// Breakage matrix: `b[i][j]`, mass fraction of broken class j landing in class i.
     pub b: Vec<Vec<f64>>,
 }
 

@@ -45,9 +45,12 @@
 
 use super::BreakageLaw;
 use crate::contact::hertz;
+use crate::contact::{MaterialProps, PairTable};
+use crate::domain::Domain;
 use crate::error::SimError;
-use crate::sim::Simulation;
-use crate::state::ParticleRecord;
+use crate::forces::ExternalSum;
+use crate::neighbor::PairList;
+use crate::state::{ParticleRecord, State};
 use glam::DVec3;
 
 /// Placement draws per fragment before the breakage is given up as having no room.
@@ -58,12 +61,63 @@ pub const CANDIDATES: usize = 16;
 /// fragment's radius.
 pub const MAX_START_OVERLAP: f64 = 0.01;
 
+/// What a commit reads and changes: the state, the pair list (its CSR index and histories,
+/// renamed at the end), the ball's last contact sums (for the stale-kick booking) and the
+/// scene's constants.
+pub struct Ctx<'a> {
+    /// The restartable state: particles, RNG, ledgers, events, stats.
+    pub state: &'a mut State,
+    /// The pair list of the current particle order.
+    pub pairs: &'a mut PairList,
+    /// The ball's contact sums of the last step, per particle (empty without a ball in play).
+    pub external: &'a [ExternalSum],
+    /// The scene's constants.
+    pub setup: Env<'a>,
+}
+
+/// The scene's constants a commit needs.
+#[derive(Clone, Copy)]
+pub struct Env<'a> {
+    /// The box and floor.
+    pub domain: Domain,
+    /// Contact coefficients by material pair.
+    pub table: &'a PairTable,
+    /// Materials by index (which are breakable).
+    pub materials: &'a [MaterialProps],
+}
+
+/// What [`apply`] leaves for [`finish`], after the caller has renewed dt and reordered.
+#[derive(Debug, Clone, Default)]
+pub struct Applied {
+    /// Particles broken (or crushed to fines).
+    pub broken: usize,
+    /// First id given to a fragment of this commit.
+    pub first_fresh: u64,
+    /// Momentum of particles and fines before the commit.
+    pub momentum_before: DVec3,
+    /// Id pairs of broken parents and the neighbours they touched through an offset.
+    pub offset_pairs: Vec<(u64, u64)>,
+    /// The stale elastic kicks' work as (a, b) of `W = h a + h² b` (see `stale_kick_work`).
+    pub stale: (f64, f64),
+}
+
+/// Elastic energy (normal, tangential) of particle k's contacts; see
+/// [`crate::energy::contact_energy_parts`].
+fn contact_energy_parts(sim: &Ctx, k: usize) -> (f64, f64) {
+    let (p, e) = (&sim.state.particles, &sim.setup);
+    crate::energy::contact_energy_parts(p, sim.pairs, sim.state.ball, e.table, &e.domain, k)
+}
+
 /// A breakage candidate: particle index, its W_m (J/kg), and its strike-event record.
 #[derive(Debug, Clone, Copy)]
 pub struct Candidate {
+    /// Particle index.
     pub index: usize,
+    /// Particle id.
     pub id: u64,
+    /// W_m (J/kg): the draw's energy, which also sizes the fragments.
     pub w_m: f64,
+    /// Its strike event in the cycle's list, if it came from one.
     pub event: Option<usize>,
     /// Already decided to break (a doomed particle at peak compression): no draw.
     pub decided: bool,
@@ -139,8 +193,8 @@ fn place(
 /// `h f·v_j + h² f·F_j/(2 m_j)`; returned as the two sums (a, b) of `W = h a + h² b`. The damping and tangential parts are already booked as
 /// dissipation (see the particle pass); this elastic part is energy the commit injects.
 /// Neighbours removed in the same commit (not `keep`) do not kick again.
-fn stale_kick_work(sim: &Simulation, k: usize, keep: &[bool]) -> (f64, f64) {
-    let (p, pairs) = (&sim.state.particles, &sim.pairs);
+fn stale_kick_work(sim: &Ctx, k: usize, keep: &[bool]) -> (f64, f64) {
+    let (p, pairs) = (&sim.state.particles, &*sim.pairs);
     let mut w = (0.0, 0.0);
     for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
         let slot = (e >> 1) as usize;
@@ -176,8 +230,11 @@ fn has_pair(list: &[(u64, u64)], a: u64, b: u64) -> bool {
     list.binary_search(&(a.min(b), a.max(b))).is_ok()
 }
 
-/// Apply the step's breakage candidates. Returns the number of particles broken.
-pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candidate]) -> Result<usize, SimError> {
+/// Apply the step's breakage candidates: decide, place the fragments, remove the parents and
+/// append the fragments, and rename the pair list's indices. The caller then renews dt
+/// ([`rebook_dt`]), brings the particles to a canonical point and calls [`finish`]; with
+/// nothing broken (`broken == 0`) nothing has changed and none of that is needed.
+pub fn apply(sim: &mut Ctx, law: &BreakageLaw, candidates: &mut [Candidate]) -> Result<Applied, SimError> {
     candidates.sort_by_key(|c| c.id);
     let n_old = sim.state.particles.len();
     let first_fresh = sim.state.next_id;
@@ -215,8 +272,8 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
             unbook(l, p.open_work[k]);
             sim.state.fines_mass += m;
             sim.state.fines_momentum += m * v;
-            sim.stats.crushed += 1;
-            sim.stats.crush_energy += n + t;
+            sim.state.stats.crushed += 1;
+            sim.state.stats.crush_energy += n + t;
             keep[k] = false;
             broken += 1;
             continue;
@@ -232,7 +289,7 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
         }
         let frag = law.fragments(d, cand.w_m);
         if frag.clamped {
-            sim.stats.alpha_clamps += 1;
+            sim.state.stats.alpha_clamps += 1;
         }
         let parent = p.get(k);
         // Non-siblings near the parent: its pair-list partners still present, and fragments
@@ -303,7 +360,7 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
             placed = place(&frag.classes, parent.position, big_r, &mut sim.state.rng, false, |pos, r| {
                 admissible(pos, r, &others, ball_rel, floor_rel)
             });
-            sim.stats.crushed_placements += placed.is_some() as u64;
+            sim.state.stats.crushed_placements += placed.is_some() as u64;
         }
         if placed.is_none() {
             // Last fallback, for a parent pressed into the ball or the floor (at peak
@@ -315,7 +372,7 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
             placed = place(&frag.classes, parent.position, big_r, &mut sim.state.rng, false, |pos, r| {
                 admissible(pos, r, &others, ball_rel, floor_rel)
             });
-            sim.stats.offset_placements += placed.is_some() as u64;
+            sim.state.stats.offset_placements += placed.is_some() as u64;
         }
         if placed.is_none() {
             // Lastly, fewer fragments: those with no place outside the ball and above the
@@ -323,10 +380,10 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
             placed = place(&frag.classes, parent.position, big_r, &mut sim.state.rng, true, |pos, r| {
                 admissible(pos, r, &others, ball_rel, floor_rel)
             });
-            sim.stats.fines_placements += 1;
+            sim.state.stats.fines_placements += 1;
         }
         let Some(siblings) = placed else {
-            sim.stats.placement_skips += 1;
+            sim.state.stats.placement_skips += 1;
             continue;
         };
         offset_pairs.extend(relatives);
@@ -438,14 +495,14 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
         unbook(l, parent.open_work);
         if cand.crush && cand.event.is_none() {
             l.crush += parent_elastic;
-            sim.stats.crushed += 1;
-            sim.stats.crush_energy += parent_elastic;
+            sim.state.stats.crushed += 1;
+            sim.state.stats.crush_energy += parent_elastic;
         } else {
             l.sink += parent_elastic;
         }
         match cand.event {
             Some(e) => {
-                let ev = &mut sim.strike_events[e];
+                let ev = &mut sim.state.events[e];
                 ev.broke = true;
                 ev.fragments = count;
                 ev.injected_energy = injected;
@@ -459,13 +516,13 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
                 }
             }
             None if cand.crush => {}
-            None => sim.stats.contact_breakages += 1,
+            None => sim.state.stats.contact_breakages += 1,
         }
         keep[k] = false;
         broken += 1;
     }
     if broken == 0 {
-        return Ok(0);
+        return Ok(Applied::default());
     }
     // Remove parents, append fragments, rename pair indices, rebuild at a canonical point.
     let mut new_index = vec![u32::MAX; n_old];
@@ -483,122 +540,42 @@ pub fn commit(sim: &mut Simulation, law: &BreakageLaw, candidates: &mut [Candida
         p.push(rec);
     }
     sim.pairs.remap(&new_index);
-    let old_dt = sim.state.dt;
-    // With no particle left (all crushed to fines) the step stays as it was.
-    sim.state.dt = Some(sim.setup.dt_for(&p.radius, &p.material)).filter(|dt| dt.is_finite()).unwrap_or(old_dt);
-    // The ledger: the neighbours' stale elastic kicks (see `stale_kick_work`) happen with
-    // the new half step h: W = h a + h² b.
-    let h = 0.5 * sim.state.dt;
-    sim.state.ledger.injected += h * stale.0 + h * h * stale.1;
-    if sim.state.dt != old_dt {
+    Ok(Applied { broken, first_fresh, momentum_before, offset_pairs, stale })
+}
+
+/// The ledger after a commit changed dt from `old_dt` to `state.dt`: the neighbours' stale
+/// elastic kicks (see `stale_kick_work`) happen with the new half step h, `W = h a + h² b`,
+/// and the booked opening kicks are rescaled to it.
+pub fn rebook_dt(state: &mut State, old_dt: f64, applied: &Applied) {
+    let h = 0.5 * state.dt;
+    state.ledger.injected += h * applied.stale.0 + h * h * applied.stale.1;
+    if state.dt != old_dt {
         // The booked opening kicks happen with the new step too: rescale them (the kick's
         // work is h F·v̄ with v̄ = v + (h/2) F/m; the h² part is not rescaled exactly, an
         // O(h²) error once per change of dt).
-        let ratio = sim.state.dt / old_dt;
+        let ratio = state.dt / old_dt;
         let mut extra = DVec3::ZERO;
-        for w in sim.state.particles.open_work.iter_mut() {
+        for w in state.particles.open_work.iter_mut() {
             extra += (ratio - 1.0) * *w;
             *w *= ratio;
         }
-        if let Some(b) = sim.state.ball.as_mut().filter(|b| b.active) {
+        if let Some(b) = state.ball.as_mut().filter(|b| b.active) {
             extra += (ratio - 1.0) * b.open_work;
             b.open_work *= ratio;
         }
-        let l = &mut sim.state.ledger;
+        let l = &mut state.ledger;
         l.work_damping += extra.x;
         l.work_tangential += extra.y;
         l.work_rolling += extra.z;
     }
-    sim.canonicalize()?;
-    set_offsets(sim, first_fresh, &offset_pairs);
-    check_invariants(sim, first_fresh, momentum_before)?;
-    Ok(broken)
 }
 
-/// Elastic energy of particle k's contacts (J): for each contact with a force-bearing
-/// overlap δ − offset > 0, the Hertz energy `(8/15) E* √R* δ^{5/2}` plus the tangential
-/// spring's `½ k_t |ξ|²` with `k_t = 8 G* √(R* δ)`; pairs, the floor and the ball. This is what
-/// the breakage releases (the fracture sink, `released_energy`).
-pub fn contact_energy(sim: &Simulation, k: usize) -> f64 {
-    let (n, t) = contact_energy_parts(sim, k);
-    n + t
-}
-
-/// [`contact_energy`] as (normal, tangential) parts.
-pub fn contact_energy_parts(sim: &Simulation, k: usize) -> (f64, f64) {
-    let (p, pairs, domain, table) = (&sim.state.particles, &sim.pairs, &sim.setup.domain, &sim.setup.table);
-    let mut u = (0.0, 0.0);
-    let mut add = |(n, t): (f64, f64)| {
-        u.0 += n;
-        u.1 += t;
-    };
-    for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
-        let slot = (e >> 1) as usize;
-        let j = if e & 1 == 0 { pairs.j[slot] } else { pairs.i[slot] } as usize;
-        let sum = p.radius[k] + p.radius[j];
-        let delta = sum - domain.separation(p.position[k], p.position[j]).length() - pairs.offset[slot];
-        if pairs.touch[slot] != 0 {
-            add(spring_parts(
-                table.get(p.material[k], p.material[j]),
-                p.radius[k] * p.radius[j] / sum,
-                delta,
-                pairs.xi[slot],
-            ));
-        }
-    }
-    if p.floor_touch[k] != 0 {
-        add(floor_spring_parts(p, k, table, domain));
-    }
-    if let Some(b) = sim.state.ball.filter(|b| b.active && p.ball_touch[k] != 0) {
-        add(ball_spring_parts(&b, p, k, table, domain));
-    }
-    u
-}
-
-/// [`spring_parts`] of particle k's floor contact (force-bearing overlap r − z − floor offset);
-/// zeros without a floor.
-pub fn floor_spring_parts(
-    p: &crate::state::Particles,
-    k: usize,
-    table: &crate::contact::PairTable,
-    domain: &crate::domain::Domain,
-) -> (f64, f64) {
-    match domain.floor {
-        Some(fm) => {
-            let delta = p.radius[k] - p.position[k].z - p.floor_offset[k];
-            spring_parts(table.get(p.material[k], fm), p.radius[k], delta, p.floor_xi[k])
-        }
-        None => (0.0, 0.0),
-    }
-}
-
-/// [`spring_parts`] of particle k's contact with the ball (force-bearing overlap δ − ball offset).
-pub fn ball_spring_parts(
-    b: &crate::strike::Ball,
-    p: &crate::state::Particles,
-    k: usize,
-    table: &crate::contact::PairTable,
-    domain: &crate::domain::Domain,
-) -> (f64, f64) {
-    let r_eff = p.radius[k] * b.radius / (p.radius[k] + b.radius);
-    let delta = b.overlap_with(p, k, domain) - p.ball_offset[k];
-    spring_parts(table.get(p.material[k], b.material), r_eff, delta, p.ball_xi[k])
-}
-
-/// Elastic energy of one contact (J) at force-bearing overlap `delta` with tangential spring
-/// `xi`: Hertz `(8/15) E* √R* δ^{5/2}` + `½ k_t |ξ|²`, `k_t = 8 G* √(R* δ)`; 0 when δ ≤ 0.
-pub fn spring_energy(params: &crate::contact::PairParams, r_eff: f64, delta: f64, xi: DVec3) -> f64 {
-    let (n, t) = spring_parts(params, r_eff, delta, xi);
-    n + t
-}
-
-/// [`spring_energy`] as (normal, tangential) parts.
-pub fn spring_parts(params: &crate::contact::PairParams, r_eff: f64, delta: f64, xi: DVec3) -> (f64, f64) {
-    if delta <= 0.0 {
-        return (0.0, 0.0);
-    }
-    let k_t = 8.0 * params.g_star * (r_eff * delta).sqrt();
-    (hertz::energy(r_eff, params.e_star, delta), 0.5 * k_t * xi.length_squared())
+/// After the canonical reorder: give related pairs their start overlaps as offsets and check
+/// the commit's invariants. Returns the number of particles broken.
+pub fn finish(sim: &mut Ctx, applied: &Applied) -> Result<usize, SimError> {
+    set_offsets(sim, applied.first_fresh, &applied.offset_pairs);
+    check_invariants(sim, applied.first_fresh, applied.momentum_before)?;
+    Ok(applied.broken)
 }
 
 /// Is the pair (a, b) related through this commit: two fragments of one parent (siblings), or
@@ -618,9 +595,9 @@ fn related(p: &crate::state::Particles, a: usize, b: usize, first_fresh: u64, of
 
 /// Give every overlapping related pair of this commit (see [`related`]) its start overlap as
 /// offset, and open its contact history.
-fn set_offsets(sim: &mut Simulation, first_fresh: u64, offset_pairs: &[(u64, u64)]) {
+fn set_offsets(sim: &mut Ctx, first_fresh: u64, offset_pairs: &[(u64, u64)]) {
     let p = &sim.state.particles;
-    let pairs = &mut sim.pairs;
+    let pairs = &mut *sim.pairs;
     for s in 0..pairs.len() {
         let (a, b) = (pairs.i[s] as usize, pairs.j[s] as usize);
         if related(p, a, b, first_fresh, offset_pairs) {
@@ -637,7 +614,7 @@ fn set_offsets(sim: &mut Simulation, first_fresh: u64, offset_pairs: &[(u64, u64
 /// The commit's invariants: particles + fines hold the feed mass within 1e-12 relative and the
 /// momentum they held before to rounding; no fresh fragment starts with a force-bearing overlap
 /// (δ − offset) above [`MAX_START_OVERLAP`] of its radius with a particle, the ball or the floor.
-fn check_invariants(sim: &Simulation, first_fresh: u64, momentum_before: DVec3) -> Result<(), SimError> {
+fn check_invariants(sim: &Ctx, first_fresh: u64, momentum_before: DVec3) -> Result<(), SimError> {
     let p = &sim.state.particles;
     let total = p.total_mass() + sim.state.fines_mass;
     let feed = sim.state.feed_mass;
@@ -652,7 +629,7 @@ fn check_invariants(sim: &Simulation, first_fresh: u64, momentum_before: DVec3) 
     }
     let fresh = |k: usize| p.id[k] >= first_fresh;
     let too_deep = |k: usize, delta: f64| delta > MAX_START_OVERLAP * p.radius[k] * (1.0 + 1e-9);
-    let pairs = &sim.pairs;
+    let pairs = &*sim.pairs;
     for s in 0..pairs.len() {
         let (a, b) = (pairs.i[s] as usize, pairs.j[s] as usize);
         if fresh(a) || fresh(b) {

@@ -30,14 +30,18 @@ pub struct BreakageLaw {
 /// mass fraction of the parent that goes to fines.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Fragments {
+    /// Fragments: (diameter (m), count), largest first.
     pub classes: Vec<(f64, u32)>,
+    /// Mass fraction below the last sieve (fines).
     pub fines_fraction: f64,
     /// α used (after clamping), and whether it was clamped.
     pub alpha: f64,
+    /// α had to be clamped positive.
     pub clamped: bool,
 }
 
 impl BreakageLaw {
+    /// The law of a scene's `[breakage]`, with the feed diameter `feed_diameter` (m).
     pub fn from_cfg(cfg: &BreakageCfg, feed_diameter: f64) -> Self {
         BreakageLaw {
             f_mat: cfg.f_mat,

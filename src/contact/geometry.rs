@@ -19,8 +19,11 @@ pub struct Geometry {
 /// Kinematic state of one sphere, as the geometry needs it.
 #[derive(Debug, Clone, Copy)]
 pub struct Body {
+    /// Radius (m).
     pub radius: f64,
+    /// Velocity (m/s).
     pub velocity: DVec3,
+    /// Angular velocity (rad/s).
     pub angular_velocity: DVec3,
 }
 

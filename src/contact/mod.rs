@@ -10,7 +10,6 @@ pub mod geometry;
 
 pub use geometry::Geometry;
 
-use crate::scene::Scene;
 use glam::DVec3;
 
 /// Coefficients of one material pair, mixed once.
@@ -37,6 +36,19 @@ impl PairParams {
     }
 }
 
+/// Material properties by material index.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MaterialProps {
+    /// ρ (kg/m³).
+    pub density: f64,
+    /// Y (Pa).
+    pub youngs_modulus: f64,
+    /// ν (−).
+    pub poisson_ratio: f64,
+    /// Particles of this material may break.
+    pub breakable: bool,
+}
+
 /// Per-material-pair coefficients, a dense symmetric table indexed by material index.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PairTable {
@@ -45,36 +57,13 @@ pub struct PairTable {
 }
 
 impl PairTable {
-    /// Mix every pair of the scene's materials. Pairs without a `[[pairs]]` entry (which
-    /// validation allows only for materials that never meet) get zero coefficients.
-    pub fn from_scene(scene: &Scene) -> Self {
-        let mats: Vec<_> = scene.materials.iter().collect();
-        let n = mats.len();
-        let mut table = vec![PairParams::default(); n * n];
-        for (a, (na, ma)) in mats.iter().enumerate() {
-            for (b, (nb, mb)) in mats.iter().enumerate() {
-                let (mu, mu_r, gamma) = scene
-                    .pair(na, nb)
-                    .map(|p| (p.friction, p.rolling_friction, p.normal_damping))
-                    .unwrap_or((0.0, 0.0, 0.0));
-                table[a * n + b] = PairParams::mix(
-                    [ma.youngs_modulus, mb.youngs_modulus],
-                    [ma.poisson_ratio, mb.poisson_ratio],
-                    mu,
-                    mu_r,
-                    gamma,
-                );
-            }
-        }
-        PairTable { n, table }
-    }
-
     /// A table from explicit entries (tests, benches): `entries[a*n+b]`.
     pub fn from_entries(n: usize, table: Vec<PairParams>) -> Self {
         assert_eq!(table.len(), n * n);
         PairTable { n, table }
     }
 
+    /// Coefficients of the material pair (a, b).
     #[inline(always)]
     pub fn get(&self, a: u32, b: u32) -> &PairParams {
         &self.table[a as usize * self.n + b as usize]
@@ -92,7 +81,9 @@ impl PairTable {
 /// The contact slots a scene uses, decided once per run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Features {
+    /// Some pair has friction: tangential springs are evaluated.
     pub tangential: bool,
+    /// Some pair has rolling friction: rolling torques are evaluated.
     pub rolling: bool,
 }
 

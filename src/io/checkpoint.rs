@@ -8,41 +8,46 @@
 //! fsync of the folder. A reader refuses foreign, truncated and newer-version files with an
 //! [`InputError`] (exit 2).
 
-use super::h5::{self, H5Field};
 use crate::error::InputError;
-use crate::sim::Stats;
+use crate::h5::{self, H5Field};
+use crate::state::Stats;
 use crate::state::{
     Doomed, FieldValue, FieldVisitor, FieldVisitorMut, Ledger, Particles, RunRng, State, OPTIONAL_FIELDS,
 };
-use crate::strike::{StrikeEvent, MAX_SIEVES};
+use crate::state::{StrikeEvent, MAX_SIEVES};
 use anyhow::Context;
 use glam::DVec3;
 use hdf5::file::FileCloseDegree;
 use std::path::{Path, PathBuf};
 
+/// The `format` attribute of a checkpoint.
 pub const FORMAT: &str = "dembreak-checkpoint";
+/// The checkpoint layout's version (schemas/checkpoint-v1.md).
 pub const VERSION: u32 = 1;
 
 /// One touching contact's history: ids of sides i and j, ξ seen from side i, and the
 /// sibling overlap offset (m; 0 for an ordinary contact).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HistoryEntry {
+    /// Id of the pair's side i.
     pub id_i: u64,
+    /// Id of the pair's side j.
     pub id_j: u64,
+    /// Tangential spring ξ seen from side i (m).
     pub xi: DVec3,
+    /// Sibling overlap offset (m).
     pub offset: f64,
 }
 
 /// Everything a checkpoint holds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Checkpoint {
+    /// The scene text the run was started from.
     pub scene_toml: String,
+    /// The restartable state.
     pub state: State,
+    /// Touching contacts' histories.
     pub history: Vec<HistoryEntry>,
-    /// Strike events of the cycle in progress (empty at a strike boundary).
-    pub events: Vec<StrikeEvent>,
-    /// Diagnostics of the cycle in progress.
-    pub stats: Stats,
     /// Size class of each particle (0 = top size), for viewing; derived, not read back.
     pub size_class: Vec<u8>,
 }
@@ -153,20 +158,20 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
         }
     }
     let run = file.create_group("run")?;
-    h5::attr(&run, "max_overlap_ratio", ck.stats.max_overlap_ratio)?;
-    h5::attr(&run, "alpha_clamps", ck.stats.alpha_clamps)?;
-    h5::attr(&run, "placement_skips", ck.stats.placement_skips)?;
-    h5::attr(&run, "crushed_placements", ck.stats.crushed_placements)?;
-    h5::attr(&run, "contact_breakages", ck.stats.contact_breakages)?;
-    h5::attr(&run, "offset_placements", ck.stats.offset_placements)?;
-    h5::attr(&run, "ball_energy_in", ck.stats.ball_energy_in)?;
-    h5::attr(&run, "ball_energy_out", ck.stats.ball_energy_out)?;
-    h5::attr(&run, "ball_left", ck.stats.ball_left as u8)?;
-    h5::attr(&run, "ball_raised", ck.stats.ball_raised)?;
-    h5::attr(&run, "crushed", ck.stats.crushed)?;
-    h5::attr(&run, "fines_placements", ck.stats.fines_placements)?;
-    h5::attr(&run, "crush_energy", ck.stats.crush_energy)?;
-    h5::attr(&run, "engulfed", ck.stats.engulfed)?;
+    h5::attr(&run, "max_overlap_ratio", ck.state.stats.max_overlap_ratio)?;
+    h5::attr(&run, "alpha_clamps", ck.state.stats.alpha_clamps)?;
+    h5::attr(&run, "placement_skips", ck.state.stats.placement_skips)?;
+    h5::attr(&run, "crushed_placements", ck.state.stats.crushed_placements)?;
+    h5::attr(&run, "contact_breakages", ck.state.stats.contact_breakages)?;
+    h5::attr(&run, "offset_placements", ck.state.stats.offset_placements)?;
+    h5::attr(&run, "ball_energy_in", ck.state.stats.ball_energy_in)?;
+    h5::attr(&run, "ball_energy_out", ck.state.stats.ball_energy_out)?;
+    h5::attr(&run, "ball_left", ck.state.stats.ball_left as u8)?;
+    h5::attr(&run, "ball_raised", ck.state.stats.ball_raised)?;
+    h5::attr(&run, "crushed", ck.state.stats.crushed)?;
+    h5::attr(&run, "fines_placements", ck.state.stats.fines_placements)?;
+    h5::attr(&run, "crush_energy", ck.state.stats.crush_energy)?;
+    h5::attr(&run, "engulfed", ck.state.stats.engulfed)?;
     let lg = file.create_group("ledger")?;
     h5::attr(&lg, "started", s.ledger.started as u8)?;
     let mut ledger = s.ledger;
@@ -180,7 +185,7 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     u64::write(&dg, "event", &dm.iter().map(|d| d.event).collect::<Vec<_>>())?;
     f64::write(&dg, "delta", &dm.iter().map(|d| d.delta).collect::<Vec<_>>())?;
     let eg = run.create_group("strike_events")?;
-    let ev = &ck.events;
+    let ev = &ck.state.events;
     u64::write(&eg, "impact", &ev.iter().map(|e| e.impact).collect::<Vec<_>>())?;
     f64::write(&eg, "time", &ev.iter().map(|e| e.time).collect::<Vec<_>>())?;
     u64::write(&eg, "particle_id", &ev.iter().map(|e| e.particle_id).collect::<Vec<_>>())?;
@@ -396,7 +401,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
                 .then(|| DVec3::new(a[0], a[1], a[2]))
                 .ok_or_else(|| bad(&format!("/ball {n}"), "expected 3 values".into()))
         };
-        Some(crate::strike::Ball {
+        Some(crate::state::Ball {
             material: h5::read_attr(&bg, "material").map_err(|e| bad("/ball material", e.to_string()))?,
             radius: f("radius")?,
             mass: f("mass")?,
@@ -443,11 +448,13 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         rng: RunRng::from_words(words),
         fines_mass,
         fines_momentum: fines_momentum.first().copied().unwrap_or_default(),
+        events,
+        stats,
     };
-    Ok(Checkpoint { scene_toml, state, history, events, stats, size_class: Vec::new() })
+    Ok(Checkpoint { scene_toml, state, history, size_class: Vec::new() })
 }
 
-fn ball_vectors(b: &crate::strike::Ball) -> [(&'static str, DVec3); 7] {
+fn ball_vectors(b: &crate::state::Ball) -> [(&'static str, DVec3); 7] {
     [
         ("position", b.position),
         ("velocity", b.velocity),

@@ -1,7 +1,8 @@
 //! `impacts.csv` (one row per strike) and `collisions.csv` (one row per strike event).
 //! Columns and units: README, "What run writes".
 
-use crate::strike::StrikeEvent;
+use crate::scene::Scene;
+use crate::state::StrikeEvent;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
@@ -10,11 +11,23 @@ use std::path::Path;
 /// (s_0 = ∞); a last class holds `d ≤ s_last d_feed` (the smallest fragments).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SizeClasses {
+    /// Sieve sizes as fractions of d_feed, largest first.
     pub sieves: Vec<f64>,
+    /// d_feed (m).
     pub feed_diameter: f64,
 }
 
 impl SizeClasses {
+    /// Size classes of a scene (sieves of `[breakage]`, or the default sieves, times d_feed).
+    pub fn of_scene(scene: &Scene) -> SizeClasses {
+        let (sieves, feed) = match &scene.breakage {
+            Some(b) => (b.sieves.clone(), b.feed_diameter.or(scene.bed.as_ref().map(|b| b.diameter))),
+            None => (vec![0.5, 0.25, 0.16, 0.1], scene.bed.as_ref().map(|b| b.diameter)),
+        };
+        let feed = feed.unwrap_or_else(|| scene.particles.iter().map(|p| p.diameter).fold(0.0, f64::max));
+        SizeClasses { sieves, feed_diameter: feed }
+    }
+
     /// Column names: `mass_<lower sieve>`, then `mass_0` for the smallest class.
     pub fn columns(&self) -> Vec<String> {
         let mut c: Vec<String> = self.sieves.iter().map(|s| format!("mass_{s}")).collect();
@@ -41,16 +54,27 @@ impl SizeClasses {
 /// One `impacts.csv` row.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ImpactRow {
+    /// Strikes completed.
     pub impact: u64,
+    /// Simulated time (s).
     pub time: f64,
+    /// Particles present.
     pub particles: usize,
+    /// Strike events in the strike.
     pub collisions: usize,
+    /// Breakages in the strike.
     pub breakages: usize,
+    /// Particles + fines (kg).
     pub total_mass: f64,
+    /// Fines (kg).
     pub fines_mass: f64,
+    /// Top-size mass (kg).
     pub top_mass: f64,
+    /// Deepest overlap over the smaller radius in the strike.
     pub max_overlap_ratio: f64,
+    /// Kinetic energy of the particles at the strike's end (J).
     pub kinetic_energy: f64,
+    /// Mass per size class (kg), top first.
     pub class_mass: Vec<f64>,
     /// The ball's kinetic energy at the strike's start (J).
     pub ball_energy_in: f64,
@@ -74,6 +98,7 @@ pub struct ImpactRow {
     pub ball_raised: f64,
     /// Spheres crushed in the strike, and their contacts' elastic energy (J).
     pub crushed: u64,
+    /// Elastic energy of the crushed spheres' contacts (J).
     pub crush_energy: f64,
     /// Most spheres engulfed at once in the strike.
     pub engulfed: u64,
@@ -92,6 +117,7 @@ pub const LEDGER_COLUMNS: &str = "e_kinetic,e_potential,e_elastic,e_damping,e_fr
 /// `impacts.csv` columns after the per-class masses.
 pub const IMPACT_EXTRA: &str = "ball_energy_in,ball_energy_out,breakage_energy,collision_energy,airborne,max_speed,crushed_placements,offset_placements,placement_skips,ball_raised,crushed,crush_energy,engulfed,fines_placements";
 
+/// The run's open CSV files, `impacts.csv` and `collisions.csv`.
 pub struct CsvOut {
     impacts: BufWriter<File>,
     collisions: BufWriter<File>,

@@ -32,7 +32,7 @@ pub fn describe(path: &Path) -> Result<String, InputError> {
             let _ = writeln!(o, "  {count} of {name}, {mass:.6e} kg");
         }
     }
-    let classes = crate::run::size_classes(&scene);
+    let classes = crate::io::csv::SizeClasses::of_scene(&scene);
     let masses = classes.masses(p.radius.iter().map(|r| 2.0 * r), &p.mass);
     for (c, m) in classes.columns().iter().zip(&masses) {
         let _ = writeln!(o, "  size class {c}: {m:.6e} kg");
@@ -71,9 +71,9 @@ pub fn describe(path: &Path) -> Result<String, InputError> {
             let _ = writeln!(o, "no ball");
         }
     }
-    if !ck.events.is_empty() {
-        let broke = ck.events.iter().filter(|e| e.broke).count();
-        let _ = writeln!(o, "{} strike events so far in this cycle, {broke} breakages", ck.events.len());
+    if !ck.state.events.is_empty() {
+        let broke = ck.state.events.iter().filter(|e| e.broke).count();
+        let _ = writeln!(o, "{} strike events so far in this cycle, {broke} breakages", ck.state.events.len());
     }
     if !s.doomed.is_empty() {
         let ids: Vec<String> = s.doomed.iter().map(|d| d.id.to_string()).collect();

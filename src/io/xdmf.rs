@@ -2,7 +2,7 @@
 //! series directly: positions as polyvertex geometry, with radius, velocity, id and size class.
 //! It is regenerated from the snapshot files on disk after each write.
 
-use super::h5;
+use crate::h5;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
@@ -11,7 +11,9 @@ use std::path::{Path, PathBuf};
 pub struct Frame {
     /// Path relative to the XDMF's folder.
     pub file: String,
+    /// Simulated time (s).
     pub time: f64,
+    /// Particles in the snapshot.
     pub particles: u64,
 }
 
@@ -107,7 +109,7 @@ fn write_atomic(dir: &Path, name: &str, text: &str) -> std::io::Result<()> {
 /// `/view/size_class` and root attributes `format = "dembreak-frame"`, `time`,
 /// `particle_count`. Not a checkpoint: `extend` cannot start from it.
 pub fn write_frame(path: &Path, time: f64, p: &crate::state::Particles, size_class: &[u8]) -> anyhow::Result<()> {
-    use super::h5::H5Field;
+    use crate::h5::H5Field;
     let dir = path.parent().unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir)?;
     let tmp = dir.join(format!(".{}.tmp", path.file_name().and_then(|n| n.to_str()).unwrap_or("frame")));

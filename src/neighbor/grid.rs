@@ -143,10 +143,10 @@ impl Grid {
             let h = h0 * (1u64 << l) as f64;
             let mut level = Level { h, w: [h; 3], n: [0, 0] };
             if let Some(size) = domain.size {
-                for a in 0..2 {
-                    let cells = ((size[a] / h).floor() as i64).max(1);
+                for (a, &length) in size.iter().enumerate() {
+                    let cells = ((length / h).floor() as i64).max(1);
                     level.n[a] = cells;
-                    level.w[a] = size[a] / cells as f64;
+                    level.w[a] = length / cells as f64;
                 }
             }
             self.levels.push(level);

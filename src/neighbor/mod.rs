@@ -26,7 +26,9 @@ const BUILD_CHUNK: usize = 512;
 /// The history of one touching pair (i < j by particle index).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HistoryRow {
+    /// Index of side i.
     pub i: u32,
+    /// Index of side j (> i).
     pub j: u32,
     /// ξ seen from side i (m).
     pub xi: DVec3,
@@ -57,6 +59,7 @@ pub struct PairList {
     /// CSR: particle k's entries are `entries[start[k]..start[k+1]]`, each `slot << 1 | side`
     /// with side 0 when k is the pair's i, 1 when it is j.
     pub start: Vec<u32>,
+    /// CSR entries (see `start`).
     pub entries: Vec<u32>,
     // Workspace.
     grid: Grid,
@@ -85,6 +88,38 @@ pub struct PairList {
     stale_list: Vec<u32>,
 }
 
+/// The pair list's reference positions and reaches, for searches around a point.
+struct Refs<'a> {
+    grid: &'a Grid,
+    ref_pos: &'a [DVec3],
+    reach: &'a [f64],
+    stale: &'a [bool],
+    stale_list: &'a [u32],
+}
+
+impl Refs<'_> {
+    /// Call `f(j)` for every sphere j whose reference lies closer than `reach + R_j + s_j` to
+    /// `p`, in no particular order: binned spheres from the grid of the last full build, and
+    /// the spheres re-referenced since (stale in the grid) by a direct scan.
+    #[inline]
+    fn for_each_near(&self, p: DVec3, reach: f64, domain: &Domain, mut f: impl FnMut(usize)) {
+        let mut test = |j: usize| {
+            let cut = reach + self.reach[j];
+            if domain.separation(p, self.ref_pos[j]).length_squared() < cut * cut {
+                f(j)
+            }
+        };
+        self.grid.for_each_within(p, reach, |j| {
+            if !self.stale[j] {
+                test(j)
+            }
+        });
+        for &j in self.stale_list {
+            test(j as usize);
+        }
+    }
+}
+
 /// Partial updates go on while at most `max(PARTIAL_MIN, N / PARTIAL_DIV)` spheres have been
 /// re-referenced since the last full build; then the whole list is rebuilt. A partial update
 /// costs O(movers × (cells + stale) + P), a rebuild O(N × cells + P).
@@ -92,10 +127,12 @@ const PARTIAL_MIN: usize = 64;
 const PARTIAL_DIV: usize = 16;
 
 impl PairList {
+    /// Number of pairs listed.
     pub fn len(&self) -> usize {
         self.i.len()
     }
 
+    /// No pair listed.
     pub fn is_empty(&self) -> bool {
         self.i.is_empty()
     }
@@ -313,8 +350,13 @@ impl PairList {
         }
         // The movers' pairs: binned spheres from the grid around the mover's new reference,
         // re-referenced (stale) ones by a direct scan; in parallel over chunks of movers.
-        let (ref_pos, reach, stale, stale_list, grid) =
-            (&self.ref_pos, &self.reach, &self.stale, &self.stale_list, &self.grid);
+        let refs = Refs {
+            grid: &self.grid,
+            ref_pos: &self.ref_pos,
+            reach: &self.reach,
+            stale: &self.stale,
+            stale_list: &self.stale_list,
+        };
         const MOVER_CHUNK: usize = 4;
         let chunks = self.movers.len().div_ceil(MOVER_CHUNK);
         self.chunk_pairs.resize_with(chunks.max(self.chunk_pairs.len()), Vec::new);
@@ -322,21 +364,11 @@ impl PairList {
             buf.clear();
             for &i in ms {
                 let i = i as usize;
-                let (pi, ri) = (ref_pos[i], reach[i]);
-                let mut test = |j: usize| {
-                    let cut = ri + reach[j];
-                    if j != i && domain.separation(pi, ref_pos[j]).length_squared() < cut * cut {
+                refs.for_each_near(refs.ref_pos[i], refs.reach[i], domain, |j| {
+                    if j != i {
                         buf.push((i.min(j) as u32, i.max(j) as u32));
                     }
-                };
-                grid.for_each_within(pi, ri, |j| {
-                    if !stale[j] {
-                        test(j)
-                    }
                 });
-                for &j in stale_list {
-                    test(j as usize);
-                }
             }
         });
         self.mover_pairs.clear();
@@ -474,6 +506,26 @@ impl PairList {
             self.touch.push(1);
         }
         self.ref_pos.clear();
+    }
+
+    /// Every sphere that may overlap a sphere of radius `radius` centred at `p` while the list
+    /// stays valid and the body stays within `skin` of `p`, sorted by index, into `out`: the
+    /// spheres whose reference lies closer than `radius + skin + R_j + s_j`. Each sphere is
+    /// within its margin s_j of its reference, so the result holds every sphere touching the
+    /// body. Cost: the grid cells around `p`, not N. The list must be up to date
+    /// ([`update`](PairList::update) or a build since the last change of particles).
+    pub fn near(&self, p: DVec3, radius: f64, skin: f64, domain: &Domain, out: &mut Vec<u32>) {
+        out.clear();
+        let refs = Refs {
+            grid: &self.grid,
+            ref_pos: &self.ref_pos,
+            reach: &self.reach,
+            stale: &self.stale,
+            stale_list: &self.stale_list,
+        };
+        refs.for_each_near(p, radius + skin, domain, |j| out.push(j as u32));
+        out.sort_unstable();
+        out.dedup();
     }
 
     /// Grid of the last build (for reordering along cells).

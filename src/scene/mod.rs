@@ -5,7 +5,6 @@
 //! each failure an [`InputError`] naming the file and the dotted key. Building the initial
 //! state from a valid scene is [`build`].
 
-pub mod build;
 mod validate;
 
 use crate::error::InputError;
@@ -17,21 +16,32 @@ use std::path::Path;
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Scene {
+    /// `name`: the scene's name.
     pub name: String,
+    /// `[domain]`.
     #[serde(default)]
     pub domain: DomainCfg,
+    /// `[materials.NAME]`, by name.
     pub materials: BTreeMap<String, MaterialCfg>,
+    /// `[[pairs]]`: contact coefficients per material pair.
     #[serde(default)]
     pub pairs: Vec<PairCfg>,
+    /// `[bed]`.
     pub bed: Option<BedCfg>,
+    /// `[ball]`.
     pub ball: Option<BallCfg>,
+    /// `[breakage]`.
     pub breakage: Option<BreakageCfg>,
+    /// `[[particles]]`.
     #[serde(default)]
     pub particles: Vec<ParticleCfg>,
+    /// `[time]`.
     #[serde(default)]
     pub time: TimeCfg,
+    /// `[run]`.
     #[serde(default)]
     pub run: RunCfg,
+    /// `[output]`.
     pub output: Option<OutputCfg>,
 }
 
@@ -49,6 +59,7 @@ pub struct OutputCfg {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct DomainCfg {
+    /// `domain.size`: periodic box lengths along x and y (m); omitted = unbounded.
     pub size: Option<[f64; 2]>,
     /// Material of the z = 0 plane; omitted = no floor.
     pub floor: Option<String>,
@@ -77,6 +88,7 @@ pub struct MaterialCfg {
     pub youngs_modulus: f64,
     /// ν (−), in (−1, 0.5)
     pub poisson_ratio: f64,
+    /// `breakable` (default true).
     #[serde(default = "yes")]
     pub breakable: bool,
 }
@@ -89,6 +101,7 @@ fn yes() -> bool {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PairCfg {
+    /// The two materials' names.
     pub materials: [String; 2],
     /// μ, sliding friction (−)
     pub friction: f64,
@@ -104,10 +117,13 @@ pub struct PairCfg {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct BedCfg {
+    /// `bed.material`.
     pub material: String,
+    /// `bed.count`: number of spheres.
     pub count: u32,
     /// d (m)
     pub diameter: f64,
+    /// `bed.seed`: seed of the random placement and of the run's RNG.
     pub seed: u64,
     /// Settling ends when every sphere's largest surface speed |v| + R|ω| is below this (m/s).
     #[serde(default = "default_settle_speed")]
@@ -117,9 +133,11 @@ pub struct BedCfg {
     pub settle_time: f64,
 }
 
+/// Default `bed.settle_speed` (m/s).
 pub fn default_settle_speed() -> f64 {
     1e-4
 }
+/// Default `bed.settle_time` (s).
 pub fn default_settle_time() -> f64 {
     20.0
 }
@@ -128,8 +146,10 @@ pub fn default_settle_time() -> f64 {
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum BallPosition {
+    /// Above the box's centre.
     #[default]
     Centre,
+    /// At a random x, y drawn from the run's RNG each cycle.
     Random,
 }
 
@@ -137,6 +157,7 @@ pub enum BallPosition {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct BallCfg {
+    /// `ball.material`.
     pub material: String,
     /// d (m)
     pub diameter: f64,
@@ -144,6 +165,7 @@ pub struct BallCfg {
     pub impact_speed: f64,
     /// Cycle length (s).
     pub period: f64,
+    /// `ball.position`: `centre` or `random`.
     #[serde(default)]
     pub position: BallPosition,
 }
@@ -152,8 +174,10 @@ pub struct BallCfg {
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum BreakageEvents {
+    /// Ball–particle contact openings only (strike events).
     #[default]
     Ball,
+    /// Particle–particle openings too.
     All,
 }
 
@@ -172,6 +196,7 @@ pub struct BreakageCfg {
     pub sieves: Vec<f64>,
     /// d_feed (m); defaults to the bed's diameter.
     pub feed_diameter: Option<f64>,
+    /// `breakage.events`: `ball` or `all`.
     #[serde(default)]
     pub events: BreakageEvents,
     /// When a particle the draw breaks is replaced (SPEC §6.5).
@@ -207,11 +232,16 @@ fn default_sieves() -> Vec<f64> {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct ParticleCfg {
+    /// Material name.
     pub material: String,
+    /// d (m).
     pub diameter: f64,
+    /// Centre (m).
     pub position: [f64; 3],
+    /// Velocity (m/s).
     #[serde(default)]
     pub velocity: [f64; 3],
+    /// Angular velocity (rad/s).
     #[serde(default)]
     pub angular_velocity: [f64; 3],
 }
@@ -220,7 +250,9 @@ pub struct ParticleCfg {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq, Default)]
 #[serde(deny_unknown_fields)]
 pub struct TimeCfg {
+    /// `time.step_factor`: dt over the smallest Rayleigh time present.
     pub step_factor: Option<f64>,
+    /// `time.step`: a fixed dt (s).
     pub step: Option<f64>,
 }
 

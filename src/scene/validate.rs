@@ -100,8 +100,8 @@ impl Scene {
             if b.sieves.is_empty() {
                 return err("breakage.sieves", "at least one sieve is required".into());
             }
-            if b.sieves.len() > crate::strike::MAX_SIEVES {
-                return err("breakage.sieves", format!("at most {} sieves", crate::strike::MAX_SIEVES));
+            if b.sieves.len() > crate::state::MAX_SIEVES {
+                return err("breakage.sieves", format!("at most {} sieves", crate::state::MAX_SIEVES));
             }
             for (i, s) in b.sieves.iter().enumerate() {
                 if !(*s > 0.0 && *s < 1.0) {

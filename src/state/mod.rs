@@ -1,9 +1,16 @@
 //! The whole restartable state, kept apart from scratch workspace: only what is here (plus
 //! the contact histories held by the pair list) goes into a checkpoint.
 
+mod ball;
+mod cycle;
 mod particles;
 
-pub use particles::{FieldValue, FieldVisitor, FieldVisitorMut, ParticleRecord, Particles, OPTIONAL_FIELDS};
+pub use ball::Ball;
+pub use cycle::{Doomed, Stats, StrikeEvent, MAX_SIEVES};
+pub use particles::{
+    sphere_inertia, FieldValue, FieldVisitor, FieldVisitorMut, ParticleRecord, Particles, OPTIONAL_FIELDS,
+    SOLID_SPHERE_INERTIA,
+};
 
 use glam::DVec3;
 use rand_xoshiro::rand_core::{Rng, SeedableRng};
@@ -14,6 +21,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 pub struct RunRng(Xoshiro256PlusPlus);
 
 impl RunRng {
+    /// A stream seeded from `seed` (xoshiro's seed_from_u64).
     pub fn seeded(seed: u64) -> Self {
         RunRng(Xoshiro256PlusPlus::seed_from_u64(seed))
     }
@@ -46,6 +54,7 @@ impl RunRng {
 /// Everything that defines where a run is, besides the scene.
 #[derive(Debug, Clone, PartialEq)]
 pub struct State {
+    /// The particles.
     pub particles: Particles,
     /// Simulated time (s).
     pub time: f64,
@@ -55,6 +64,7 @@ pub struct State {
     pub dt: f64,
     /// Next fresh particle id.
     pub next_id: u64,
+    /// The run's random stream.
     pub rng: RunRng,
     /// Mass of fines: broken material below the last sieve, not simulated (kg).
     pub fines_mass: f64,
@@ -63,7 +73,7 @@ pub struct State {
     /// Mass of the feed (kg): particles + fines must always add up to it.
     pub feed_mass: f64,
     /// The ball, for scenes with one.
-    pub ball: Option<crate::strike::Ball>,
+    pub ball: Option<Ball>,
     /// Strikes completed.
     pub impact: u64,
     /// Start time of the current strike cycle (s).
@@ -77,6 +87,10 @@ pub struct State {
     pub doomed: Vec<Doomed>,
     /// The energy ledger.
     pub ledger: Ledger,
+    /// Strike events of the current cycle, in the order found (step, then particle index).
+    pub events: Vec<StrikeEvent>,
+    /// The current cycle's statistics.
+    pub stats: Stats,
 }
 
 /// The energy ledger (J), cumulative since it started (when the bed has settled; at once for a
@@ -101,7 +115,9 @@ pub struct Ledger {
     /// Work of the normal damping, tangential and rolling parts of the contact forces
     /// (negative: energy taken out).
     pub work_damping: f64,
+    /// Work of the tangential forces and torques (J).
     pub work_tangential: f64,
+    /// Work of the rolling-resistance torques (J).
     pub work_rolling: f64,
     /// Kinetic + potential energy of the mass that became fines.
     pub fines: f64,
@@ -121,21 +137,8 @@ pub struct Ledger {
     pub spring_released: f64,
 }
 
-/// A particle that the breakage draw has broken at its strike event, still whole until its
-/// ball contact stops loading (SPEC §6.5).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Doomed {
-    /// Stable id of the particle.
-    pub id: u64,
-    /// W_m of its strike event (J/kg): sizes the fragments.
-    pub w_m: f64,
-    /// Index of its strike event in the cycle's event list.
-    pub event: u64,
-    /// Geometric ball overlap δ at the end of the last step (m).
-    pub delta: f64,
-}
-
 impl State {
+    /// A state at time 0 with these particles, step `dt` and RNG seed `seed`.
     pub fn new(particles: Particles, dt: f64, seed: u64) -> Self {
         let next_id = particles.id.iter().copied().max().unwrap_or(0) + 1;
         let feed_mass = particles.total_mass();
@@ -156,6 +159,8 @@ impl State {
             settled: true,
             doomed: Vec::new(),
             ledger: Ledger::default(),
+            events: Vec::new(),
+            stats: Stats::default(),
         }
     }
 }

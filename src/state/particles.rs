@@ -6,6 +6,15 @@
 
 use glam::DVec3;
 
+/// Moment of inertia of a solid sphere over `m r²`.
+pub const SOLID_SPHERE_INERTIA: f64 = 0.4;
+
+/// Moment of inertia of a solid sphere of mass `m` and radius `r`, `2/5 m r²` (kg·m²).
+#[inline]
+pub fn sphere_inertia(m: f64, r: f64) -> f64 {
+    SOLID_SPHERE_INERTIA * m * r * r
+}
+
 /// A per-particle field type: plain data that a checkpoint stores as a numeric dataset.
 pub trait FieldValue: Copy + Default + Send + Sync + 'static {}
 impl FieldValue for u64 {}
@@ -16,12 +25,14 @@ impl FieldValue for DVec3 {}
 
 /// Visitor over every field (read-only), used by the checkpoint writer.
 pub trait FieldVisitor {
-    fn visit<T: FieldValue + crate::io::h5::H5Field>(&mut self, name: &'static str, unit: &'static str, data: &[T]);
+    /// Visit field `name` (unit `unit`).
+    fn visit<T: FieldValue + crate::h5::H5Field>(&mut self, name: &'static str, unit: &'static str, data: &[T]);
 }
 
 /// Visitor over every field (mutable), used by the checkpoint reader.
 pub trait FieldVisitorMut {
-    fn visit<T: FieldValue + crate::io::h5::H5Field>(&mut self, name: &'static str, data: &mut Vec<T>);
+    /// Visit field `name`.
+    fn visit<T: FieldValue + crate::h5::H5Field>(&mut self, name: &'static str, data: &mut Vec<T>);
 }
 
 macro_rules! particle_fields {
@@ -140,10 +151,12 @@ particle_fields! {
 pub const OPTIONAL_FIELDS: &[&str] = &["ball_offset", "floor_offset", "open_work"];
 
 impl Particles {
+    /// Number of particles.
     pub fn len(&self) -> usize {
         self.id.len()
     }
 
+    /// No particle.
     pub fn is_empty(&self) -> bool {
         self.id.is_empty()
     }
@@ -151,7 +164,7 @@ impl Particles {
     /// Moment of inertia of particle `k` (kg·m²): 2/5 m R².
     #[inline]
     pub fn inertia(&self, k: usize) -> f64 {
-        0.4 * self.mass[k] * self.radius[k] * self.radius[k]
+        sphere_inertia(self.mass[k], self.radius[k])
     }
 
     /// Total mass (kg), summed in index order.

@@ -9,7 +9,9 @@ pub trait H5Field: Sized + Copy {
     const TYPE: &'static str;
     /// Trailing dimension (1 for scalars, 3 for vectors).
     const WIDTH: usize;
+    /// Write `data` as dataset `name` of `group`.
     fn write(group: &Group, name: &str, data: &[Self]) -> hdf5::Result<()>;
+    /// Read dataset `name` of `group`.
     fn read(group: &Group, name: &str) -> hdf5::Result<Vec<Self>>;
 }
 

@@ -2,9 +2,9 @@
 //! placed at random without overlap (seeded by `bed.seed`) in a loose column above the floor.
 //! Settling the bed under gravity is done by the run driver ([`crate::run::settle`]).
 
-use super::Scene;
+use super::Setup;
 use crate::error::InputError;
-use crate::sim::Setup;
+use crate::scene::Scene;
 use crate::state::{ParticleRecord, Particles, RunRng, State};
 use glam::DVec3;
 use std::f64::consts::PI;
@@ -55,7 +55,7 @@ pub fn initial_state(scene: &Scene, setup: &Setup, file: &Path) -> Result<State,
         let mat = scene.material_index(&bc.material).expect("validated");
         let rho = scene.materials[&bc.material].density;
         let r = 0.5 * bc.diameter;
-        state.ball = Some(crate::strike::Ball {
+        state.ball = Some(crate::state::Ball {
             material: mat,
             radius: r,
             mass: rho * PI / 6.0 * bc.diameter.powi(3),

@@ -1,0 +1,125 @@
+//! Elastic energy of contacts, for the energy ledger and the breakage's fracture sink: one
+//! Hertz + tangential-spring formula ([`spring_parts`]) applied to particle pairs, the floor
+//! and the ball.
+
+use crate::contact::{hertz, PairParams, PairTable};
+use crate::domain::Domain;
+use crate::neighbor::PairList;
+use crate::state::{Ball, Particles};
+use glam::DVec3;
+
+/// Elastic energy (normal, tangential) of the ball's floor contact (J).
+pub fn ball_floor_parts(b: &Ball, table: &PairTable, domain: &Domain) -> (f64, f64) {
+    match (domain.floor, b.floor_touch) {
+        (Some(fm), 1) => spring_parts(table.get(b.material, fm), b.radius, b.radius - b.position.z, b.floor_xi),
+        _ => (0.0, 0.0),
+    }
+}
+
+/// The current energy (J), by kind.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EnergyParts {
+    /// Translation + rotation, particles and the ball in play.
+    pub kinetic: f64,
+    /// Gravitational, `−m g·x` (z above the floor).
+    pub potential: f64,
+    /// Hertz energy of the contacts' force-bearing overlaps.
+    pub normal: f64,
+    /// Tangential springs, `½ k_t |ξ|²`.
+    pub tangential: f64,
+}
+
+impl EnergyParts {
+    /// Their sum (J).
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.potential + self.normal + self.tangential
+    }
+}
+
+/// Elastic energy of particle k's contacts (J): for each contact with a force-bearing
+/// overlap δ − offset > 0, the Hertz energy `(8/15) E* √R* δ^{5/2}` plus the tangential
+/// spring's `½ k_t |ξ|²` with `k_t = 8 G* √(R* δ)`; pairs, the floor and the ball. This is what
+/// the breakage releases (the fracture sink, `released_energy`).
+pub fn contact_energy(
+    p: &Particles,
+    pairs: &PairList,
+    ball: Option<Ball>,
+    table: &PairTable,
+    domain: &Domain,
+    k: usize,
+) -> f64 {
+    let (n, t) = contact_energy_parts(p, pairs, ball, table, domain, k);
+    n + t
+}
+
+/// [`contact_energy`] as (normal, tangential) parts.
+pub fn contact_energy_parts(
+    p: &Particles,
+    pairs: &PairList,
+    ball: Option<Ball>,
+    table: &PairTable,
+    domain: &Domain,
+    k: usize,
+) -> (f64, f64) {
+    let mut u = (0.0, 0.0);
+    let mut add = |(n, t): (f64, f64)| {
+        u.0 += n;
+        u.1 += t;
+    };
+    for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
+        let slot = (e >> 1) as usize;
+        let j = if e & 1 == 0 { pairs.j[slot] } else { pairs.i[slot] } as usize;
+        let sum = p.radius[k] + p.radius[j];
+        let delta = sum - domain.separation(p.position[k], p.position[j]).length() - pairs.offset[slot];
+        if pairs.touch[slot] != 0 {
+            add(spring_parts(
+                table.get(p.material[k], p.material[j]),
+                p.radius[k] * p.radius[j] / sum,
+                delta,
+                pairs.xi[slot],
+            ));
+        }
+    }
+    if p.floor_touch[k] != 0 {
+        add(floor_spring_parts(p, k, table, domain));
+    }
+    if let Some(b) = ball.filter(|b| b.active && p.ball_touch[k] != 0) {
+        add(ball_spring_parts(&b, p, k, table, domain));
+    }
+    u
+}
+
+/// [`spring_parts`] of particle k's floor contact (force-bearing overlap r − z − floor offset);
+/// zeros without a floor.
+pub fn floor_spring_parts(p: &Particles, k: usize, table: &PairTable, domain: &Domain) -> (f64, f64) {
+    match domain.floor {
+        Some(fm) => {
+            let delta = p.radius[k] - p.position[k].z - p.floor_offset[k];
+            spring_parts(table.get(p.material[k], fm), p.radius[k], delta, p.floor_xi[k])
+        }
+        None => (0.0, 0.0),
+    }
+}
+
+/// [`spring_parts`] of particle k's contact with the ball (force-bearing overlap δ − ball offset).
+pub fn ball_spring_parts(b: &Ball, p: &Particles, k: usize, table: &PairTable, domain: &Domain) -> (f64, f64) {
+    let r_eff = p.radius[k] * b.radius / (p.radius[k] + b.radius);
+    let delta = b.overlap_with(p, k, domain) - p.ball_offset[k];
+    spring_parts(table.get(p.material[k], b.material), r_eff, delta, p.ball_xi[k])
+}
+
+/// Elastic energy of one contact (J) at force-bearing overlap `delta` with tangential spring
+/// `xi`: Hertz `(8/15) E* √R* δ^{5/2}` + `½ k_t |ξ|²`, `k_t = 8 G* √(R* δ)`; 0 when δ ≤ 0.
+pub fn spring_energy(params: &PairParams, r_eff: f64, delta: f64, xi: DVec3) -> f64 {
+    let (n, t) = spring_parts(params, r_eff, delta, xi);
+    n + t
+}
+
+/// [`spring_energy`] as (normal, tangential) parts.
+pub fn spring_parts(params: &PairParams, r_eff: f64, delta: f64, xi: DVec3) -> (f64, f64) {
+    if delta <= 0.0 {
+        return (0.0, 0.0);
+    }
+    let k_t = 8.0 * params.g_star * (r_eff * delta).sqrt();
+    (hertz::energy(r_eff, params.e_star, delta), 0.5 * k_t * xi.length_squared())
+}

@@ -11,3 +11,10 @@ if [ ${#need[@]} -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${need[@]}"
 fi
 command -v cargo >/dev/null || { echo "setup: cargo (Rust) is required: https://rustup.rs" >&2; exit 1; }
+# The test command also checks formatting and lints.
+for c in clippy fmt; do
+  if ! cargo "$c" --version >/dev/null 2>&1; then
+    comp=$([ "$c" = fmt ] && echo rustfmt || echo clippy)
+    rustup component add "$comp" || { echo "setup: cargo $c is required (rustup component add $comp)" >&2; exit 1; }
+  fi
+done

@@ -39,20 +39,7 @@ impl EnergyParts {
 /// Elastic energy of particle k's contacts (J): for each contact with a force-bearing
 /// overlap δ − offset > 0, the Hertz energy `(8/15) E* √R* δ^{5/2}` plus the tangential
 /// spring's `½ k_t |ξ|²` with `k_t = 8 G* √(R* δ)`; pairs, the floor and the ball. This is what
-/// the breakage releases (the fracture sink, `released_energy`).
-pub fn contact_energy(
-    p: &Particles,
-    pairs: &PairList,
-    ball: Option<Ball>,
-    table: &PairTable,
-    domain: &Domain,
-    k: usize,
-) -> f64 {
-    let (n, t) = contact_energy_parts(p, pairs, ball, table, domain, k);
-    n + t
-}
-
-/// [`contact_energy`] as (normal, tangential) parts.
+/// the breakage releases (the fracture sink, `released_energy`). As (normal, tangential).
 pub fn contact_energy_parts(
     p: &Particles,
     pairs: &PairList,

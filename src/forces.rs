@@ -13,15 +13,14 @@
 use crate::contact::geometry::Body;
 use crate::contact::{evaluate, ContactOut, Features, Geometry, PairParams, PairTable};
 use crate::domain::Domain;
+use crate::integrate::{close_kick, KickParts, Load, Work, PARTICLE_CHUNK};
 use crate::neighbor::PairList;
-use crate::state::Particles;
+use crate::state::{sphere_inertia, Particles};
 use glam::DVec3;
 use rayon::prelude::*;
 
 /// Pair slots per rayon task.
 pub const PAIR_CHUNK: usize = 2048;
-/// Particles per rayon task.
-pub const PARTICLE_CHUNK: usize = 1024;
 
 /// A raw pointer shared by tasks that write disjoint indices.
 #[derive(Clone, Copy)]
@@ -190,34 +189,6 @@ pub struct ExternalSum {
     pub tangential: DVec3,
 }
 
-/// Work (J) of the non-conservative contact forces, by kind: normal damping, tangential
-/// (spring, friction and damping together) and rolling resistance. Negative when they take
-/// energy out.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Work {
-    /// Normal damping (J).
-    pub damping: f64,
-    /// Tangential (J).
-    pub tangential: f64,
-    /// Rolling resistance (J).
-    pub rolling: f64,
-}
-
-impl std::ops::AddAssign for Work {
-    fn add_assign(&mut self, o: Work) {
-        self.damping += o.damping;
-        self.tangential += o.tangential;
-        self.rolling += o.rolling;
-    }
-}
-
-impl Work {
-    /// As a vector (x damping, y tangential, z rolling), the layout of `open_work`.
-    pub fn to_vec3(self) -> DVec3 {
-        DVec3::new(self.damping, self.tangential, self.rolling)
-    }
-}
-
 /// What the particle pass found, per chunk and combined in chunk order (so sums do not
 /// depend on the thread count).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -283,7 +254,6 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
     scratch: &mut Vec<PassSummary>,
 ) -> PassSummary {
     let n = p.len();
-    let half = 0.5 * ctx.dt;
     let gravity = ctx.domain.gravity;
     let floor_mat = ctx.domain.floor.unwrap_or(0);
     let (force, torque, vel, omega) = (
@@ -383,37 +353,22 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                     f_tang += e.tangential;
                 }
                 let t_tang = t;
-                let inertia = 0.4 * m * r * r;
+                let inertia = sphere_inertia(m, r);
                 let mut t_roll = DVec3::ZERO;
                 if R && roll > 0.0 {
-                    t_roll = rolling_torque(roll, *wk, t, inertia, ctx.dt);
+                    t_roll = crate::contact::rolling::torque(roll, *wk, t, inertia, ctx.dt);
                     t += t_roll;
                 }
                 *fk = f;
                 *tk = t;
-                let (v_a, w_a) = (*vk, *wk);
-                *vk += (half / m) * f;
-                *wk += (half / inertia) * t;
-                // Work over this closing kick (v_a → v_b) and the next opening kick (v_b → v_c).
-                let (v_b, w_b) = (*vk, *wk);
-                let (v_c, w_c) = (v_b + (half / m) * f, w_b + (half / inertia) * t);
-                let close_v = 0.25 * ctx.dt * (v_a + v_b);
-                let close_w = 0.25 * ctx.dt * (w_a + w_b);
-                let open_v = 0.25 * ctx.dt * (v_b + v_c);
-                let open_w = 0.25 * ctx.dt * (w_b + w_c);
-                let open = Work {
-                    damping: f_damp.dot(open_v),
-                    tangential: f_tang.dot(open_v) + t_tang.dot(open_w),
-                    rolling: t_roll.dot(open_w),
-                };
-                sum.work += Work {
-                    damping: f_damp.dot(close_v),
-                    tangential: f_tang.dot(close_v) + t_tang.dot(close_w),
-                    rolling: t_roll.dot(close_w),
-                };
+                let parts = KickParts { damping: f_damp, tangential: f_tang, t_tang, t_roll };
+                let load = Load { force: f, torque: t, mass: m, inertia };
+                let (close, open) = close_kick(vk, wk, &load, &parts, ctx.dt);
+                sum.work += close;
                 sum.work += open;
                 // SAFETY: as above.
                 unsafe { *open_work.at(k) = open.to_vec3() };
+                let (v_b, w_b) = (*vk, *wk);
                 let v2 = v_b.length_squared();
                 if v2 > sum.max_v2 {
                     sum.max_v2 = v2;
@@ -430,41 +385,6 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
         })
         .collect_into_vec(scratch);
     scratch.iter().fold(PassSummary::default(), |a, b| a.combine(b))
-}
-
-/// Rolling resistance on a sphere: a torque of magnitude up to `M = Σ μ_r R F_n` over its
-/// contacts, opposing the spin. The direction is that of the spin the other torques would give
-/// over one step, `ω* = ω + dt·T_other/I` (= ω̂ up to O(dt) while rolling), and the magnitude is
-/// limited to `I|ω*|/dt`, so within one step the torque can bring the spin to rest but never
-/// reverse it. At rest it is static rolling resistance: it balances other torques up to M.
-#[inline(always)]
-pub fn rolling_torque(m_roll: f64, omega: DVec3, t_other: DVec3, inertia: f64, dt: f64) -> DVec3 {
-    let trial = omega + (dt / inertia) * t_other;
-    let w = trial.length();
-    if w == 0.0 {
-        return DVec3::ZERO;
-    }
-    let mag = m_roll.min(inertia * w / dt);
-    -(mag / w) * trial
-}
-
-/// Opening half-kick and drift of velocity Verlet: `v += dt/2 · F/m`, `ω += dt/2 · T/I`,
-/// `x += dt · v`, wrapped into the box.
-pub fn kick_drift(p: &mut Particles, domain: &Domain, dt: f64) {
-    let half = 0.5 * dt;
-    let Particles { position, velocity, angular_velocity, force, torque, mass, radius, .. } = p;
-    position
-        .par_iter_mut()
-        .zip(velocity.par_iter_mut())
-        .zip(angular_velocity.par_iter_mut())
-        .zip(force.par_iter().zip(torque.par_iter()))
-        .zip(mass.par_iter().zip(radius.par_iter()))
-        .with_min_len(PARTICLE_CHUNK)
-        .for_each(|((((x, v), w), (f, t)), (m, r))| {
-            *v += (half / *m) * *f;
-            *w += (half / (0.4 * m * r * r)) * *t;
-            *x = domain.wrap(*x + dt * *v);
-        });
 }
 
 #[cfg(test)]

@@ -3,33 +3,32 @@
 //! A discrete-element engine that breaks particles during the simulation (SPEC: the
 //! reference study of a steel ball striking a bed of limestone spheres every 0.5 s).
 //!
-//! ## Map of the modules, in the order of a step
+//! ## Map of the modules, from the foundations up
+//!
+//! No module uses a module that uses it back (`tests/module_graph.rs` checks it).
 //!
 //! | module | role |
 //! | --- | --- |
-//! | [`scene`] | the scene file: parsing, validation (errors name the key), building the initial state |
-//! | [`state`] | the restartable state: SoA particle store (one field list), RNG, clock, ledgers |
-//! | [`domain`] | periodic box: wrap, minimum image, floor |
-//! | [`neighbor`] | multilevel cell grid, pair list with per-sphere margins and contact history, CSR index |
-//! | [`contact`] | pair table, shared geometry, normal / tangential / rolling slots |
-//! | [`forces`] | the deterministic parallel force loop and the velocity-Verlet kicks |
-//! | [`sim`] | the pipeline: one step, canonical reorders, energy diagnostics |
-//! | [`breakage`] | Vogel–Peukert probability, fragment sizes, and the serial commit phase |
-//! | [`strike`] | the ball, its strike cycle and strike events |
-//! | [`run`] | the driver behind `dembreak run` / `extend`: settle, strike cycles, outputs, interrupts |
+//! | [`error`], [`domain`], [`h5`], [`progress`] | errors naming file and key; the periodic box and floor; typed HDF5 datasets; progress lines |
+//! | [`contact`] | materials, the pair table, shared geometry, the contact law's slots (normal, damping, tangential, rolling) |
+//! | [`state`] | the restartable state: SoA particle store (one field list), the ball, the cycle's events and stats, RNG, ledger |
+//! | [`scene`] | the scene file: parsing and validation (errors name the key) |
+//! | [`neighbor`] | multilevel cell grid, pair list with per-sphere margins and contact history, CSR index, searches near a point |
+//! | [`integrate`] | velocity Verlet's kicks and drift, with the work they book |
+//! | [`forces`] | the deterministic parallel pair pass and particle pass |
+//! | [`strike`] | the ball's contacts (candidates from the grid), placement and strike events |
+//! | [`energy`] | elastic energy of contacts (ledger, fracture sink) |
+//! | [`breakage`] | Vogel–Peukert probability, fragment sizes, and the serial commit |
+//! | [`setup`] | what a run derives from its scene once, and the initial state |
 //! | [`io`] | HDF5 checkpoints, CSV outputs, XDMF views, `inspect` |
+//! | [`sim`] | the pipeline: a step's stages, the strike cycle, ledger, guards |
+//! | [`run`] | the driver behind `dembreak run` / `extend`: settle, strike cycles, outputs, interrupts |
 //! | [`analysis`] | `dembreak analyze`: kinetics fits with bootstrap intervals, energy spectra, size distributions, PBM check, plots |
+//! | [`fixtures`] | fixed-seed beds for tests and benches |
 //!
-//! A step ([`sim::Simulation::step`]) is [`sim::Simulation::advance`], the dynamics: half-kick and
-//! drift ([`forces::kick_drift`]) → pair-list update if a sphere moved more than its margin
-//! ([`neighbor::PairList::update`]) → per-pair contact pass ([`forces::pair_pass`]) → ball
-//! contacts and strike events ([`strike::contacts`]) → per-particle sums, floor, gravity,
-//! rolling limiter, closing half-kick and the energy ledger's work ([`forces::particle_pass`]);
-//! then [`sim::Simulation::end_step`]: record the strike events, replace doomed spheres whose
-//! ball overlap stopped growing, find crushed spheres, decide the new strike events' breakage
-//! (doom them), and commit ([`breakage::commit`], which ends at a canonical point,
-//! [`sim::Simulation::canonicalize`]); last, the guards (non-finite, below the floor, speed,
-//! energy residual).
+//! A step ([`sim::Simulation::step`]) runs seven stages, listed in [`sim`]: kick and drift,
+//! neighbour update, pair pass, ball contacts, particle sums and closing kick, events, commit;
+//! then the guards (non-finite, below the floor, speed, energy residual).
 //!
 //! Determinism: every floating-point sum has a fixed order (per-particle sums over the CSR
 //! index in slot order), so results are bit-identical for any thread count.
@@ -45,6 +44,7 @@ pub mod error;
 pub mod fixtures;
 pub mod forces;
 pub mod h5;
+pub mod integrate;
 pub mod io;
 pub mod neighbor;
 pub mod progress;

@@ -17,9 +17,11 @@
 //! every particle.
 
 use crate::contact::geometry::Body;
+use crate::contact::rolling;
 use crate::contact::{evaluate_with, Features, Geometry, PairTable};
 use crate::domain::Domain;
-use crate::forces::{rolling_torque, sibling_overlap, ExternalSum, Work};
+use crate::forces::{sibling_overlap, ExternalSum};
+use crate::integrate::{close_kick, open_kick_drift, KickParts, Load, Work};
 use crate::neighbor::PairList;
 use crate::state::{Ball, Particles};
 use glam::DVec3;
@@ -147,12 +149,15 @@ pub fn place(
     raised
 }
 
-/// Opening half-kick and drift of the ball.
+/// The ball's force and torque at the last evaluation, with its mass and inertia, for a kick.
+fn load(ball: &Ball) -> Load {
+    Load { force: ball.force, torque: ball.torque, mass: ball.mass, inertia: ball.inertia() }
+}
+
+/// Opening half-kick and drift of the ball ([`open_kick_drift`]).
 pub fn kick_drift(ball: &mut Ball, domain: &Domain, dt: f64) {
-    let half = 0.5 * dt;
-    ball.velocity += (half / ball.mass) * ball.force;
-    ball.angular_velocity += (half / ball.inertia()) * ball.torque;
-    ball.position = domain.wrap(ball.position + dt * ball.velocity);
+    let load = load(ball);
+    open_kick_drift(&mut ball.position, &mut ball.velocity, &mut ball.angular_velocity, &load, domain, dt);
 }
 
 /// Ball–particle (and ball–floor) contacts: fills `external` for the particle pass, records
@@ -172,11 +177,11 @@ pub fn contacts(
     features: Features,
     dt: f64,
     events: &mut Vec<Opening>,
-) -> (f64, usize, BallParts) {
+) -> (f64, usize, KickParts) {
     let bb = Body { radius: ball.radius, velocity: ball.velocity, angular_velocity: ball.angular_velocity };
     let mut force = ball.mass * domain.gravity;
     let mut torque = DVec3::ZERO;
-    let mut parts = BallParts::default();
+    let mut parts = KickParts::default();
     let mut roll = 0.0;
     let mut deepest = 0.0f64;
     let mut touching = 0usize;
@@ -251,7 +256,7 @@ pub fn contacts(
     }
     parts.t_tang = torque;
     if roll > 0.0 {
-        parts.t_roll = rolling_torque(roll, ball.angular_velocity, torque, ball.inertia(), dt);
+        parts.t_roll = rolling::torque(roll, ball.angular_velocity, torque, ball.inertia(), dt);
         torque += parts.t_roll;
     }
     ball.force = force;
@@ -259,46 +264,22 @@ pub fn contacts(
     (deepest, touching, parts)
 }
 
-/// The ball's force and torque split for the energy ledger: normal damping and tangential
-/// forces, tangential and rolling torques.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct BallParts {
-    /// Normal damping force on the ball (N).
-    pub damping: DVec3,
-    /// Tangential force on the ball (N).
-    pub tangential: DVec3,
-    /// Torque of the tangential forces (N·m).
-    pub t_tang: DVec3,
-    /// Rolling torque after the limiter (N·m).
-    pub t_roll: DVec3,
-}
-
-/// Closing half-kick of the ball; updates the descending flag and takes the ball out of play
-/// once it rises clear of every particle (`touching` = particles in contact this step).
-/// Returns the work of the non-conservative parts over this kick and, if the ball stays in
-/// play, the next opening kick (kept in `open_work`), as [`crate::forces::particle_pass`] does.
-pub fn kick_close(ball: &mut Ball, touching: usize, dt: f64, parts: &BallParts) -> Work {
-    let half = 0.5 * dt;
-    let (v_a, w_a) = (ball.velocity, ball.angular_velocity);
-    ball.velocity += (half / ball.mass) * ball.force;
-    ball.angular_velocity += (half / ball.inertia()) * ball.torque;
+/// Closing half-kick of the ball ([`close_kick`]); updates the descending flag and takes the
+/// ball out of play once it rises clear of every particle (`touching` = particles in contact
+/// this step). Returns the work of the non-conservative parts over this kick and, if the ball
+/// stays in play, the next opening kick (kept in `open_work`), as the particle pass does.
+pub fn kick_close(ball: &mut Ball, touching: usize, dt: f64, parts: &KickParts) -> Work {
+    let load = load(ball);
+    let (close, open) = close_kick(&mut ball.velocity, &mut ball.angular_velocity, &load, parts, dt);
     if ball.velocity.z > 0.0 {
         ball.descending = false;
     }
     if !ball.descending && touching == 0 {
         ball.active = false;
     }
-    let (v_b, w_b) = (ball.velocity, ball.angular_velocity);
-    let work = |v: DVec3, w: DVec3| Work {
-        damping: parts.damping.dot(v),
-        tangential: parts.tangential.dot(v) + parts.t_tang.dot(w),
-        rolling: parts.t_roll.dot(w),
-    };
-    let mut total = work(0.25 * dt * (v_a + v_b), 0.25 * dt * (w_a + w_b));
+    let mut total = close;
     ball.open_work = DVec3::ZERO;
     if ball.active {
-        let (v_c, w_c) = (v_b + (half / ball.mass) * ball.force, w_b + (half / ball.inertia()) * ball.torque);
-        let open = work(0.25 * dt * (v_b + v_c), 0.25 * dt * (w_b + w_c));
         ball.open_work = open.to_vec3();
         total += open;
     }

@@ -11,7 +11,7 @@
 //! * `psd-NAME.png`: cumulative passing against size, one curve per strike;
 //! * `pbm-NAME.png`: class masses, DEM (points) against the PBM (lines).
 
-use super::{energy_pdf, psd, Ensemble, LambdaFit, PbmCheck, Report};
+use super::data::{energy_pdf, psd, Ensemble, LambdaFit, PbmCheck, Report};
 use anyhow::{anyhow, Context};
 use plotters::prelude::*;
 use std::path::Path;
@@ -44,6 +44,26 @@ macro_rules! legend {
             .draw()
             .map_err(err)?
     };
+}
+
+/// A line through `pts` with a dot at each point, labelled in the legend when `label` is given.
+fn line_with_points<DB, X, Y>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<X, Y>>,
+    pts: &[(f64, f64)],
+    c: RGBColor,
+    label: Option<String>,
+) -> anyhow::Result<()>
+where
+    DB: DrawingBackend,
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    let series = chart.draw_series(LineSeries::new(pts.to_vec(), c.stroke_width(2))).map_err(err)?;
+    if let Some(label) = label {
+        series.label(label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, c.filled()))).map_err(err)?;
+    Ok(())
 }
 
 fn colour(k: usize) -> RGBColor {
@@ -308,12 +328,7 @@ fn energy_plot(e: &Ensemble, path: &Path) -> anyhow::Result<()> {
             .filter(|&b| dens[b] > 0.0)
             .map(|b| ((pdf.edges[b] * pdf.edges[b + 1]).sqrt(), dens[b]))
             .collect();
-        chart
-            .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
-            .map_err(err)?
-            .label(format!("strike {s} ({total} collisions)"))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, c.filled()))).map_err(err)?;
+        line_with_points(&mut chart, &pts, c, Some(format!("strike {s} ({total} collisions)")))?;
     }
     legend!(chart, SeriesLabelPosition::UpperRight, 15);
     root.present().map_err(err)
@@ -347,13 +362,8 @@ fn psd_plot(e: &Ensemble, path: &Path) -> anyhow::Result<()> {
             (60.0 + 60.0 * (1.0 - shade)) as u8,
             (200.0 * (1.0 - shade) + 30.0) as u8,
         );
-        let series = chart.draw_series(LineSeries::new(pts.clone(), c.stroke_width(2))).map_err(err)?;
-        if k == 0 || k == curves.len() - 1 || k == curves.len() / 2 {
-            series
-                .label(format!("after strike {s}"))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-        }
-        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, c.filled()))).map_err(err)?;
+        let labelled = k == 0 || k == curves.len() - 1 || k == curves.len() / 2;
+        line_with_points(&mut chart, pts, c, labelled.then(|| format!("after strike {s}")))?;
     }
     legend!(chart, SeriesLabelPosition::UpperLeft, 15);
     root.present().map_err(err)

@@ -6,7 +6,11 @@
 //! scene needs is decided once per run ([`Features`]); the kernel is monomorphised over them
 //! so a frictionless or rolling-free scene pays nothing for those terms.
 
+pub mod damping;
 pub mod geometry;
+pub mod normal;
+pub mod rolling;
+pub mod tangential;
 
 pub use geometry::Geometry;
 
@@ -105,12 +109,14 @@ pub struct ContactOut {
 }
 
 /// Evaluate the contact law on shared geometry; `xi` is the contact's tangential spring,
-/// advanced in place. `TANG`/`ROLL` switch the tangential and rolling slots.
+/// advanced in place. `TANG`/`ROLL` switch the tangential and rolling slots at compile time, so
+/// a scene without friction or rolling resistance pays nothing for them. The slots:
 ///
-/// Normal: `F_n = (4/3) E* √R* δ^{3/2} + γ_n · 2 E* √(R* δ) · δ̇`, clamped ≥ 0, on i along −n.
-/// Tangential: ξ projected onto the tangent plane (length kept), advanced by `v_t dt`;
-/// `F_t = −k_t ξ − γ_n k_t v_t`, `k_t = 8 G* √(R* δ)`; capped at μ F_n with ξ reset to the
-/// elastic part of the capped force.
+/// - [`normal`]: Hertz, `(4/3) E* √R* δ^{3/2}`;
+/// - [`damping`]: viscous normal damping, `F_n = 2 E* √(R* δ) ((2/3) δ + γ_n δ̇)`, clamped ≥ 0,
+///   on i along −n;
+/// - [`tangential`]: the Mindlin spring with history, capped at μ F_n;
+/// - [`rolling`]: rolling resistance μ_r F_n (its torque limiter is [`rolling::torque`]).
 #[inline(always)]
 pub fn evaluate<const TANG: bool, const ROLL: bool>(
     p: &PairParams,
@@ -120,35 +126,18 @@ pub fn evaluate<const TANG: bool, const ROLL: bool>(
 ) -> ContactOut {
     let sqrt_rd = (g.r_eff * g.delta).sqrt();
     let delta_dot = g.v_c.dot(g.n);
-    let two_e_sqrt_rd = 2.0 * p.e_star * sqrt_rd;
-    // (4/3) E* √R* δ^{3/2} = (2/3) · (2 E* √(R* δ)) · δ
-    let f_n = (two_e_sqrt_rd * ((2.0 / 3.0) * g.delta + p.damping * delta_dot)).max(0.0);
-    let f_el = two_e_sqrt_rd * (2.0 / 3.0) * g.delta;
+    let two_e_sqrt_rd = normal::stiffness(p, sqrt_rd);
+    let f_n = damping::normal_force(p, two_e_sqrt_rd, g.delta, delta_dot);
+    let f_el = normal::elastic_force(two_e_sqrt_rd, g.delta);
     let mut out = ContactOut { force: -f_n * g.n, damping: -(f_n - f_el) * g.n, ..Default::default() };
     if TANG {
-        let v_t = g.v_c - delta_dot * g.n;
-        let len2 = xi.length_squared();
-        if len2 > 0.0 {
-            let proj = *xi - xi.dot(g.n) * g.n;
-            let plen2 = proj.length_squared();
-            *xi = if plen2 > 0.0 { proj * (len2 / plen2).sqrt() } else { DVec3::ZERO };
-        }
-        *xi += v_t * dt;
-        let k_t = 8.0 * p.g_star * sqrt_rd;
-        let damp_t = p.damping * k_t * v_t;
-        let mut f_t = -k_t * *xi - damp_t;
-        let cap = p.friction * f_n;
-        let ft2 = f_t.length_squared();
-        if ft2 > cap * cap {
-            f_t *= cap / ft2.sqrt();
-            *xi = -(f_t + damp_t) / k_t;
-        }
+        let f_t = tangential::force(p, g, xi, dt, sqrt_rd, delta_dot, f_n);
         out.force += f_t;
         out.tangential = f_t;
         out.n_cross_ft = g.n.cross(f_t);
     }
     if ROLL {
-        out.rolling = p.rolling_friction * f_n;
+        out.rolling = rolling::resistance(p, f_n);
     }
     out
 }

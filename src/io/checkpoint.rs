@@ -10,7 +10,7 @@
 
 use crate::error::InputError;
 use crate::h5::{self, H5Field};
-use crate::state::Stats;
+use crate::state::{Ball, Stats};
 use crate::state::{
     Doomed, FieldValue, FieldVisitor, FieldVisitorMut, Ledger, Particles, RunRng, State, OPTIONAL_FIELDS,
 };
@@ -109,15 +109,15 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     let s = &ck.state;
     h5::attr_str(&file, "format", FORMAT)?;
     h5::attr(&file, "version", VERSION)?;
-    h5::attr(&file, "time", s.time)?;
-    h5::attr(&file, "step", s.step)?;
-    h5::attr(&file, "impact", s.impact)?;
-    h5::attr(&file, "cycle_start", s.cycle_start)?;
-    h5::attr(&file, "feed_mass", s.feed_mass)?;
-    h5::attr(&file, "in_cycle", s.in_cycle as u8)?;
-    h5::attr(&file, "settled", s.settled as u8)?;
-    h5::attr(&file, "dt", s.dt)?;
-    h5::attr(&file, "next_id", s.next_id)?;
+    for (n, v) in state_f64(s) {
+        h5::attr(&file, n, v)?;
+    }
+    for (n, v) in state_u64(s) {
+        h5::attr(&file, n, v)?;
+    }
+    for (n, v) in state_flags(s) {
+        h5::attr(&file, n, v as u8)?;
+    }
     h5::attr(&file, "particle_count", s.particles.len() as u64)?;
     let scene = file.create_group("scene")?;
     h5::attr_str(&scene, "toml", &ck.scene_toml)?;
@@ -148,35 +148,30 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     if let Some(b) = &s.ball {
         let bg = file.create_group("ball")?;
         h5::attr(&bg, "material", b.material)?;
-        h5::attr(&bg, "radius", b.radius)?;
-        h5::attr(&bg, "mass", b.mass)?;
-        h5::attr(&bg, "active", b.active as u8)?;
-        h5::attr(&bg, "descending", b.descending as u8)?;
+        for (n, v) in ball_f64(b) {
+            h5::attr(&bg, n, v)?;
+        }
+        for (n, v) in ball_flags(b) {
+            h5::attr(&bg, n, v as u8)?;
+        }
         h5::attr(&bg, "floor_touch", b.floor_touch)?;
         for (n, v) in ball_vectors(b) {
             bg.new_attr::<f64>().shape(3).create(n)?.write_raw(&v.to_array())?;
         }
     }
     let run = file.create_group("run")?;
-    h5::attr(&run, "max_overlap_ratio", ck.state.stats.max_overlap_ratio)?;
-    h5::attr(&run, "alpha_clamps", ck.state.stats.alpha_clamps)?;
-    h5::attr(&run, "placement_skips", ck.state.stats.placement_skips)?;
-    h5::attr(&run, "crushed_placements", ck.state.stats.crushed_placements)?;
-    h5::attr(&run, "contact_breakages", ck.state.stats.contact_breakages)?;
-    h5::attr(&run, "offset_placements", ck.state.stats.offset_placements)?;
-    h5::attr(&run, "ball_energy_in", ck.state.stats.ball_energy_in)?;
-    h5::attr(&run, "ball_energy_out", ck.state.stats.ball_energy_out)?;
-    h5::attr(&run, "ball_left", ck.state.stats.ball_left as u8)?;
-    h5::attr(&run, "ball_raised", ck.state.stats.ball_raised)?;
-    h5::attr(&run, "crushed", ck.state.stats.crushed)?;
-    h5::attr(&run, "fines_placements", ck.state.stats.fines_placements)?;
-    h5::attr(&run, "crush_energy", ck.state.stats.crush_energy)?;
-    h5::attr(&run, "engulfed", ck.state.stats.engulfed)?;
+    let st = &s.stats;
+    for (n, v) in stats_f64(st).into_iter().chain(stats_f64_late(st)) {
+        h5::attr(&run, n, v)?;
+    }
+    for (n, v) in stats_u64(st).into_iter().chain(stats_u64_late(st)) {
+        h5::attr(&run, n, v)?;
+    }
+    h5::attr(&run, "ball_left", st.ball_left as u8)?;
     let lg = file.create_group("ledger")?;
     h5::attr(&lg, "started", s.ledger.started as u8)?;
-    let mut ledger = s.ledger;
-    for (name, value) in ledger_fields(&mut ledger) {
-        h5::attr(&lg, name, *value)?;
+    for (name, value) in ledger_f64(&s.ledger) {
+        h5::attr(&lg, name, value)?;
     }
     let dg = run.create_group("doomed")?;
     let dm = &s.doomed;
@@ -186,17 +181,14 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     f64::write(&dg, "delta", &dm.iter().map(|d| d.delta).collect::<Vec<_>>())?;
     let eg = run.create_group("strike_events")?;
     let ev = &ck.state.events;
-    u64::write(&eg, "impact", &ev.iter().map(|e| e.impact).collect::<Vec<_>>())?;
-    f64::write(&eg, "time", &ev.iter().map(|e| e.time).collect::<Vec<_>>())?;
-    u64::write(&eg, "particle_id", &ev.iter().map(|e| e.particle_id).collect::<Vec<_>>())?;
-    f64::write(&eg, "diameter", &ev.iter().map(|e| e.diameter).collect::<Vec<_>>())?;
-    f64::write(&eg, "normal_speed", &ev.iter().map(|e| e.normal_speed).collect::<Vec<_>>())?;
-    f64::write(&eg, "specific_energy", &ev.iter().map(|e| e.specific_energy).collect::<Vec<_>>())?;
-    f64::write(&eg, "energy", &ev.iter().map(|e| e.energy).collect::<Vec<_>>())?;
+    for (i, (n, _)) in event_u64(&StrikeEvent::default()).into_iter().enumerate() {
+        u64::write(&eg, n, &ev.iter().map(|e| event_u64(e)[i].1).collect::<Vec<_>>())?;
+    }
+    for (i, (n, _)) in event_f64(&StrikeEvent::default()).into_iter().enumerate() {
+        f64::write(&eg, n, &ev.iter().map(|e| event_f64(e)[i].1).collect::<Vec<_>>())?;
+    }
     u8::write(&eg, "broke", &ev.iter().map(|e| e.broke as u8).collect::<Vec<_>>())?;
     u32::write(&eg, "fragments", &ev.iter().map(|e| e.fragments).collect::<Vec<_>>())?;
-    f64::write(&eg, "injected_energy", &ev.iter().map(|e| e.injected_energy).collect::<Vec<_>>())?;
-    f64::write(&eg, "released_energy", &ev.iter().map(|e| e.released_energy).collect::<Vec<_>>())?;
     let by_sieve: Vec<u32> = ev.iter().flat_map(|e| e.fragments_by_sieve).collect();
     let ds = eg.new_dataset::<u32>().shape((ev.len(), MAX_SIEVES)).create("fragments_by_sieve")?;
     if !by_sieve.is_empty() {
@@ -301,29 +293,21 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         .map(|(k, (&xi, &offset))| HistoryEntry { id_i: ids[2 * k], id_j: ids[2 * k + 1], xi, offset })
         .collect();
     let run = file.group("run").map_err(|e| bad("/run", e.to_string()))?;
-    let rf = |n: &str| -> Result<f64, InputError> {
-        h5::read_attr(&run, n).map_err(|e| bad(&format!("/run {n}"), e.to_string()))
-    };
-    let rn = |n: &str| -> Result<u64, InputError> {
-        h5::read_attr(&run, n).map_err(|e| bad(&format!("/run {n}"), e.to_string()))
-    };
-    let stats = Stats {
-        max_overlap_ratio: rf("max_overlap_ratio")?,
-        alpha_clamps: rn("alpha_clamps")?,
-        placement_skips: rn("placement_skips")?,
-        crushed_placements: rn("crushed_placements")?,
-        contact_breakages: rn("contact_breakages")?,
-        // Added to version 1 with peak-compression breakage; older files lack them (zeros).
-        offset_placements: rn("offset_placements").unwrap_or(0),
-        ball_energy_in: rf("ball_energy_in").unwrap_or(0.0),
-        ball_energy_out: rf("ball_energy_out").unwrap_or(0.0),
-        ball_left: h5::read_attr::<u8>(&run, "ball_left").map(|v| v != 0).unwrap_or(false),
-        ball_raised: rf("ball_raised").unwrap_or(0.0),
-        crushed: rn("crushed").unwrap_or(0),
-        fines_placements: rn("fines_placements").unwrap_or(0),
-        crush_energy: rf("crush_energy").unwrap_or(0.0),
-        engulfed: rn("engulfed").unwrap_or(0),
-    };
+    let run_bad = |n: &str, e: hdf5::Error| bad(&format!("/run {n}"), e.to_string());
+    let mut stats = Stats::default();
+    for (n, v) in stats_f64_mut(&mut stats) {
+        *v = h5::read_attr(&run, n).map_err(|e| run_bad(n, e))?;
+    }
+    for (n, v) in stats_u64_mut(&mut stats) {
+        *v = h5::read_attr(&run, n).map_err(|e| run_bad(n, e))?;
+    }
+    for (n, v) in stats_f64_late_mut(&mut stats) {
+        *v = h5::read_attr(&run, n).unwrap_or(0.0);
+    }
+    for (n, v) in stats_u64_late_mut(&mut stats) {
+        *v = h5::read_attr(&run, n).unwrap_or(0);
+    }
+    stats.ball_left = h5::read_attr::<u8>(&run, "ball_left").map(|v| v != 0).unwrap_or(false);
     let doomed = if run.link_exists("doomed") {
         let dg = run.group("doomed").map_err(|e| bad("/run/doomed", e.to_string()))?;
         let u = |n: &str| u64::read(&dg, n).map_err(|e| bad(&format!("/run/doomed/{n}"), e.to_string()));
@@ -337,24 +321,16 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         Vec::new()
     };
     let eg = run.group("strike_events").map_err(|e| bad("/run/strike_events", e.to_string()))?;
-    let col = |n: &str| -> Result<Vec<f64>, InputError> {
-        f64::read(&eg, n).map_err(|e| bad(&format!("/run/strike_events/{n}"), e.to_string()))
-    };
-    let ucol = |n: &str| -> Result<Vec<u64>, InputError> {
-        u64::read(&eg, n).map_err(|e| bad(&format!("/run/strike_events/{n}"), e.to_string()))
-    };
-    let (impact, time, pid) = (ucol("impact")?, col("time")?, ucol("particle_id")?);
-    let (diam, speed, spec, energy, inj) =
-        (col("diameter")?, col("normal_speed")?, col("specific_energy")?, col("energy")?, col("injected_energy")?);
-    let rel = col("released_energy")?;
-    let broke = u8::read(&eg, "broke").map_err(|e| bad("/run/strike_events/broke", e.to_string()))?;
-    let frags = u32::read(&eg, "fragments").map_err(|e| bad("/run/strike_events/fragments", e.to_string()))?;
-    let n_ev = impact.len();
-    if [time.len(), pid.len(), diam.len(), speed.len(), spec.len(), energy.len(), inj.len(), rel.len(), broke.len()]
-        .iter()
-        .chain([frags.len()].iter())
-        .any(|&l| l != n_ev)
-    {
+    let ev_bad = |n: &str, e: hdf5::Error| bad(&format!("/run/strike_events/{n}"), e.to_string());
+    let u64_cols = event_u64(&StrikeEvent::default()).map(|(n, _)| u64::read(&eg, n).map_err(|e| ev_bad(n, e)));
+    let f64_cols = event_f64(&StrikeEvent::default()).map(|(n, _)| f64::read(&eg, n).map_err(|e| ev_bad(n, e)));
+    let u64_cols = u64_cols.into_iter().collect::<Result<Vec<_>, _>>()?;
+    let f64_cols = f64_cols.into_iter().collect::<Result<Vec<_>, _>>()?;
+    let broke = u8::read(&eg, "broke").map_err(|e| ev_bad("broke", e))?;
+    let frags = u32::read(&eg, "fragments").map_err(|e| ev_bad("fragments", e))?;
+    let n_ev = u64_cols[0].len();
+    let lengths = u64_cols.iter().map(Vec::len).chain(f64_cols.iter().map(Vec::len));
+    if lengths.chain([broke.len(), frags.len()]).any(|l| l != n_ev) {
         return Err(bad("/run/strike_events", "columns differ in length".into()));
     }
     // Added to version 1 later: older files lack it (no per-sieve counts).
@@ -368,19 +344,20 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         return Err(bad("/run/strike_events/fragments_by_sieve", format!("expected [{n_ev}, {MAX_SIEVES}]")));
     }
     let events: Vec<StrikeEvent> = (0..n_ev)
-        .map(|k| StrikeEvent {
-            impact: impact[k],
-            time: time[k],
-            particle_id: pid[k],
-            diameter: diam[k],
-            normal_speed: speed[k],
-            specific_energy: spec[k],
-            energy: energy[k],
-            broke: broke[k] != 0,
-            fragments: frags[k],
-            injected_energy: inj[k],
-            released_energy: rel[k],
-            fragments_by_sieve: by_sieve[k * MAX_SIEVES..(k + 1) * MAX_SIEVES].try_into().expect("MAX_SIEVES long"),
+        .map(|k| {
+            let mut e = StrikeEvent {
+                broke: broke[k] != 0,
+                fragments: frags[k],
+                fragments_by_sieve: by_sieve[k * MAX_SIEVES..(k + 1) * MAX_SIEVES].try_into().expect("MAX_SIEVES long"),
+                ..Default::default()
+            };
+            for (col, (_, v)) in u64_cols.iter().zip(event_u64_mut(&mut e)) {
+                *v = col[k];
+            }
+            for (col, (_, v)) in f64_cols.iter().zip(event_f64_mut(&mut e)) {
+                *v = col[k];
+            }
+            e
         })
         .collect();
     let flag = |n: &str| -> Result<bool, InputError> {
@@ -401,22 +378,26 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
                 .then(|| DVec3::new(a[0], a[1], a[2]))
                 .ok_or_else(|| bad(&format!("/ball {n}"), "expected 3 values".into()))
         };
-        Some(crate::state::Ball {
+        let mut b = Ball {
             material: h5::read_attr(&bg, "material").map_err(|e| bad("/ball material", e.to_string()))?,
-            radius: f("radius")?,
-            mass: f("mass")?,
+            floor_touch: u("floor_touch")?,
             position: v("position")?,
             velocity: v("velocity")?,
             angular_velocity: v("angular_velocity")?,
             force: v("force")?,
             torque: v("torque")?,
-            active: u("active")? != 0,
-            descending: u("descending")? != 0,
             floor_xi: v("floor_xi")?,
-            floor_touch: u("floor_touch")?,
             // Added to version 1 with the energy ledger: older files lack it (zero).
             open_work: if bg.attr("open_work").is_ok() { v("open_work")? } else { DVec3::ZERO },
-        })
+            ..Default::default()
+        };
+        for (n, x) in ball_f64_mut(&mut b) {
+            *x = f(n)?;
+        }
+        for (n, x) in ball_flags_mut(&mut b) {
+            *x = u(n)? != 0;
+        }
+        Some(b)
     } else {
         None
     };
@@ -431,28 +412,59 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     if doomed.iter().any(|d: &Doomed| d.event >= events.len() as u64) {
         return Err(bad("/run/doomed/event", "names a strike event the file does not hold".into()));
     }
-    let state = State {
-        ledger,
-        doomed,
-        ball,
-        impact: ru("impact")?,
-        cycle_start: ra("cycle_start")?,
-        feed_mass: ra("feed_mass")?,
-        in_cycle: flag("in_cycle")?,
-        settled: flag("settled")?,
-        particles,
-        time: ra("time")?,
-        step: ru("step")?,
-        dt: ra("dt")?,
-        next_id: ru("next_id")?,
-        rng: RunRng::from_words(words),
-        fines_mass,
-        fines_momentum: fines_momentum.first().copied().unwrap_or_default(),
-        events,
-        stats,
-    };
+    let mut state = State::new(particles, 0.0, 0);
+    for (n, v) in state_f64_mut(&mut state) {
+        *v = ra(n)?;
+    }
+    for (n, v) in state_u64_mut(&mut state) {
+        *v = ru(n)?;
+    }
+    for (n, v) in state_flags_mut(&mut state) {
+        *v = flag(n)?;
+    }
+    state.rng = RunRng::from_words(words);
+    state.fines_mass = fines_mass;
+    state.fines_momentum = fines_momentum.first().copied().unwrap_or_default();
+    (state.ledger, state.doomed, state.ball, state.events, state.stats) = (ledger, doomed, ball, events, stats);
     Ok(Checkpoint { scene_toml, state, history, size_class: Vec::new() })
 }
+
+/// Named scalar fields of a struct, as (attribute or dataset name, value) pairs: the one list
+/// that writing and reading follow. `fields!(get, get_mut: S => T { a, b })` makes
+/// `get(&S) -> [(&str, T); 2]` and `get_mut(&mut S) -> [(&str, &mut T); 2]`.
+macro_rules! fields {
+    ($get:ident, $get_mut:ident: $S:ty => $T:ty { $($f:ident),* $(,)? }) => {
+        #[allow(dead_code)]
+        fn $get(s: &$S) -> [(&'static str, $T); fields!(@count $($f)*)] {
+            [$((stringify!($f), s.$f)),*]
+        }
+        #[allow(dead_code)]
+        fn $get_mut(s: &mut $S) -> [(&'static str, &mut $T); fields!(@count $($f)*)] {
+            [$((stringify!($f), &mut s.$f)),*]
+        }
+    };
+    (@count) => { 0usize };
+    (@count $h:ident $($t:ident)*) => { 1usize + fields!(@count $($t)*) };
+}
+
+// The root attributes of the state.
+fields!(state_f64, state_f64_mut: State => f64 { time, cycle_start, feed_mass, dt });
+fields!(state_u64, state_u64_mut: State => u64 { step, impact, next_id });
+fields!(state_flags, state_flags_mut: State => bool { in_cycle, settled });
+// `/run` attributes: the cycle's stats. The `_late` ones were added to version 1 with
+// peak-compression breakage; older files lack them (read as zeros).
+fields!(stats_f64, stats_f64_mut: Stats => f64 { max_overlap_ratio });
+fields!(stats_f64_late, stats_f64_late_mut: Stats => f64 { ball_energy_in, ball_energy_out, ball_raised, crush_energy });
+fields!(stats_u64, stats_u64_mut: Stats => u64 { alpha_clamps, placement_skips, crushed_placements, contact_breakages });
+fields!(stats_u64_late, stats_u64_late_mut: Stats => u64 { offset_placements, crushed, fines_placements, engulfed });
+// `/ball` attributes (and `ball_vectors`).
+fields!(ball_f64, ball_f64_mut: Ball => f64 { radius, mass });
+fields!(ball_flags, ball_flags_mut: Ball => bool { active, descending });
+// `/run/strike_events` columns.
+fields!(event_f64, event_f64_mut: StrikeEvent => f64 {
+    time, diameter, normal_speed, specific_energy, energy, injected_energy, released_energy
+});
+fields!(event_u64, event_u64_mut: StrikeEvent => u64 { impact, particle_id });
 
 fn ball_vectors(b: &crate::state::Ball) -> [(&'static str, DVec3); 7] {
     [
@@ -466,20 +478,8 @@ fn ball_vectors(b: &crate::state::Ball) -> [(&'static str, DVec3); 7] {
     ]
 }
 
-/// The ledger's numbers with their attribute names: the one list writing and reading follow.
-fn ledger_fields(l: &mut Ledger) -> [(&'static str, &mut f64); 12] {
-    [
-        ("e0", &mut l.e0),
-        ("spring0", &mut l.spring0),
-        ("work_damping", &mut l.work_damping),
-        ("work_tangential", &mut l.work_tangential),
-        ("work_rolling", &mut l.work_rolling),
-        ("fines", &mut l.fines),
-        ("sink", &mut l.sink),
-        ("crush", &mut l.crush),
-        ("injected", &mut l.injected),
-        ("ball_added", &mut l.ball_added),
-        ("ball_removed", &mut l.ball_removed),
-        ("spring_released", &mut l.spring_released),
-    ]
-}
+// `/ledger` attributes.
+fields!(ledger_f64, ledger_fields: Ledger => f64 {
+    e0, spring0, work_damping, work_tangential, work_rolling, fines, sink, crush, injected, ball_added,
+    ball_removed, spring_released,
+});

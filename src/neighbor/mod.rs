@@ -97,7 +97,11 @@ struct Refs<'a> {
     stale_list: &'a [u32],
 }
 
-impl Refs<'_> {
+impl<'a> Refs<'a> {
+    fn new(grid: &'a Grid, ref_pos: &'a [DVec3], reach: &'a [f64], stale: &'a [bool], stale_list: &'a [u32]) -> Self {
+        Refs { grid, ref_pos, reach, stale, stale_list }
+    }
+
     /// Call `f(j)` for every sphere j whose reference lies closer than `reach + R_j + s_j` to
     /// `p`, in no particular order: binned spheres from the grid of the last full build, and
     /// the spheres re-referenced since (stale in the grid) by a direct scan.
@@ -350,13 +354,7 @@ impl PairList {
         }
         // The movers' pairs: binned spheres from the grid around the mover's new reference,
         // re-referenced (stale) ones by a direct scan; in parallel over chunks of movers.
-        let refs = Refs {
-            grid: &self.grid,
-            ref_pos: &self.ref_pos,
-            reach: &self.reach,
-            stale: &self.stale,
-            stale_list: &self.stale_list,
-        };
+        let refs = Refs::new(&self.grid, &self.ref_pos, &self.reach, &self.stale, &self.stale_list);
         const MOVER_CHUNK: usize = 4;
         let chunks = self.movers.len().div_ceil(MOVER_CHUNK);
         self.chunk_pairs.resize_with(chunks.max(self.chunk_pairs.len()), Vec::new);
@@ -516,13 +514,7 @@ impl PairList {
     /// ([`update`](PairList::update) or a build since the last change of particles).
     pub fn near(&self, p: DVec3, radius: f64, skin: f64, domain: &Domain, out: &mut Vec<u32>) {
         out.clear();
-        let refs = Refs {
-            grid: &self.grid,
-            ref_pos: &self.ref_pos,
-            reach: &self.reach,
-            stale: &self.stale,
-            stale_list: &self.stale_list,
-        };
+        let refs = Refs::new(&self.grid, &self.ref_pos, &self.reach, &self.stale, &self.stale_list);
         refs.for_each_near(p, radius + skin, domain, |j| out.push(j as u32));
         out.sort_unstable();
         out.dedup();

@@ -1,7 +1,7 @@
 //! The striking ball: a rigid sphere with its own contact with the floor; its particle
 //! contacts' history lives in the particle store (`ball_xi`, `ball_touch`, `ball_offset`).
 
-use super::Particles;
+use super::particles::{sphere_inertia, Particles};
 use crate::domain::Domain;
 use glam::DVec3;
 
@@ -40,7 +40,7 @@ pub struct Ball {
 impl Ball {
     /// Moment of inertia (kg·m²).
     pub fn inertia(&self) -> f64 {
-        super::sphere_inertia(self.mass, self.radius)
+        sphere_inertia(self.mass, self.radius)
     }
 
     /// Geometric overlap δ = R_ball + r_k − |x_k − x_ball| with particle k (m; negative apart).

@@ -1,0 +1,123 @@
+//! Velocity Verlet, in one place: the opening half-kick and drift, and the closing half-kick
+//! with the work it books for the energy ledger, for particles and the ball alike.
+//!
+//! The particles' closing kick runs inside the particle pass ([`crate::forces::particle_pass`]),
+//! fused with the force sums so the particles are visited once; it calls [`close_kick`].
+//!
+//! Energy ledger: the work of a force F over a half-kick from v to v' is exactly
+//! `(dt/2) F·(v + v')/2` (the kinetic-energy change it causes), and the next step's opening
+//! kick uses the same F, from v' to v'' = v' + (dt/2) F/m. [`close_kick`] returns both halves
+//! of the work of the damping, tangential and rolling parts; the opening half is kept per body
+//! (`open_work`), so that a body removed before its opening kick can take it back.
+
+use crate::domain::Domain;
+use crate::state::{sphere_inertia, Particles};
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Particles per rayon task in per-particle loops (the kicks here and the particle pass).
+pub const PARTICLE_CHUNK: usize = 1024;
+
+/// The non-conservative parts of a body's force and torque, whose work the ledger books:
+/// normal damping and tangential forces, tangential and rolling torques.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct KickParts {
+    /// Normal damping force (N).
+    pub damping: DVec3,
+    /// Tangential force (N).
+    pub tangential: DVec3,
+    /// Torque of the tangential forces (N·m).
+    pub t_tang: DVec3,
+    /// Rolling torque after the limiter (N·m).
+    pub t_roll: DVec3,
+}
+
+/// What a kick applies to one body: force and torque, and the inertia they act on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Load {
+    /// Force (N).
+    pub force: DVec3,
+    /// Torque (N·m).
+    pub torque: DVec3,
+    /// Mass (kg).
+    pub mass: f64,
+    /// Moment of inertia (kg·m²).
+    pub inertia: f64,
+}
+
+/// Opening half-kick and drift of one body: `v += dt/2 · F/m`, `ω += dt/2 · T/I`,
+/// `x += dt · v`, wrapped into the box.
+#[inline(always)]
+pub fn open_kick_drift(x: &mut DVec3, v: &mut DVec3, w: &mut DVec3, load: &Load, domain: &Domain, dt: f64) {
+    let half = 0.5 * dt;
+    *v += (half / load.mass) * load.force;
+    *w += (half / load.inertia) * load.torque;
+    *x = domain.wrap(*x + dt * *v);
+}
+
+/// Closing half-kick of one body with force `f` and torque `t`: `v += dt/2 · F/m`,
+/// `ω += dt/2 · T/I`. Returns the work of `parts` over this kick (v_a → v_b) and over the next
+/// step's opening kick (v_b → v_c), which uses the same force.
+#[inline(always)]
+pub fn close_kick(v: &mut DVec3, w: &mut DVec3, load: &Load, parts: &KickParts, dt: f64) -> (Work, Work) {
+    let (f, t, m, inertia) = (load.force, load.torque, load.mass, load.inertia);
+    let half = 0.5 * dt;
+    let (v_a, w_a) = (*v, *w);
+    *v += (half / m) * f;
+    *w += (half / inertia) * t;
+    let (v_b, w_b) = (*v, *w);
+    let (v_c, w_c) = (v_b + (half / m) * f, w_b + (half / inertia) * t);
+    let work = |dv: DVec3, dw: DVec3| Work {
+        damping: parts.damping.dot(dv),
+        tangential: parts.tangential.dot(dv) + parts.t_tang.dot(dw),
+        rolling: parts.t_roll.dot(dw),
+    };
+    let close = work(0.25 * dt * (v_a + v_b), 0.25 * dt * (w_a + w_b));
+    let open = work(0.25 * dt * (v_b + v_c), 0.25 * dt * (w_b + w_c));
+    (close, open)
+}
+
+/// Work (J) of the non-conservative contact forces, by kind: normal damping, tangential
+/// (spring, friction and damping together) and rolling resistance. Negative when they take
+/// energy out.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Work {
+    /// Normal damping (J).
+    pub damping: f64,
+    /// Tangential (J).
+    pub tangential: f64,
+    /// Rolling resistance (J).
+    pub rolling: f64,
+}
+
+impl std::ops::AddAssign for Work {
+    fn add_assign(&mut self, o: Work) {
+        self.damping += o.damping;
+        self.tangential += o.tangential;
+        self.rolling += o.rolling;
+    }
+}
+
+impl Work {
+    /// As a vector (x damping, y tangential, z rolling), the layout of `open_work`.
+    pub fn to_vec3(self) -> DVec3 {
+        DVec3::new(self.damping, self.tangential, self.rolling)
+    }
+}
+
+/// Opening half-kick and drift of velocity Verlet: `v += dt/2 · F/m`, `ω += dt/2 · T/I`,
+/// `x += dt · v`, wrapped into the box.
+pub fn kick_drift(p: &mut Particles, domain: &Domain, dt: f64) {
+    let Particles { position, velocity, angular_velocity, force, torque, mass, radius, .. } = p;
+    position
+        .par_iter_mut()
+        .zip(velocity.par_iter_mut())
+        .zip(angular_velocity.par_iter_mut())
+        .zip(force.par_iter().zip(torque.par_iter()))
+        .zip(mass.par_iter().zip(radius.par_iter()))
+        .with_min_len(PARTICLE_CHUNK)
+        .for_each(|((((x, v), w), (f, t)), (m, r))| {
+            let load = Load { force: *f, torque: *t, mass: *m, inertia: sphere_inertia(*m, *r) };
+            open_kick_drift(x, v, w, &load, domain, dt);
+        });
+}

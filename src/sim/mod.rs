@@ -1,0 +1,281 @@
+//! The pipeline: one [`Simulation`] owns the scene-derived [`Setup`], the restartable
+//! [`State`], the workspace (pair list and grid, ball search, scratch) and the thread pool.
+//! The workspace can be rebuilt from the state at any time ([`Simulation::restore`]).
+//!
+//! One step ([`Simulation::step`], `sim/step.rs`), velocity Verlet (kick–drift–force–kick):
+//! 1. kick and drift: half-kick with the stored forces, drift, wrap into the box
+//!    ([`crate::integrate`]), for the particles and the ball;
+//! 2. neighbour update: nothing, a partial update of the few spheres that moved beyond their
+//!    margin, or a full build ([`crate::neighbor::PairList::update`]);
+//! 3. pair pass: every listed pair's contact, in parallel ([`crate::forces::pair_pass`]);
+//! 4. ball contacts: the ball against the particles near it (found through the grid) and the
+//!    floor ([`crate::strike::contacts`]); strike events are the contacts that open;
+//! 5. particle sums and closing kick: each particle's contacts in slot order, its floor
+//!    contact, the ball's sum, gravity, the rolling limiter, the closing half-kick and the
+//!    ledger's work ([`crate::forces::particle_pass`]); then the ball's closing kick;
+//! 6. events: record the strike events, replace doomed spheres whose ball overlap stopped
+//!    growing, find crushed spheres, draw the new strike events' breakage (`sim/step.rs`,
+//!    `sim/cycle.rs`);
+//! 7. commit: the breakage commit ([`Simulation::commit`], [`crate::breakage::commit`]), which
+//!    ends at a canonical reorder; then the guards (`sim/guard.rs`).
+//!
+//! A strike cycle (`sim/cycle.rs`, driven by [`crate::run`]): [`Simulation::start_cycle`]
+//! (canonical reorder, the ball placed above the bed top) → steps until the period is over →
+//! [`Simulation::end_cycle`] (doomed spheres still waiting are replaced) → the CSV rows.
+
+mod cycle;
+mod guard;
+mod ledger;
+mod step;
+
+use crate::error::SimError;
+use crate::forces::{ExternalSum, PassSummary};
+use crate::neighbor::{HistoryRow, PairList};
+use crate::scene::Scene;
+use crate::setup::Setup;
+use crate::state::State;
+use crate::strike;
+use glam::DVec3;
+
+/// A moving sphere's margin covers this many steps of its current speed (capped at
+/// [`MARGIN_CAP`] radii), so spheres in fast flight do not force a rebuild every few steps.
+/// A fast sphere with a large margin moves to a coarse, sparse grid level that is scanned
+/// directly, so the cap can be generous: fragments squeezed out of a crushed bed fly at up to
+/// hundreds of m/s.
+pub const MARGIN_STEPS: f64 = 20.0;
+/// Largest margin, in radii of the sphere.
+pub const MARGIN_CAP: f64 = 64.0;
+
+/// Margin of a sphere of radius `r` moving at `v` in the pair list:
+/// `s = clamp(MARGIN_STEPS·|v|·dt, s_min, MARGIN_CAP·r)`.
+#[inline]
+fn margin(v: DVec3, r: f64, s_min: f64, dt: f64) -> f64 {
+    (MARGIN_STEPS * v.length() * dt).min(MARGIN_CAP * r).max(s_min)
+}
+
+/// Every sphere's margin.
+fn margins(p: &crate::state::Particles, s_min: f64, dt: f64) -> Vec<f64> {
+    use rayon::prelude::*;
+    p.velocity.par_iter().zip(p.radius.par_iter()).with_min_len(4096).map(|(v, r)| margin(*v, *r, s_min, dt)).collect()
+}
+
+/// A simulation: setup, state, workspace and the thread pool.
+pub struct Simulation {
+    /// What the scene fixes.
+    pub setup: Setup,
+    /// The restartable state.
+    pub state: State,
+    pub(crate) pairs: PairList,
+    pub(crate) external: Vec<ExternalSum>,
+    /// The ball's contact search (workspace).
+    ball_search: strike::BallSearch,
+    new_contacts: Vec<strike::Opening>,
+    pool: rayon::ThreadPool,
+    threads: usize,
+    /// Per-chunk results of the particle pass (reused).
+    summaries: Vec<PassSummary>,
+    /// Deepest force-bearing overlap ratio of the last step (crushing is looked for above 1).
+    step_deepest: f64,
+    /// Speed above which a step counts as unstable (m/s).
+    speed_limit: f64,
+    /// Why a guard stopped the run, if one did.
+    pub guard_tripped: Option<String>,
+    /// What the last particle pass found (for the guards after the commit).
+    last_summary: PassSummary,
+}
+
+/// A speed above this many times the impact speed is unstable.
+pub const SPEED_LIMIT_FACTOR: f64 = 100.0;
+/// The speed limit (m/s) of a scene without a ball.
+pub const SPEED_LIMIT: f64 = 1000.0;
+/// An energy residual above this fraction of the energy in play is unstable.
+pub const RESIDUAL_LIMIT: f64 = 1e-2;
+/// Steps between residual checks (it costs a pass over particles and contacts).
+pub const RESIDUAL_EVERY: u64 = 128;
+
+impl Simulation {
+    /// A simulation on `threads` worker threads (0 = rayon's default).
+    pub fn new(setup: Setup, state: State, threads: usize) -> Result<Simulation, SimError> {
+        let mut sim = Simulation::restore(setup, state, &[], threads)?;
+        sim.canonicalize()?;
+        Ok(sim)
+    }
+
+    /// Worker threads in use.
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// The pair list (read-only), for diagnostics and tests.
+    pub fn pairs(&self) -> &PairList {
+        &self.pairs
+    }
+
+    /// Smallest margin of the pair list: half of `skin_factor` × the smallest full radius.
+    fn skin(&self) -> f64 {
+        let r_min = self.state.particles.min_radius();
+        let s = 0.5 * self.setup.skin_factor * r_min;
+        if s.is_finite() {
+            s
+        } else {
+            0.0
+        }
+    }
+
+    /// Rebuild the neighbour structures for the current order (no reorder).
+    pub fn rebuild(&mut self) -> Result<(), SimError> {
+        let skin = self.skin();
+        let Simulation { pool, pairs, state, setup, .. } = self;
+        let p = &state.particles;
+        let dt = state.dt;
+        pool.install(|| pairs.build_with_margins(&p.position, &p.radius, margins(p, skin, dt), &setup.domain))?;
+        self.external.clear();
+        self.external.resize(self.state.particles.len(), ExternalSum::default());
+        self.ball_search.reset(&self.state.particles);
+        Ok(())
+    }
+
+    /// Canonical point: reorder particles along the grid cells (ties by id) and rebuild every
+    /// neighbour structure. Called at the start, at each strike-cycle start and after each
+    /// breakage commit, so that a restarted run takes the same path as a straight one.
+    pub fn canonicalize(&mut self) -> Result<(), SimError> {
+        // Merge the current history into a list for the current positions, then reorder
+        // along the cells (ties by id), rename the history and build again.
+        self.rebuild()?;
+        let order = self.pairs.grid().canonical_order(&self.state.particles.id);
+        let mut new_index = vec![0u32; order.len()];
+        for (new, &old) in order.iter().enumerate() {
+            new_index[old] = new as u32;
+        }
+        self.state.particles.permute(&order);
+        self.pairs.remap(&new_index);
+        self.rebuild()
+    }
+
+    /// The breakage commit of `candidates` (see [`crate::breakage::commit`]): apply them, renew
+    /// dt for the particles now present, reorder at a canonical point, then set the fragments'
+    /// offsets and check the invariants. Returns the number of particles broken.
+    pub fn commit(&mut self, candidates: &mut [crate::breakage::commit::Candidate]) -> Result<usize, SimError> {
+        use crate::breakage::commit::{self, Ctx, Env};
+        let law = self.setup.breakage.as_ref().expect("a commit needs a breakage law");
+        let env = Env { domain: self.setup.domain, table: &self.setup.table, materials: &self.setup.materials };
+        let mut ctx = Ctx { state: &mut self.state, pairs: &mut self.pairs, external: &self.external, setup: env };
+        let applied = commit::apply(&mut ctx, law, candidates)?;
+        if applied.broken == 0 {
+            return Ok(0);
+        }
+        let old_dt = self.state.dt;
+        let p = &self.state.particles;
+        // With no particle left (all crushed to fines) the step stays as it was.
+        self.state.dt = Some(self.setup.dt_for(&p.radius, &p.material)).filter(|dt| dt.is_finite()).unwrap_or(old_dt);
+        commit::rebook_dt(&mut self.state, old_dt, &applied);
+        self.canonicalize()?;
+        let env = Env { domain: self.setup.domain, table: &self.setup.table, materials: &self.setup.materials };
+        let mut ctx = Ctx { state: &mut self.state, pairs: &mut self.pairs, external: &self.external, setup: env };
+        commit::finish(&mut ctx, &applied)
+    }
+
+    /// Largest surface speed |v| + R|ω| over all particles (m/s).
+    pub fn max_surface_speed(&self) -> f64 {
+        let p = &self.state.particles;
+        (0..p.len()).map(|k| p.velocity[k].length() + p.radius[k] * p.angular_velocity[k].length()).fold(0.0, f64::max)
+    }
+}
+
+impl Simulation {
+    /// Touching contacts' histories, keyed by the ids of sides i and j.
+    pub fn contact_history(&self) -> Vec<crate::io::checkpoint::HistoryEntry> {
+        let ids = &self.state.particles.id;
+        (0..self.pairs.len())
+            .filter(|&s| self.pairs.touch[s] != 0)
+            .map(|s| crate::io::checkpoint::HistoryEntry {
+                id_i: ids[self.pairs.i[s] as usize],
+                id_j: ids[self.pairs.j[s] as usize],
+                xi: self.pairs.xi[s],
+                offset: self.pairs.offset[s],
+            })
+            .collect()
+    }
+
+    /// The checkpoint of this simulation; `size_class` is the per-particle view for ParaView.
+    pub fn checkpoint(&self, size_class: Vec<u8>) -> crate::io::checkpoint::Checkpoint {
+        crate::io::checkpoint::Checkpoint {
+            scene_toml: self.setup.scene_toml.clone(),
+            state: self.state.clone(),
+            history: self.contact_history(),
+            size_class,
+        }
+    }
+
+    /// A simulation continuing exactly from a checkpoint read from `path` (named in errors).
+    pub fn from_checkpoint(
+        ck: crate::io::checkpoint::Checkpoint,
+        path: &std::path::Path,
+        threads: usize,
+    ) -> anyhow::Result<Simulation> {
+        let scene = Scene::from_toml(&ck.scene_toml, path).map_err(|e| {
+            crate::error::InputError::new(path, "/scene toml", format!("the stored scene is invalid: {}", e.reason))
+        })?;
+        let setup = Setup::from_scene(scene, ck.scene_toml.clone());
+        let n_mat = setup.materials.len() as u32;
+        if ck.state.particles.material.iter().any(|&m| m >= n_mat) {
+            return Err(crate::error::InputError::new(
+                path,
+                "/particles/material",
+                "index beyond the scene's materials",
+            )
+            .into());
+        }
+        let sim = Simulation::restore(setup, ck.state, &ck.history, threads)?;
+        Ok(sim)
+    }
+
+    /// A simulation from a state and contact histories, with the particles in their stored
+    /// order (no reorder: a restart mid-cycle must take the same path as the straight run; the
+    /// rebuilt pair list differs from the straight run's only in non-touching pairs, whose
+    /// contributions are exact zeros).
+    pub fn restore(
+        setup: Setup,
+        state: State,
+        history: &[crate::io::checkpoint::HistoryEntry],
+        threads: usize,
+    ) -> Result<Simulation, SimError> {
+        let index: std::collections::HashMap<u64, u32> =
+            state.particles.id.iter().enumerate().map(|(k, &id)| (id, k as u32)).collect();
+        let mut entries = Vec::with_capacity(history.len());
+        for h in history {
+            let (Some(&a), Some(&b)) = (index.get(&h.id_i), index.get(&h.id_j)) else {
+                return Err(SimError(format!("contact history names unknown particles {} and {}", h.id_i, h.id_j)));
+            };
+            let (lo, hi, xi) = if a < b { (a, b, h.xi) } else { (b, a, -h.xi) };
+            entries.push(HistoryRow { i: lo, j: hi, xi, offset: h.offset });
+        }
+        entries.sort_unstable_by_key(|h| (h.i, h.j));
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| SimError(format!("cannot start the thread pool: {e}")))?;
+        let threads = pool.current_num_threads();
+        let mut pairs = PairList::default();
+        pairs.set_history(entries.into_iter());
+        let mut sim = Simulation {
+            setup,
+            state,
+            pairs,
+            external: Vec::new(),
+            ball_search: strike::BallSearch::default(),
+            new_contacts: Vec::new(),
+            pool,
+            threads,
+            summaries: Vec::new(),
+            step_deepest: 0.0,
+            speed_limit: 0.0,
+            guard_tripped: None,
+            last_summary: PassSummary::default(),
+        };
+        sim.speed_limit =
+            sim.setup.scene.ball.as_ref().map_or(SPEED_LIMIT, |b| SPEED_LIMIT_FACTOR * b.impact_speed.max(1e-3));
+        sim.rebuild()?;
+        Ok(sim)
+    }
+}

@@ -1,0 +1,217 @@
+//! One step, as its stages run: [`Simulation::advance`] (stages 1–5, the dynamics) and
+//! [`Simulation::end_step`] (stages 6–7: the strike events and the breakage commit).
+
+use super::{margin, Simulation};
+use crate::domain::Domain;
+use crate::error::SimError;
+use crate::forces::{self, ExternalSum, ParticlePassCtx};
+use crate::integrate::KickParts;
+use crate::neighbor::PairList;
+use crate::scene::ReplaceAt;
+use crate::setup::Setup;
+use crate::state::{Particles, State};
+use crate::strike::{self, BallSearch};
+
+impl Simulation {
+    /// Advance one step: [`Simulation::advance`] (the dynamics), then
+    /// [`Simulation::end_step`] (events and the breakage commit).
+    pub fn step(&mut self) -> Result<(), SimError> {
+        self.advance()?;
+        self.end_step()
+    }
+
+    /// The dynamics of one step, stage by stage (each a function below): 1. kick and drift;
+    /// 2. neighbour update; 3. pair pass; 4. ball contacts; 5. particle sums (with the floor
+    /// contacts) and the closing kick. Strike events found are kept for
+    /// [`Simulation::end_step`].
+    pub fn advance(&mut self) -> Result<(), SimError> {
+        let skin = self.skin();
+        let Simulation { pool, pairs, state, setup, external, new_contacts, summaries, ball_search, .. } = self;
+        let dt = state.dt;
+        new_contacts.clear();
+        let (summary, deep_pairs, deep_ball) = pool.install(|| -> Result<_, SimError> {
+            kick_drift(state, setup, dt);
+            update_neighbours(pairs, &state.particles, &setup.domain, skin, dt)?;
+            let deep_pairs = pair_pass(pairs, &state.particles, setup, dt);
+            let ball = ball_contacts(state, pairs, ball_search, external, new_contacts, setup, dt);
+            let summary = particle_sums(state, pairs, external, summaries, ball, setup, dt);
+            Ok((summary, deep_pairs, ball.map_or(0.0, |b| b.deepest)))
+        })?;
+        let ledger = &mut state.ledger;
+        ledger.work_damping += summary.work.damping;
+        ledger.work_tangential += summary.work.tangential;
+        ledger.work_rolling += summary.work.rolling;
+        self.step_deepest = deep_pairs.max(summary.deepest).max(deep_ball);
+        state.stats.max_overlap_ratio = state.stats.max_overlap_ratio.max(self.step_deepest);
+        state.time += dt;
+        state.step += 1;
+        self.last_summary = summary;
+        Ok(())
+    }
+
+    /// The end of a step, stages 6 and 7: record the step's strike events; decide their breakage (doom them,
+    /// in peak mode); replace doomed particles whose ball overlap stopped growing; commit.
+    pub fn end_step(&mut self) -> Result<(), SimError> {
+        use crate::breakage::commit::Candidate;
+        let peak = self.setup.replace_at == ReplaceAt::Peak && self.setup.breakage.is_some();
+        let mut candidates = Vec::with_capacity(self.new_contacts.len());
+        let mut strikes = Vec::new();
+        for op in &self.new_contacts {
+            let (k, v_n) = (op.index, op.normal_speed);
+            let p = &self.state.particles;
+            let w_m = 0.5 * v_n * v_n;
+            let cand = Candidate {
+                index: k,
+                id: p.id[k],
+                w_m,
+                event: Some(self.state.events.len()),
+                decided: false,
+                crush: false,
+            };
+            if peak {
+                strikes.push((cand, op.delta));
+            } else {
+                candidates.push(cand);
+            }
+            self.state.events.push(crate::state::StrikeEvent {
+                impact: self.state.impact + 1,
+                time: self.state.time,
+                particle_id: p.id[k],
+                diameter: 2.0 * p.radius[k],
+                normal_speed: v_n,
+                specific_energy: w_m,
+                energy: w_m * p.mass[k],
+                ..Default::default()
+            });
+        }
+        if self.setup.contact_events {
+            // Particle–particle openings: each side is tested with W_m = ½ V_n².
+            let p = &self.state.particles;
+            let doomed = &self.state.doomed;
+            for s in 0..self.pairs.len() {
+                let v_n = self.pairs.opened[s];
+                if v_n > 0.0 {
+                    for k in [self.pairs.i[s] as usize, self.pairs.j[s] as usize] {
+                        if doomed.iter().any(|d| d.id == p.id[k]) {
+                            continue; // already decided
+                        }
+                        let w_m = 0.5 * v_n * v_n;
+                        candidates.push(Candidate {
+                            index: k,
+                            id: p.id[k],
+                            w_m,
+                            event: None,
+                            decided: false,
+                            crush: false,
+                        });
+                    }
+                }
+            }
+        }
+        if self.setup.breakage.is_none() {
+            return self.guard();
+        }
+        if peak && !self.state.doomed.is_empty() {
+            self.ready_doomed(false, &mut candidates);
+        }
+        if self.step_deepest > 1.0 {
+            self.crush_scan(&mut candidates);
+        }
+        if peak && !strikes.is_empty() {
+            self.doom(strikes);
+        }
+        if !candidates.is_empty() {
+            self.commit(&mut candidates)?;
+        }
+        self.guard()
+    }
+}
+
+/// Stage 1: opening half-kick and drift of the particles and of the ball in play.
+fn kick_drift(state: &mut State, setup: &Setup, dt: f64) {
+    crate::integrate::kick_drift(&mut state.particles, &setup.domain, dt);
+    if let Some(ball) = state.ball.as_mut().filter(|b| b.active) {
+        strike::kick_drift(ball, &setup.domain, dt);
+    }
+}
+
+/// Stage 2: bring the pair list up to date (nothing, a partial update or a full build); each
+/// sphere's margin covers [`super::MARGIN_STEPS`] steps of its speed, at least `skin`.
+fn update_neighbours(pairs: &mut PairList, p: &Particles, domain: &Domain, skin: f64, dt: f64) -> Result<(), SimError> {
+    let (v, r) = (&p.velocity, &p.radius);
+    pairs.update(&p.position, r, |k| margin(v[k], r[k], skin, dt), domain)
+}
+
+/// Stage 3: every listed pair's contact, in parallel. Returns the deepest overlap ratio.
+fn pair_pass(pairs: &mut PairList, p: &Particles, setup: &Setup, dt: f64) -> f64 {
+    let offsets = setup.breakage.is_some();
+    forces::pair_pass(p, pairs, &setup.table, &setup.domain, setup.features, dt, setup.contact_events, offsets)
+}
+
+/// What the ball's contacts gave this step.
+#[derive(Clone, Copy)]
+struct BallStep {
+    /// Deepest ball–particle overlap over the particle's radius.
+    deepest: f64,
+    /// Particles touching the ball.
+    touching: usize,
+    /// The non-conservative parts of its force and torque.
+    parts: KickParts,
+}
+
+/// Stage 4: the ball's contacts with the particles near it and with the floor, when it is in
+/// play: its force and torque, the particles' `external` sums, and the strike events.
+fn ball_contacts(
+    state: &mut State,
+    pairs: &PairList,
+    search: &mut BallSearch,
+    external: &mut [ExternalSum],
+    events: &mut Vec<strike::Opening>,
+    setup: &Setup,
+    dt: f64,
+) -> Option<BallStep> {
+    let ball = state.ball.as_mut().filter(|b| b.active)?;
+    let p = &mut state.particles;
+    let (table, domain, features) = (&setup.table, &setup.domain, setup.features);
+    let (deepest, touching, parts) =
+        strike::contacts(ball, p, pairs, search, external, table, domain, features, dt, events);
+    Some(BallStep { deepest, touching, parts })
+}
+
+/// Stage 5: per particle, the sums of its contacts, the floor, the ball's sum and gravity, the
+/// rolling limiter and the closing half-kick; then the ball's closing kick. Books the kicks'
+/// work, and the ball's energy when it leaves play.
+fn particle_sums(
+    state: &mut State,
+    pairs: &PairList,
+    external: &[ExternalSum],
+    summaries: &mut Vec<forces::PassSummary>,
+    ball: Option<BallStep>,
+    setup: &Setup,
+    dt: f64,
+) -> forces::PassSummary {
+    let domain = &setup.domain;
+    let ctx = ParticlePassCtx {
+        table: &setup.table,
+        domain,
+        features: setup.features,
+        dt,
+        external: ball.map(|_| external),
+        offsets: setup.breakage.is_some(),
+    };
+    let mut summary = forces::particle_pass(&mut state.particles, pairs, &ctx, summaries);
+    if let (Some(b), Some(ball)) = (ball, state.ball.as_mut().filter(|b| b.active)) {
+        summary.work += strike::kick_close(ball, b.touching, dt, &b.parts);
+        if !ball.active {
+            // It leaves play with its energy, including a floor contact's (a ball that struck
+            // the floor through a gap in the bed may leave while pressed in).
+            state.stats.ball_left = true;
+            state.stats.ball_energy_out = ball.kinetic_energy();
+            let (n, t) = crate::energy::ball_floor_parts(ball, &setup.table, domain);
+            let l = &mut state.ledger;
+            l.ball_removed += ball.kinetic_energy() - ball.mass * domain.gravity.dot(ball.position) + n + t;
+            l.spring_released += t;
+        }
+    }
+    summary
+}

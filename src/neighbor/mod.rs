@@ -179,6 +179,16 @@ impl PairList {
         self.build_with_margins(pos, radius, margin, domain)
     }
 
+    /// Bin the spheres into the grid as a build with these margins would, without finding the
+    /// pairs: enough for [`grid`](PairList::grid)'s canonical order. The list itself is left as
+    /// it was; rename it ([`remap`](PairList::remap)) and build next.
+    pub fn bin(&mut self, pos: &[DVec3], radius: &[f64], margin: Vec<f64>, domain: &Domain) -> Result<(), SimError> {
+        self.margin = margin;
+        self.reach.clear();
+        self.reach.extend(radius.iter().zip(&self.margin).map(|(r, s)| r + s));
+        self.grid.build(pos, &self.reach, domain, 0.0)
+    }
+
     /// [`build`](PairList::build) with a margin per sphere (m): pairs closer than
     /// `R_i + R_j + s_i + s_j` are listed, and the list stays valid while every sphere has
     /// moved less than its own margin. Takes the margins' buffer to reuse it.

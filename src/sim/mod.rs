@@ -136,12 +136,15 @@ impl Simulation {
     }
 
     /// Canonical point: reorder particles along the grid cells (ties by id) and rebuild every
-    /// neighbour structure. Called at the start, at each strike-cycle start and after each
+    /// neighbour structure (one full pair build). Called at the start, at each strike-cycle start and after each
     /// breakage commit, so that a restarted run takes the same path as a straight one.
     pub fn canonicalize(&mut self) -> Result<(), SimError> {
-        // Merge the current history into a list for the current positions, then reorder
-        // along the cells (ties by id), rename the history and build again.
-        self.rebuild()?;
+        // Bin the spheres as the build would (the grid's cell keys give the order), reorder
+        // along the cells (ties by id), rename the history and build.
+        let skin = self.skin();
+        let Simulation { pool, pairs, state, setup, .. } = self;
+        let (p, dt) = (&state.particles, state.dt);
+        pool.install(|| pairs.bin(&p.position, &p.radius, margins(p, skin, dt), &setup.domain))?;
         let order = self.pairs.grid().canonical_order(&self.state.particles.id);
         let mut new_index = vec![0u32; order.len()];
         for (new, &old) in order.iter().enumerate() {

@@ -25,6 +25,7 @@
 //! | [`run`] | the driver behind `dembreak run` / `extend`: settle, strike cycles, outputs, interrupts |
 //! | [`analysis`] | `dembreak analyze`: kinetics fits with bootstrap intervals, energy spectra, size distributions, PBM check, plots |
 //! | [`fixtures`] | fixed-seed beds for tests and benches |
+//! | [`peer`] | start states shared with LAMMPS for side-by-side timing |
 //!
 //! A step ([`sim::Simulation::step`]) runs seven stages, listed in [`sim`]: kick and drift,
 //! neighbour update, pair pass, ball contacts, particle sums and closing kick, events, commit;
@@ -47,6 +48,7 @@ pub mod h5;
 pub mod integrate;
 pub mod io;
 pub mod neighbor;
+pub mod peer;
 pub mod progress;
 pub mod run;
 pub mod scene;

@@ -54,6 +54,22 @@ enum Command {
         /// Checkpoint (HDF5).
         file: PathBuf,
     },
+    /// Write a start state shared with LAMMPS for timing (scripts/compare-lammps.sh): DIR/case.toml
+    /// (a dembreak scene) and DIR/case.data (a LAMMPS data file).
+    PeerCase {
+        /// `polydisperse` (a settled bed of the feed and four fragment classes, one ball) or
+        /// `tiles` (10 x 10 tiles of the study's settled bed, a ball per tile).
+        kind: String,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Time step (s).
+        #[arg(long, default_value_t = 2e-5)]
+        dt: f64,
+        /// Simulated time of the timed run (s).
+        #[arg(long, default_value_t = 0.1)]
+        time: f64,
+    },
     /// Fits, tables and PNG plots from one or more run folders (seeds of a scene form an ensemble).
     Analyze {
         /// Run folders written by run or extend.
@@ -80,6 +96,19 @@ fn report(info: &RunInfo, out: &std::path::Path, quiet: bool) {
     }
 }
 
+fn peer_case(kind: &str, out: &std::path::Path, dt: f64, time: f64) -> anyhow::Result<()> {
+    use dembreak::peer::{write_case, PeerCase};
+    let case = match kind {
+        "polydisperse" => PeerCase::Polydisperse,
+        "tiles" => PeerCase::Tiles,
+        _ => return Err(dembreak::error::InputError::new("peer-case", "kind", "expected polydisperse or tiles").into()),
+    };
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let n = write_case(case, out, dt, time, 0, root)?;
+    println!("peer-case: {kind}: {n} spheres; wrote {0}/case.toml and {0}/case.data", out.display());
+    Ok(())
+}
+
 fn main() {
     let cli = Cli::parse();
     if matches!(cli.command, Command::Run { .. } | Command::Extend { .. }) {
@@ -97,6 +126,7 @@ fn main() {
                 .map(|i| report(&i, &out, quiet))
         }
         Command::Inspect { file } => dembreak::io::inspect::describe(&file).map(|s| print!("{s}")).map_err(Into::into),
+        Command::PeerCase { kind, out, dt, time } => peer_case(&kind, &out, dt, time),
         Command::Analyze { dirs, out } => dembreak::analysis::analyze(&dirs, &out).map(|r| {
             for w in &r.warnings {
                 eprintln!("{w}");

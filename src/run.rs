@@ -186,7 +186,19 @@ fn run_duration(sim: &mut Simulation, duration: f64, out: &Path, reporter: &mut 
     }
     sim.check_residual()?;
     reporter.finish(&format!("ran {done} steps"));
+    warn_lost(sim, reporter, "the run");
     Ok(())
+}
+
+/// The warning for spheres dropped below the floor (`run.lost = "drop"`), if any.
+fn warn_lost(sim: &Simulation, reporter: &mut Reporter, when: &str) {
+    if sim.state.stats.lost > 0 {
+        reporter.line(&format!(
+            "warning: {when}: {} spheres fell entirely below the floor and were dropped (run.lost = \"drop\"); \
+             their mass is in the fines",
+            sim.state.stats.lost
+        ));
+    }
 }
 
 /// Run strike cycles until `target` strikes are complete (finishing a cycle in progress
@@ -229,6 +241,7 @@ pub fn run_strikes(
         sim.check_residual()?;
         sim.state.impact += 1;
         sim.state.in_cycle = false;
+        warn_lost(sim, reporter, &format!("strike {}", sim.state.impact));
         if sim.state.stats.engulfed > 0 {
             reporter.line(&format!(
                 "warning: strike {}: up to {} spheres at once had their centre inside another body (engulfed){}; \

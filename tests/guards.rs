@@ -70,6 +70,29 @@ fn a_sphere_below_the_floor_stops_the_run() {
 }
 
 #[test]
+fn with_run_lost_drop_a_sphere_below_the_floor_joins_the_fines() {
+    // The same pinch with `run.lost = "drop"` (for timing against LAMMPS, which drops such
+    // spheres): the run goes on, the sphere leaves, and its mass is in the fines exactly.
+    let dir = tempfile::tempdir().unwrap();
+    let text = format!(
+        "name = \"pinch\"\n[domain]\nfloor = \"steel\"\ngravity = [0.0, 0.0, 0.0]\n{ELASTIC}{}{}[run]\nduration = 0.02\nlost = \"drop\"\n",
+        sphere("limestone", 0.00254, [0.0003, 0.0, 0.00127], [0.0; 3]),
+        sphere("steel", 0.0762, [0.0, 0.0, 0.0408], [0.0, 0.0, -10.8])
+    );
+    let (o, out) = run(dir.path(), "pinch", &text);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let ck = checkpoint::read(&out.join("final.h5")).expect("final.h5");
+    let s = &ck.state;
+    assert_eq!(s.stats.lost, 1);
+    assert_eq!(s.particles.len(), 1, "only the steel sphere is left");
+    assert!(s.particles.material.iter().all(|&m| m == 1), "the one left is steel");
+    let m_small = 2580.0 * std::f64::consts::PI / 6.0 * 0.00254f64.powi(3);
+    assert!((s.fines_mass - m_small).abs() <= 1e-15 * m_small, "{} vs {m_small}", s.fines_mass);
+    let total = s.particles.total_mass() + s.fines_mass;
+    assert!((total - s.feed_mass).abs() <= 1e-12 * s.feed_mass);
+}
+
+#[test]
 fn an_energy_residual_above_the_limit_stops_the_run() {
     // Two elastic spheres colliding at 4 m/s with a fixed step of 0.9 of their Rayleigh time:
     // the collision gains energy (the speed stays far below the limit).

@@ -456,7 +456,7 @@ fields!(state_flags, state_flags_mut: State => bool { in_cycle, settled });
 fields!(stats_f64, stats_f64_mut: Stats => f64 { max_overlap_ratio });
 fields!(stats_f64_late, stats_f64_late_mut: Stats => f64 { ball_energy_in, ball_energy_out, ball_raised, crush_energy });
 fields!(stats_u64, stats_u64_mut: Stats => u64 { alpha_clamps, placement_skips, crushed_placements, contact_breakages });
-fields!(stats_u64_late, stats_u64_late_mut: Stats => u64 { offset_placements, crushed, fines_placements, engulfed });
+fields!(stats_u64_late, stats_u64_late_mut: Stats => u64 { offset_placements, crushed, fines_placements, engulfed, lost });
 // `/ball` attributes (and `ball_vectors`).
 fields!(ball_f64, ball_f64_mut: Ball => f64 { radius, mass });
 fields!(ball_flags, ball_flags_mut: Ball => bool { active, descending });

@@ -269,6 +269,22 @@ pub struct RunCfg {
     /// Seed of the run's RNG (ball positions, breakage draws).
     #[serde(default)]
     pub seed: u64,
+    /// What happens to a sphere pushed entirely below the floor.
+    #[serde(default)]
+    pub lost: LostPolicy,
+}
+
+/// `run.lost`: a sphere found entirely below the floor.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum LostPolicy {
+    /// The guard stops the run (exit 1, `diagnostic.h5`).
+    #[default]
+    Error,
+    /// The sphere leaves the simulation: its mass, momentum and energy join the fines (as
+    /// LAMMPS's `thermo_modify lost warn` drops atoms that leave the box), counted in the
+    /// cycle's `lost` stat and reported. For timing against peers that do the same.
+    Drop,
 }
 
 /// The default `time.step_factor` (fraction of the smallest sphere's Rayleigh time).

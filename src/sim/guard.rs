@@ -2,6 +2,7 @@
 
 use super::{Simulation, RESIDUAL_EVERY, RESIDUAL_LIMIT};
 use crate::error::SimError;
+use crate::scene::LostPolicy;
 
 impl Simulation {
     /// Stop the run when the step went wrong (SPEC's guards): a non-finite value, a sphere
@@ -11,6 +12,9 @@ impl Simulation {
     /// `guard_tripped` so the driver can write `diagnostic.h5`.
     pub(super) fn guard(&mut self) -> Result<(), SimError> {
         let summary = self.last_summary;
+        if summary.bad.is_some() && self.setup.scene.run.lost == LostPolicy::Drop {
+            self.drop_lost()?;
+        }
         let p = &self.state.particles;
         let step = self.state.step;
         // The commit may have crushed the sphere the pass found below the floor (indices have
@@ -92,5 +96,58 @@ impl Simulation {
             }
             None => Ok(()),
         }
+    }
+
+    /// `run.lost = "drop"`: remove the spheres (with finite values) that lie entirely below the
+    /// floor. Each one's mass and momentum join the fines, its kinetic and potential energy the
+    /// ledger's fines, its contacts' elastic energy the crush energy (it is destroyed), and its
+    /// booked opening kick is taken back; then a new dt and a canonical reorder, as after a
+    /// breakage commit.
+    fn drop_lost(&mut self) -> Result<(), SimError> {
+        if self.setup.domain.floor.is_none() {
+            return Ok(());
+        }
+        let p = &self.state.particles;
+        let lost: Vec<usize> = (0..p.len())
+            .filter(|&k| p.position[k].is_finite() && p.velocity[k].is_finite() && p.position[k].z + p.radius[k] < 0.0)
+            .collect();
+        if lost.is_empty() {
+            return Ok(());
+        }
+        let mut keep = vec![true; p.len()];
+        for &k in &lost {
+            let (n, t) = {
+                let s = &self.setup;
+                crate::energy::contact_energy_parts(p, &self.pairs, self.state.ball, &s.table, &s.domain, k)
+            };
+            let (m, v) = (p.mass[k], p.velocity[k]);
+            let l = &mut self.state.ledger;
+            l.fines += 0.5 * m * v.length_squared() + 0.5 * p.inertia(k) * p.angular_velocity[k].length_squared()
+                - m * self.setup.domain.gravity.dot(p.position[k]);
+            l.crush += n + t;
+            l.spring_released += t;
+            let w = p.open_work[k];
+            (l.work_damping, l.work_tangential, l.work_rolling) =
+                (l.work_damping - w.x, l.work_tangential - w.y, l.work_rolling - w.z);
+            self.state.fines_mass += m;
+            self.state.fines_momentum += m * v;
+            self.state.stats.lost += 1;
+            keep[k] = false;
+        }
+        let mut new_index = vec![u32::MAX; keep.len()];
+        let mut next = 0u32;
+        for (k, &kept) in keep.iter().enumerate() {
+            if kept {
+                new_index[k] = next;
+                next += 1;
+            }
+        }
+        self.state.particles.retain(&keep);
+        self.pairs.remap(&new_index);
+        let p = &self.state.particles;
+        let old_dt = self.state.dt;
+        self.state.dt = Some(self.setup.dt_for(&p.radius, &p.material)).filter(|dt| dt.is_finite()).unwrap_or(old_dt);
+        crate::breakage::commit::rebook_dt(&mut self.state, old_dt, &Default::default());
+        self.canonicalize()
     }
 }

@@ -49,6 +49,20 @@ impl Simulation {
         Ok(())
     }
 
+    /// Stages 3–5 alone on the current positions and pair list: pair pass, ball contacts,
+    /// particle sums with the closing kick. The force loop, for benches: it changes velocities
+    /// and contact histories as a step would, but not positions or the clock.
+    pub fn force_loop(&mut self) {
+        let Simulation { pool, pairs, state, setup, external, new_contacts, summaries, ball_search, .. } = self;
+        let dt = state.dt;
+        pool.install(|| {
+            pair_pass(pairs, &state.particles, setup, dt);
+            let ball = ball_contacts(state, pairs, ball_search, external, new_contacts, setup, dt);
+            particle_sums(state, pairs, external, summaries, ball, setup, dt);
+        });
+        new_contacts.clear();
+    }
+
     /// The end of a step, stages 6 and 7: record the step's strike events; decide their breakage (doom them,
     /// in peak mode); replace doomed particles whose ball overlap stopped growing; commit.
     pub fn end_step(&mut self) -> Result<(), SimError> {

@@ -66,6 +66,8 @@ pub struct Stats {
     pub crushed: u64,
     /// Elastic energy of the crushed spheres' contacts (J).
     pub crush_energy: f64,
+    /// Spheres dropped below the floor (`run.lost = "drop"`).
+    pub lost: u64,
     /// Most spheres engulfed at once (centre inside another body: force-bearing overlap
     /// above the smaller radius, or the centre below the floor).
     pub engulfed: u64,

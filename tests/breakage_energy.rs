@@ -106,3 +106,54 @@ fn fragments_driven_into_the_floor_conserve_energy() {
     eprintln!("worst energy error {worst:.3e}, final {:.3e} relative", (e_end - e0) / e0);
     assert!(worst < 1e-4, "energy error {worst:e}");
 }
+
+/// The injected energy counts each fragment's start overlap with a neighbour with the pair's
+/// own materials (a latent bug once used the fragment's material twice). A limestone sphere
+/// (Y = 10 MPa) pressed 0.2 mm into six stiffer steel spheres (Y = 2 GPa, along ±x, ±y, ±z) breaks; the commit's
+/// fragments start with force-bearing overlaps (up to 1 % of their radius) against the steel
+/// spheres. Independently: the energy after the commit (kinetic + Hertz of every contact with
+/// the right E*, + the fines') equals the energy before, minus the parent's contacts' Hertz
+/// energy (released, computed here from the geometry), plus the booked injected energy, to
+/// rounding. With the wrong E* (limestone–limestone, half the steel pair's) the injected part
+/// would be off by a factor ~2 and the balance would fail.
+#[test]
+fn injected_energy_uses_each_neighbours_material() {
+    let (d, overlap, y_steel) = (0.0254, 2.0e-4, 2.0e9);
+    let mut text = String::from("name = \"mixed\"\n[domain]\ngravity = [0.0, 0.0, 0.0]\n");
+    text += &common::material("limestone", 2580.0, 1e7, 0.4);
+    text += &common::material("steel", 7800.0, y_steel, 0.3);
+    text += "breakable = false\n";
+    for (a, b) in [("limestone", "limestone"), ("steel", "limestone"), ("steel", "steel")] {
+        text += &common::pair(a, b, 0.0, 0.0, 0.0);
+    }
+    text += &common::particle("limestone", d, [0.0; 3], [0.0; 3], [0.0; 3]);
+    let reach = d - overlap;
+    // Along ±x, ±y, ±z: the steel spheres touch the limestone one only (√2 reach apart).
+    for axis in 0..3 {
+        for sign in [1.0, -1.0] {
+            let mut x = [0.0; 3];
+            x[axis] = sign * reach;
+            text += &common::particle("steel", d, x, [0.0; 3], [0.0; 3]);
+        }
+    }
+    text += &common::study_breakage("ball");
+    // Most placements leave every fragment clear of the steel (a force-bearing start overlap
+    // must fall in the thin band up to 1 % of a fragment's radius); with run seed 13 they do not
+    // (6 of the first 200 seeds do; 13 gives the largest overlap energy, 0.8 % of the released).
+    let mut sim = common::sim(&format!("{text}[run]\nseed = 13\n"), 1);
+    // The parent's contacts' Hertz energy, from the geometry: E* of limestone against steel.
+    let e_star = 1.0 / ((1.0 - 0.4 * 0.4) / 1e7 + (1.0 - 0.3 * 0.3) / y_steel);
+    let r_eff = 0.25 * d;
+    let released = 6.0 * 8.0 / 15.0 * e_star * r_eff.sqrt() * overlap.powf(2.5);
+    let e_before = energy(&sim);
+    assert!(common::rel(e_before, released) < 1e-12, "{e_before} vs {released}");
+    let k = (0..sim.state.particles.len()).find(|&k| sim.state.particles.material[k] == 0).unwrap();
+    let id = sim.state.particles.id[k];
+    let mut c = [Candidate { index: k, id, w_m: 58.0, event: None, decided: true, crush: false }];
+    assert_eq!(sim.commit(&mut c).unwrap(), 1, "the sphere broke");
+    let injected = sim.state.ledger.injected;
+    assert!(injected > 1e-3 * released, "fragments start pressed into the steel: injected {injected} J");
+    let e_after = energy(&sim);
+    let expect = e_before - released + injected;
+    assert!((e_after - expect).abs() < 1e-9 * e_before, "after {e_after} J, expected {expect} J");
+}

@@ -14,9 +14,10 @@ use dembreak::fixtures::{polydisperse_bed, polydisperse_bed_with};
 use dembreak::sim::Simulation;
 use std::time::{Duration, Instant};
 
-/// The study's ball, dropped at the centre.
-const BALL: &str =
-    "[ball]\nmaterial = \"steel\"\ndiameter = 0.0762\nimpact_speed = 10.8\nperiod = 0.5\nposition = \"centre\"\n";
+/// The study's ball, dropped at the centre, and its contact with the steel floor.
+const BALL: &str = "[ball]\nmaterial = \"steel\"\ndiameter = 0.0762\nimpact_speed = 10.8\nperiod = 0.5\n\
+position = \"centre\"\n[[pairs]]\nmaterials = [\"steel\", \"steel\"]\nfriction = 0.45\nrolling_friction = 0.02\n\
+normal_damping = 1.8e-5\n";
 
 /// Steps timed per restart of a strike bench.
 const STRIKE_STEPS: u64 = 200;

@@ -47,8 +47,10 @@ fn commit(c: &mut Criterion) {
         let ck = sim.checkpoint(Vec::new());
         let setup = sim.setup.clone();
         let p = &sim.state.particles;
-        // The 100 largest breakable spheres (ties by id), as if struck at 9 m/s (W_m = 40 J/kg).
-        let mut order: Vec<usize> = (0..p.len()).filter(|&k| p.radius[k] > 0.3 * 0.0254).collect();
+        // The 100 largest spheres that can break (ties by id), as if struck at 9 m/s (W_m = 40 J/kg).
+        let law = sim.setup.breakage.as_ref().expect("a breakage law");
+        let mut order: Vec<usize> = (0..p.len()).filter(|&k| law.can_break(2.0 * p.radius[k])).collect();
+        assert!(order.len() >= 100, "{} spheres can break", order.len());
         order.sort_by(|&a, &b| p.radius[b].total_cmp(&p.radius[a]).then(p.id[a].cmp(&p.id[b])));
         let cands: Vec<Candidate> = order[..100]
             .iter()

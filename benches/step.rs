@@ -53,6 +53,11 @@ fn strike(c: &mut Criterion) {
             while sim.state.particles.ball_touch.iter().all(|&t| t == 0) {
                 sim.step().expect("step");
             }
+            eprintln!(
+                "strike/{n}: the ball's contacts visit {} of {} particles",
+                sim.ball_visits(),
+                sim.state.particles.len()
+            );
             let ck = sim.checkpoint(Vec::new());
             let setup = sim.setup.clone();
             let fresh = || Simulation::restore(setup.clone(), ck.state.clone(), &ck.history, threads).expect("restore");

@@ -58,6 +58,12 @@ impl BallSearch {
         self.anchor = None;
     }
 
+    /// Particles visited at the last step (candidates near the ball and those with a ball
+    /// state), for diagnostics and benches.
+    pub fn visited(&self) -> usize {
+        self.list.len()
+    }
+
     /// The particles to visit this step, sorted: the candidates within reach of the ball (a new
     /// grid search when the ball has moved more than its skin or the pair list has changed)
     /// and those with a ball state.

@@ -106,6 +106,11 @@ impl Simulation {
         self.threads
     }
 
+    /// Particles the ball's contacts visited at the last step (see [`strike::BallSearch`]).
+    pub fn ball_visits(&self) -> usize {
+        self.ball_search.visited()
+    }
+
     /// The pair list (read-only), for diagnostics and tests.
     pub fn pairs(&self) -> &PairList {
         &self.pairs

@@ -225,6 +225,24 @@ fn unbook(l: &mut crate::state::Ledger, open_work: DVec3) {
     l.work_rolling -= open_work.z;
 }
 
+/// Book particle k as destroyed into the fines (a crushed sphere of the smallest class, or one
+/// lost below the floor): its mass and momentum join the fines, its kinetic and potential
+/// energy the ledger's fines, its contacts' elastic energy `contact` (normal, tangential) the
+/// crush energy, and its booked opening kick is taken back. The caller removes it.
+pub fn book_to_fines(state: &mut State, k: usize, contact: (f64, f64), gravity: DVec3) {
+    let p = &state.particles;
+    let (m, v) = (p.mass[k], p.velocity[k]);
+    let (n, t) = contact;
+    let l = &mut state.ledger;
+    l.fines += 0.5 * m * v.length_squared() + 0.5 * p.inertia(k) * p.angular_velocity[k].length_squared()
+        - m * gravity.dot(p.position[k]);
+    l.crush += n + t;
+    l.spring_released += t;
+    unbook(l, p.open_work[k]);
+    state.fines_mass += m;
+    state.fines_momentum += m * v;
+}
+
 /// Is the unordered id pair (a, b) in the sorted list?
 fn has_pair(list: &[(u64, u64)], a: u64, b: u64) -> bool {
     list.binary_search(&(a.min(b), a.max(b))).is_ok()
@@ -262,16 +280,7 @@ pub fn apply(sim: &mut Ctx, law: &BreakageLaw, candidates: &mut [Candidate]) -> 
             stale.0 += a;
             stale.1 += b;
             let (n, t) = contact_energy_parts(sim, k);
-            let p = &sim.state.particles;
-            let (m, v) = (p.mass[k], p.velocity[k]);
-            let l = &mut sim.state.ledger;
-            l.fines += 0.5 * m * v.length_squared() + 0.5 * p.inertia(k) * p.angular_velocity[k].length_squared()
-                - m * sim.setup.domain.gravity.dot(p.position[k]);
-            l.crush += n + t;
-            l.spring_released += t;
-            unbook(l, p.open_work[k]);
-            sim.state.fines_mass += m;
-            sim.state.fines_momentum += m * v;
+            book_to_fines(sim.state, k, (n, t), sim.setup.domain.gravity);
             sim.state.stats.crushed += 1;
             sim.state.stats.crush_energy += n + t;
             keep[k] = false;

@@ -260,6 +260,10 @@ pub struct TimeCfg {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq, Default)]
 #[serde(deny_unknown_fields)]
 pub struct RunCfg {
+    /// What happens to a sphere pushed entirely below the floor: the guard stops the run
+    /// (`error`, the default) or the sphere joins the fines (`drop`).
+    #[serde(default)]
+    pub lost: LostPolicy,
     /// Number of strikes (scenes with a ball).
     pub impacts: Option<u64>,
     /// Simulated time (s) for scenes without a ball.
@@ -269,9 +273,6 @@ pub struct RunCfg {
     /// Seed of the run's RNG (ball positions, breakage draws).
     #[serde(default)]
     pub seed: u64,
-    /// What happens to a sphere pushed entirely below the floor.
-    #[serde(default)]
-    pub lost: LostPolicy,
 }
 
 /// `run.lost`: a sphere found entirely below the floor.

@@ -118,19 +118,10 @@ impl Simulation {
         for &k in &lost {
             let (n, t) = {
                 let s = &self.setup;
+                let p = &self.state.particles;
                 crate::energy::contact_energy_parts(p, &self.pairs, self.state.ball, &s.table, &s.domain, k)
             };
-            let (m, v) = (p.mass[k], p.velocity[k]);
-            let l = &mut self.state.ledger;
-            l.fines += 0.5 * m * v.length_squared() + 0.5 * p.inertia(k) * p.angular_velocity[k].length_squared()
-                - m * self.setup.domain.gravity.dot(p.position[k]);
-            l.crush += n + t;
-            l.spring_released += t;
-            let w = p.open_work[k];
-            (l.work_damping, l.work_tangential, l.work_rolling) =
-                (l.work_damping - w.x, l.work_tangential - w.y, l.work_rolling - w.z);
-            self.state.fines_mass += m;
-            self.state.fines_momentum += m * v;
+            crate::breakage::commit::book_to_fines(&mut self.state, k, (n, t), self.setup.domain.gravity);
             self.state.stats.lost += 1;
             keep[k] = false;
         }

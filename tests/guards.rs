@@ -55,17 +55,22 @@ fn a_speed_above_the_limit_stops_the_run() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("stability limit 1.0000e3 m/s"));
 }
 
+/// A 2.54 mm limestone sphere on the steel floor under a 76.2 mm steel sphere falling at
+/// 10.8 m/s, no gravity, frictionless; `run` holds extra `[run]` keys.
+fn pinch(run: &str) -> String {
+    format!(
+        "name = \"pinch\"\n[domain]\nfloor = \"steel\"\ngravity = [0.0, 0.0, 0.0]\n{ELASTIC}{}{}[run]\nduration = 0.02\n{run}",
+        sphere("limestone", 0.00254, [0.0003, 0.0, 0.00127], [0.0; 3]),
+        sphere("steel", 0.0762, [0.0, 0.0, 0.0408], [0.0, 0.0, -10.8])
+    )
+}
+
 #[test]
 fn a_sphere_below_the_floor_stops_the_run() {
     // A fragment pinched between the ball (a 1.8 kg sphere at 10.8 m/s) and the floor, no
     // breakage: squeezed entirely into the floor (tests/pinch_stability.rs).
     let dir = tempfile::tempdir().unwrap();
-    let text = format!(
-        "name = \"pinch\"\n[domain]\nfloor = \"steel\"\ngravity = [0.0, 0.0, 0.0]\n{ELASTIC}{}{}[run]\nduration = 0.02\n",
-        sphere("limestone", 0.00254, [0.0003, 0.0, 0.00127], [0.0; 3]),
-        sphere("steel", 0.0762, [0.0, 0.0, 0.0408], [0.0, 0.0, -10.8])
-    );
-    let (o, out) = run(dir.path(), "pinch", &text);
+    let (o, out) = run(dir.path(), "pinch", &pinch(""));
     assert_stopped(&o, &out, "particle 1 lies entirely below the floor");
 }
 
@@ -74,12 +79,7 @@ fn with_run_lost_drop_a_sphere_below_the_floor_joins_the_fines() {
     // The same pinch with `run.lost = "drop"` (for timing against LAMMPS, which drops such
     // spheres): the run goes on, the sphere leaves, and its mass is in the fines exactly.
     let dir = tempfile::tempdir().unwrap();
-    let text = format!(
-        "name = \"pinch\"\n[domain]\nfloor = \"steel\"\ngravity = [0.0, 0.0, 0.0]\n{ELASTIC}{}{}[run]\nduration = 0.02\nlost = \"drop\"\n",
-        sphere("limestone", 0.00254, [0.0003, 0.0, 0.00127], [0.0; 3]),
-        sphere("steel", 0.0762, [0.0, 0.0, 0.0408], [0.0, 0.0, -10.8])
-    );
-    let (o, out) = run(dir.path(), "pinch", &text);
+    let (o, out) = run(dir.path(), "pinch", &pinch("lost = \"drop\"\n"));
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let ck = checkpoint::read(&out.join("final.h5")).expect("final.h5");
     let s = &ck.state;

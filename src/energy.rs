@@ -95,14 +95,8 @@ pub fn ball_spring_parts(b: &Ball, p: &Particles, k: usize, table: &PairTable, d
     spring_parts(table.get(p.material[k], b.material), r_eff, delta, p.ball_xi[k])
 }
 
-/// Elastic energy of one contact (J) at force-bearing overlap `delta` with tangential spring
-/// `xi`: Hertz `(8/15) E* √R* δ^{5/2}` + `½ k_t |ξ|²`, `k_t = 8 G* √(R* δ)`; 0 when δ ≤ 0.
-pub fn spring_energy(params: &PairParams, r_eff: f64, delta: f64, xi: DVec3) -> f64 {
-    let (n, t) = spring_parts(params, r_eff, delta, xi);
-    n + t
-}
-
-/// [`spring_energy`] as (normal, tangential) parts.
+/// Elastic energy of one contact (J), as (normal, tangential) parts, at force-bearing overlap
+/// `delta` with tangential spring `xi`: Hertz `(8/15) E* √R* δ^{5/2}` + `½ k_t |ξ|²`, `k_t = 8 G* √(R* δ)`; 0 when δ ≤ 0.
 pub fn spring_parts(params: &PairParams, r_eff: f64, delta: f64, xi: DVec3) -> (f64, f64) {
     if delta <= 0.0 {
         return (0.0, 0.0);

@@ -76,11 +76,18 @@ impl BallSearch {
             pairs.near(ball.position, ball.radius, skin, domain, &mut self.near);
             self.anchor = Some((ball.position, pairs.builds(), pairs.updates()));
         }
+        // Both lists are sorted and free of repeats: merge them.
         self.list.clear();
-        self.list.extend_from_slice(&self.near);
-        self.list.extend_from_slice(&self.touched);
-        self.list.sort_unstable();
-        self.list.dedup();
+        let (a, b) = (&self.near, &self.touched);
+        let (mut i, mut j) = (0, 0);
+        while i < a.len() && j < b.len() {
+            let (x, y) = (a[i], b[j]);
+            self.list.push(x.min(y));
+            i += (x <= y) as usize;
+            j += (y <= x) as usize;
+        }
+        self.list.extend_from_slice(&a[i..]);
+        self.list.extend_from_slice(&b[j..]);
         &self.list
     }
 }

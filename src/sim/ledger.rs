@@ -8,7 +8,7 @@ impl Simulation {
     /// (translation + rotation), gravitational potential `−m g·x` (z above the floor), and the
     /// elastic energy of every touching contact (Hertz normal of the force-bearing overlap
     /// δ − offset plus the tangential spring `½ k_t |ξ|²`; see
-    /// [`crate::energy::spring_energy`]): particle pairs, the floor and the ball.
+    /// [`crate::energy::spring_parts`]): particle pairs, the floor and the ball.
     pub fn total_energy(&self) -> f64 {
         self.energy_parts().total()
     }

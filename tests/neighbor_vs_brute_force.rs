@@ -232,3 +232,40 @@ fn partial_updates_keep_every_touching_pair_listed() {
         assert!(!list.needs_rebuild(&pos, &domain));
     }
 }
+
+#[test]
+fn dense_lattice_rows_under_large_spheres_match_brute_force() {
+    // A touching square lattice of small spheres (rows of 80 spheres along x, so the search
+    // bisects each row for its x span) under a layer of spheres 12 times larger, some
+    // straddling the periodic seam: the large spheres find their small partners from their
+    // side, in rows of the fine level.
+    let mut rng = RunRng::seeded(5);
+    let (r, big) = (0.001, 0.012);
+    let side = 160.0 * r;
+    let domain = Domain { size: Some([side, side]), floor: None, gravity: DVec3::ZERO };
+    let (mut pos, mut rad) = (Vec::new(), Vec::new());
+    for a in 0..80 {
+        for b in 0..80 {
+            for layer in 0..2 {
+                pos.push(DVec3::new(
+                    (a as f64 + 0.5) * 2.0 * r,
+                    (b as f64 + 0.5) * 2.0 * r,
+                    r + 2.0 * r * layer as f64,
+                ));
+                rad.push(r);
+            }
+        }
+    }
+    for k in 0..36 {
+        let x = if k % 6 == 0 { 0.0 } else { rng.uniform() * side };
+        pos.push(DVec3::new(x, rng.uniform() * side, 4.0 * r + big + rng.uniform() * r));
+        rad.push(big);
+    }
+    let skin = 0.3 * r;
+    let mut list = PairList::default();
+    list.build(&pos, &rad, &domain, skin).unwrap();
+    let got: Vec<(u32, u32)> = list.i.iter().copied().zip(list.j.iter().copied()).collect();
+    let want = brute_force_pairs(&pos, &rad, &domain, skin);
+    assert!(want.iter().any(|&(i, j)| rad[i as usize] != rad[j as usize]), "large–small pairs present");
+    assert_eq!(got, want);
+}

@@ -1,19 +1,22 @@
-//! Multilevel hashed cell grid for polydisperse spheres (after Ogarko & Luding 2012,
-//! *Comput. Phys. Commun.* 183, 931).
+//! Multilevel cell grid for polydisperse spheres (after Ogarko & Luding 2012,
+//! *Comput. Phys. Commun.* 183, 931), searched by rows of cells.
 //!
 //! Level `l` has cells of width at least `h_l = 2^l h_0`, `h_0 = 2 r_min + skin`, and holds the
-//! spheres with `2 r + skin ≤ h_l`. A sphere searches its own level and every coarser one,
-//! each over the 27 cells around its own position at that level: any partner at a coarser
-//! level is within `r_i + r_j + skin ≤ h_L` of it. A pair is thus found from the smaller
-//! sphere's side only, and same-level pairs from the lower index. Cost: O(N × levels × 27)
-//! cell probes whatever the size ratio, instead of the O(N (R_max/r_min)³) of one grid
-//! sized for the largest sphere.
+//! spheres with `2 r + skin ≤ h_l`. Every partner j of sphere i at level l lies within
+//! `r_i + (h_l + skin)/2` of it, so a search at level l visits the cells of that box around i:
+//! at the own level and at every *finer* one. Each pair is thus found once, from the larger
+//! sphere's side (same-level pairs from the lower index). Searching from the large side visits
+//! small cells around the large sphere instead of large cells around each of the many small
+//! ones: on the study's beds it tests a few times the number of pairs, not a hundred times.
 //!
-//! Cells are kept in an open-addressing hash table keyed by (level, cell coordinates modulo
-//! 2^19), so a box that is unbounded, or a fragment thrown kilometres up, costs no memory for
-//! empty cells and never leaves the searchable region.
-//! Along a periodic axis a level has `n = ⌊L/h⌋` cells of width `L/n` (`n ≥ 1`); the 27-cell
-//! stencil is de-duplicated when n < 3.
+//! The spheres of a level are sorted by cell in (z, y, x) order, so the cells of one (y, z) row
+//! are contiguous: a search looks each row of its box up once and filters the row's spheres by
+//! their x cell. Rows are indexed densely over the level's occupied (y, z) range; a level whose
+//! range is too large for that (a fragment thrown kilometres up) keeps its rows in an
+//! open-addressing hash table keyed by (level, row coordinates modulo 2^19) instead, so an
+//! unbounded box costs no memory for empty rows and never leaves the searchable region.
+//! Along a periodic axis a level has `n = ⌊L/h⌋` cells of width `L/n` (`n ≥ 1`); a box wider
+//! than the axis visits each cell once.
 
 use crate::domain::Domain;
 use crate::error::SimError;
@@ -24,12 +27,16 @@ const COORD_OFFSET: i64 = 1 << (COORD_BITS - 1);
 const COORD_MASK: u64 = (1 << COORD_BITS) - 1;
 const EMPTY: u64 = u64::MAX;
 /// Largest |cell coordinate| accepted (a sphere beyond it has escaped: 2^50 cells of even the
-/// finest level are 10^12 m and more). Coordinates wrap modulo 2^COORD_BITS in the cell key, so
-/// spheres far apart may share a key; they only cost a few extra candidate tests, which the
-/// distance test rejects.
+/// finest level are 10^12 m and more). Coordinates wrap modulo 2^COORD_BITS in the hashed row
+/// key, so rows far apart may share a key; they only cost a few extra candidate tests, which
+/// the distance test rejects.
 const MAX_CELL: f64 = (1u64 << 50) as f64;
 /// Levels with at most this many spheres are scanned directly instead of by cells.
 const DIRECT_SCAN: usize = 48;
+/// A level's rows are indexed densely while its occupied (y, z) range has at most
+/// `DENSE_ROWS_PER_SPHERE × count + DENSE_ROWS_MIN` rows; otherwise they are hashed.
+const DENSE_ROWS_PER_SPHERE: i64 = 8;
+const DENSE_ROWS_MIN: i64 = 4096;
 
 #[derive(Debug, Clone, Copy, Default)]
 struct Level {
@@ -37,8 +44,17 @@ struct Level {
     h: f64,
     /// Cell width along x, y, z (m).
     w: [f64; 3],
+    /// 1 / w: cell coordinates are `floor(x · inv_w)`, in binning and in searches alike.
+    inv_w: [f64; 3],
     /// Cells along periodic x and y (0 = unbounded axis).
     n: [i64; 2],
+    /// Occupied cell range along y and z: lowest coordinate and count.
+    y0: i64,
+    ny: i64,
+    z0: i64,
+    nz: i64,
+    /// Offset of the level's dense row index in `rows`, or `None` when its rows are hashed.
+    dense: Option<usize>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -48,42 +64,44 @@ struct Slot {
     len: u32,
 }
 
-/// Stencil cells remembered per level by [`Grid::for_each_candidate`] (one per task).
-#[derive(Debug, Clone, Default)]
-pub struct StencilCache {
-    entries: Vec<CacheEntry>,
+/// Position and search radius of a binned sphere, in cell order.
+#[derive(Debug, Clone, Copy, Default)]
+struct Body {
+    p: [f64; 3],
+    r: f64,
 }
 
-#[derive(Debug, Clone, Copy)]
-struct CacheEntry {
-    centre: u64,
-    half: bool,
-    n: usize,
-    cells: [(u32, u32); 27],
-}
-
-impl Default for CacheEntry {
-    fn default() -> Self {
-        CacheEntry { centre: EMPTY, half: false, n: 0, cells: [(0, 0); 27] }
-    }
-}
-
-/// The grid: levels, per-particle cell keys, particles sorted by key, and the cell table.
+/// The grid: levels, per-particle cell keys, particles sorted by cell, and the row index.
 #[derive(Debug, Default, Clone)]
 pub struct Grid {
     levels: Vec<Level>,
     /// Level of each particle.
     pub(crate) level_of: Vec<u8>,
-    /// Cell key of each particle.
+    /// Cell key of each particle (level, z, y, x).
     key_of: Vec<u64>,
+    /// Cell coordinates of each particle (workspace of the build).
+    coord_of: Vec<[i64; 3]>,
     /// Number of particles at each level (empty levels are not searched).
     level_count: Vec<u32>,
-    /// Start of each level's particles in `sorted` (keys are level-major).
+    /// Start of each level's particles in the sorted order (keys are level-major).
     level_start: Vec<u32>,
-    /// (cell key, particle index), sorted: particles of one cell are contiguous.
+    /// (cell key, particle index), sorted: particles of one row are contiguous, by x cell.
     sorted: Vec<(u64, u32)>,
+    /// Position and search radius of each entry of `sorted`, in the same order.
+    body: Vec<Body>,
+    /// Particle index of each entry of `sorted`.
+    id: Vec<u32>,
+    /// x cell of each entry of `sorted`.
+    cx: Vec<i64>,
+    /// Slot (index into `sorted`) of each particle.
+    slot_of: Vec<u32>,
+    /// Dense row index of the levels that have one: (start, length) in `sorted` per row.
+    rows: Vec<(u32, u32)>,
+    /// Hashed rows of the other levels.
     table: Vec<Slot>,
     mask: usize,
+    /// The build's skin: pairs within `r_i + r_j + skin` are found.
+    skin: f64,
 }
 
 #[inline]
@@ -92,9 +110,27 @@ fn pack(level: usize, c: [i64; 3]) -> u64 {
     ((level as u64) << (3 * COORD_BITS)) | (f(c[2]) << (2 * COORD_BITS)) | (f(c[1]) << COORD_BITS) | f(c[0])
 }
 
-/// A full 64-bit mix (the splitmix64 / MurmurHash3 finaliser): cell keys are highly
-/// structured (neighbouring cells differ in a few low bits of each coordinate field), and a
-/// plain multiplicative hash clusters them into long linear-probe chains.
+/// ⌊x⌋ for |x| < 2^63 without a libm call (`f64::floor` is one on baseline x86-64). NaN
+/// gives 0; callers pass finite, clamped values.
+#[inline(always)]
+fn floor(x: f64) -> i64 {
+    let t = x as i64;
+    if (t as f64) > x {
+        t - 1
+    } else {
+        t
+    }
+}
+
+/// The key of a cell's row: its cell key without the x field.
+#[inline]
+fn row_key(key: u64) -> u64 {
+    key >> COORD_BITS
+}
+
+/// A full 64-bit mix (the splitmix64 / MurmurHash3 finaliser): row keys are highly structured
+/// (neighbouring rows differ in a few low bits of each coordinate field), and a plain
+/// multiplicative hash clusters them into long linear-probe chains.
 #[inline]
 fn hash(key: u64, mask: usize) -> usize {
     let mut h = key;
@@ -106,33 +142,50 @@ fn hash(key: u64, mask: usize) -> usize {
     h as usize & mask
 }
 
+/// The cells of a search box along x: every cell (`All`), or the cells in `[a, b]` (wrapped on
+/// a periodic axis: `a > b` means `[a, n) ∪ [0, b]`).
+#[derive(Clone, Copy)]
+enum XRange {
+    All,
+    Span(i64, i64),
+}
+
 impl Grid {
     /// Bin the particles. `radius` is each sphere's search radius (the pair list passes its
-    /// reach R + s, with `skin` 0); pairs are candidates within `r_i + r_j + skin`.
+    /// reach R + s, with `skin` 0); pairs are found within `r_i + r_j + skin`.
     pub fn build(&mut self, pos: &[DVec3], radius: &[f64], domain: &Domain, skin: f64) -> Result<(), SimError> {
         let n = pos.len();
         self.level_of.clear();
         self.key_of.clear();
+        self.coord_of.clear();
         self.sorted.clear();
         self.levels.clear();
+        self.rows.clear();
+        self.skin = skin;
         if n == 0 {
             self.mask = 0;
             self.table.clear();
+            self.body.clear();
+            self.id.clear();
+            self.cx.clear();
+            self.slot_of.clear();
             return Ok(());
         }
         let r_min = radius.iter().copied().fold(f64::INFINITY, f64::min);
-        let h0 = 2.0 * r_min + skin;
+        // A hair above the smallest search diameter, so that the smallest sphere sits at level
+        // 0 and every sphere at level l has 2r + skin ≤ h_l despite rounding.
+        let h0 = (2.0 * r_min + skin) * (1.0 + 1e-12);
         let mut max_level = 0usize;
         for &r in radius {
             let mut l = 0usize;
-            while h0 * (1u64 << l) as f64 * (1.0 - 1e-12) < 2.0 * r + skin {
+            while (h0 * (1u64 << l) as f64) < 2.0 * r + skin {
                 l += 1;
+                if l > 15 {
+                    return Err(SimError("neighbour grid: the size ratio exceeds 2^15".into()));
+                }
             }
             max_level = max_level.max(l);
             self.level_of.push(l as u8);
-        }
-        if max_level > 15 {
-            return Err(SimError("neighbour grid: the size ratio exceeds 2^15".into()));
         }
         self.level_count.clear();
         self.level_count.resize(max_level + 1, 0);
@@ -141,7 +194,7 @@ impl Grid {
         }
         for l in 0..=max_level {
             let h = h0 * (1u64 << l) as f64;
-            let mut level = Level { h, w: [h; 3], n: [0, 0] };
+            let mut level = Level { h, w: [h; 3], ..Level::default() };
             if let Some(size) = domain.size {
                 for (a, &length) in size.iter().enumerate() {
                     let cells = ((length / h).floor() as i64).max(1);
@@ -149,6 +202,7 @@ impl Grid {
                     level.w[a] = length / cells as f64;
                 }
             }
+            level.inv_w = level.w.map(|w| 1.0 / w);
             self.levels.push(level);
         }
         for (k, p) in pos.iter().enumerate() {
@@ -158,37 +212,99 @@ impl Grid {
                     "particle at index {k} has position {p} outside the searchable region (NaN or escaped)"
                 ))
             })?;
+            self.coord_of.push(c);
             self.key_of.push(pack(l, c));
             self.sorted.push((pack(l, c), k as u32));
         }
         self.sorted.sort_unstable();
+        self.body.clear();
+        self.id.clear();
+        self.cx.clear();
+        self.slot_of.clear();
+        self.slot_of.resize(n, 0);
+        for (s, &(_, k)) in self.sorted.iter().enumerate() {
+            let k = k as usize;
+            let p = pos[k];
+            self.body.push(Body { p: [p.x, p.y, p.z], r: radius[k] });
+            self.id.push(k as u32);
+            self.cx.push(self.coord_of[k][0]);
+            self.slot_of[k] = s as u32;
+        }
         self.level_start.clear();
         let mut acc = 0u32;
         for &c in &self.level_count {
             self.level_start.push(acc);
             acc += c;
         }
-        // Cell table.
-        let cells = 1 + self.sorted.windows(2).filter(|w| w[0].0 != w[1].0).count();
-        let cap = (2 * cells).next_power_of_two().max(16);
+        self.index_rows();
+        Ok(())
+    }
+
+    /// The row index: per level, a dense table over the occupied (y, z) range when it is small
+    /// enough, else the level's rows go into the hash table.
+    fn index_rows(&mut self) {
+        let mut hashed_rows = 0usize;
+        for l in 0..self.levels.len() {
+            let (s, count) = (self.level_start[l] as usize, self.level_count[l] as usize);
+            if count == 0 {
+                continue;
+            }
+            let (mut ylo, mut yhi, mut zlo, mut zhi) = (i64::MAX, i64::MIN, i64::MAX, i64::MIN);
+            for &k in &self.id[s..s + count] {
+                let c = self.coord_of[k as usize];
+                ylo = ylo.min(c[1]);
+                yhi = yhi.max(c[1]);
+                zlo = zlo.min(c[2]);
+                zhi = zhi.max(c[2]);
+            }
+            let lv = &mut self.levels[l];
+            lv.y0 = ylo;
+            lv.ny = yhi - ylo + 1;
+            lv.z0 = zlo;
+            lv.nz = zhi - zlo + 1;
+            let rows = lv.ny.saturating_mul(lv.nz);
+            if rows <= DENSE_ROWS_PER_SPHERE * count as i64 + DENSE_ROWS_MIN {
+                let base = self.rows.len();
+                lv.dense = Some(base);
+                self.rows.resize(base + rows as usize, (0, 0));
+                for e in s..s + count {
+                    let c = self.coord_of[self.id[e] as usize];
+                    let r = base + ((c[2] - zlo) * lv.ny + (c[1] - ylo)) as usize;
+                    if self.rows[r].1 == 0 {
+                        self.rows[r].0 = e as u32;
+                    }
+                    self.rows[r].1 += 1;
+                }
+            } else {
+                lv.dense = None;
+                hashed_rows +=
+                    1 + self.sorted[s..s + count].windows(2).filter(|w| row_key(w[0].0) != row_key(w[1].0)).count();
+            }
+        }
+        let cap = (2 * hashed_rows).next_power_of_two().max(16);
         self.table.clear();
         self.table.resize(cap, Slot { key: EMPTY, start: 0, len: 0 });
         self.mask = cap - 1;
-        let mut s = 0usize;
-        while s < n {
-            let key = self.sorted[s].0;
-            let mut e = s + 1;
-            while e < n && self.sorted[e].0 == key {
-                e += 1;
+        for l in 0..self.levels.len() {
+            if self.levels[l].dense.is_some() || self.level_count[l] == 0 {
+                continue;
             }
-            let mut h = hash(key, self.mask);
-            while self.table[h].key != EMPTY {
-                h = (h + 1) & self.mask;
+            let (s0, count) = (self.level_start[l] as usize, self.level_count[l] as usize);
+            let mut s = s0;
+            while s < s0 + count {
+                let key = row_key(self.sorted[s].0);
+                let mut e = s + 1;
+                while e < s0 + count && row_key(self.sorted[e].0) == key {
+                    e += 1;
+                }
+                let mut h = hash(key, self.mask);
+                while self.table[h].key != EMPTY {
+                    h = (h + 1) & self.mask;
+                }
+                self.table[h] = Slot { key, start: s as u32, len: (e - s) as u32 };
+                s = e;
             }
-            self.table[h] = Slot { key, start: s as u32, len: (e - s) as u32 };
-            s = e;
         }
-        Ok(())
     }
 
     /// Integer cell coordinates of a point at a level; `None` for NaN or out of range.
@@ -197,11 +313,11 @@ impl Grid {
         let lv = &self.levels[l];
         let mut c = [0i64; 3];
         for a in 0..3 {
-            let x = [p.x, p.y, p.z][a] / lv.w[a];
+            let x = p[a] * lv.inv_w[a];
             if !x.is_finite() || x.abs() >= MAX_CELL {
                 return None;
             }
-            c[a] = x.floor() as i64;
+            c[a] = floor(x);
             if a < 2 && lv.n[a] > 0 {
                 c[a] = c[a].clamp(0, lv.n[a] - 1);
             }
@@ -209,96 +325,18 @@ impl Grid {
         Some(c)
     }
 
+    /// (start, length) in `sorted` of the row (y, z) of level l; (0, 0) when empty.
     #[inline]
-    fn cell(&self, key: u64) -> &[(u64, u32)] {
-        let mut h = hash(key, self.mask);
-        loop {
-            let s = self.table[h];
-            if s.key == key {
-                return &self.sorted[s.start as usize..(s.start + s.len) as usize];
+    fn row(&self, l: usize, cy: i64, cz: i64) -> (u32, u32) {
+        let lv = &self.levels[l];
+        if let Some(base) = lv.dense {
+            let (y, z) = (cy - lv.y0, cz - lv.z0);
+            if y < 0 || y >= lv.ny || z < 0 || z >= lv.nz {
+                return (0, 0);
             }
-            if s.key == EMPTY {
-                return &[];
-            }
-            h = (h + 1) & self.mask;
+            return self.rows[base + (z * lv.ny + y) as usize];
         }
-    }
-
-    /// Call `f(j)` for every sphere j that sphere i must test: all spheres of coarser levels in
-    /// the 27 cells around i, and each pair of i's own level once (from the half stencil, or
-    /// from the lower index when a periodic axis has fewer than 3 cells). `cache` remembers the
-    /// stencil cells of the last sphere at each level: consecutive spheres (the order is along
-    /// the cells) mostly share them, which saves the hash probes.
-    #[inline]
-    pub fn for_each_candidate(&self, i: usize, p: DVec3, cache: &mut StencilCache, mut f: impl FnMut(usize)) {
-        let li = self.level_of[i] as usize;
-        if cache.entries.len() < self.levels.len() {
-            cache.entries.resize(self.levels.len(), CacheEntry::default());
-        }
-        for l in li..self.levels.len() {
-            let count = self.level_count[l] as usize;
-            if count == 0 {
-                continue;
-            }
-            if count <= DIRECT_SCAN {
-                // A sparse level: testing its few spheres beats probing 27 cells.
-                let s = self.level_start[l] as usize;
-                for &(_, j) in &self.sorted[s..s + count] {
-                    let j = j as usize;
-                    if l > li || j > i {
-                        f(j);
-                    }
-                }
-                continue;
-            }
-            let c = self.coords(l, p).expect("position was binned");
-            let lv = self.levels[l];
-            // Own level with at least 3 cells along periodic axes: the half stencil (the own
-            // cell with j > i, then the 13 cells of positive offset in (z, y, x) order).
-            let half = l == li && lv.n.iter().all(|&n| n == 0 || n >= 3);
-            let centre = pack(l, c);
-            let e = &mut cache.entries[l];
-            if e.centre != centre || e.half != half || e.n == 0 {
-                e.centre = centre;
-                e.half = half;
-                e.n = 0;
-                let wrap = |v: i64, n: i64| if n > 0 { v.rem_euclid(n) } else { v };
-                if half {
-                    e.cells[0] = self.cell_range(centre);
-                    for (k, &[dx, dy, dz]) in HALF_STENCIL.iter().enumerate() {
-                        let cc = [wrap(c[0] + dx, lv.n[0]), wrap(c[1] + dy, lv.n[1]), c[2] + dz];
-                        e.cells[k + 1] = self.cell_range(pack(l, cc));
-                    }
-                    e.n = 14;
-                } else {
-                    let (xs, nx) = stencil(c[0], lv.n[0]);
-                    let (ys, ny) = stencil(c[1], lv.n[1]);
-                    for &cz in &[c[2] - 1, c[2], c[2] + 1] {
-                        for &cy in &ys[..ny] {
-                            for &cx in &xs[..nx] {
-                                e.cells[e.n] = self.cell_range(pack(l, [cx, cy, cz]));
-                                e.n += 1;
-                            }
-                        }
-                    }
-                }
-            }
-            for (k, &(start, len)) in e.cells[..e.n].iter().enumerate() {
-                // Same-level pairs from the lower index, except in the half stencil's other cells.
-                let filter = l == li && (!half || k == 0);
-                for &(_, j) in &self.sorted[start as usize..(start + len) as usize] {
-                    let j = j as usize;
-                    if !filter || j > i {
-                        f(j);
-                    }
-                }
-            }
-        }
-    }
-
-    /// (start, length) in `sorted` of the cell with key `key`; (0, 0) when empty.
-    #[inline]
-    fn cell_range(&self, key: u64) -> (u32, u32) {
+        let key = row_key(pack(l, [0, cy, cz]));
         let mut h = hash(key, self.mask);
         loop {
             let s = self.table[h];
@@ -312,50 +350,133 @@ impl Grid {
         }
     }
 
-    /// Call `f(j)` for every binned sphere j, of any level, that may lie within `reach + r_j`
-    /// of `p` (r_j its search radius): all spheres of sparse levels, and the spheres of the
-    /// cells within `reach + h_l/2` of p at every other level. A superset: the caller tests the
-    /// distance. Used by partial pair-list updates, where the searching sphere is not binned.
-    pub fn for_each_within(&self, p: DVec3, reach: f64, mut f: impl FnMut(usize)) {
-        for l in 0..self.levels.len() {
-            let count = self.level_count[l] as usize;
-            if count == 0 {
-                continue;
+    /// Call `f(slot)` for every sphere of level l whose cell lies in the box of half-width
+    /// `cut` around `p` (a superset of the spheres within `cut` of p: the caller tests the
+    /// distance). Scans the level directly when it is sparse or the box has more rows than
+    /// the level has spheres.
+    #[inline]
+    fn for_each_in_box(&self, l: usize, p: DVec3, cut: f64, mut f: impl FnMut(usize)) {
+        let count = self.level_count[l] as usize;
+        if count == 0 {
+            return;
+        }
+        let s0 = self.level_start[l] as usize;
+        let lv = &self.levels[l];
+        let (mut lo, mut hi) = ([0i64; 3], [0i64; 3]);
+        for a in 0..3 {
+            lo[a] = floor(((p[a] - cut) * lv.inv_w[a]).max(-MAX_CELL));
+            hi[a] = floor(((p[a] + cut) * lv.inv_w[a]).min(MAX_CELL));
+        }
+        // Rows to visit: y over the box (all of a periodic axis the box covers), z over the box,
+        // both within the level's occupied range.
+        let axis = |a: usize| -> (i64, i64, bool) {
+            let n = lv.n[a];
+            if n > 0 && hi[a] - lo[a] + 1 >= n {
+                (0, n - 1, false)
+            } else {
+                (lo[a], hi[a], n > 0)
             }
-            let lv = self.levels[l];
-            let cut = reach + 0.5 * lv.h;
-            let span = |a: usize| 2.0 * (cut / lv.w[a]).ceil() + 1.0;
-            let c = self.coords(l, p);
-            if count <= DIRECT_SCAN || c.is_none() || span(0) * span(1) * span(2) > count as f64 {
-                // Sparse level, or a reach so long that the cells outnumber the spheres.
-                let s = self.level_start[l] as usize;
-                for &(_, j) in &self.sorted[s..s + count] {
-                    f(j as usize);
-                }
-                continue;
+        };
+        let (ya, yb, ywrap) = axis(1);
+        let (za, zb) = (lo[2].max(lv.z0), hi[2].min(lv.z0 + lv.nz - 1));
+        let rows = (yb - ya + 1).saturating_mul((zb - za + 1).max(0));
+        if count <= DIRECT_SCAN || rows > count as i64 {
+            for s in s0..s0 + count {
+                f(s);
             }
-            let c = c.expect("checked above");
-            // Cell coordinates to visit along each axis (all cells of a short periodic axis once).
-            let range = |a: usize| -> (i64, i64, i64) {
-                let k = (cut / lv.w[a]).ceil() as i64;
-                let n = if a < 2 { lv.n[a] } else { 0 };
-                if n > 0 && 2 * k + 1 >= n {
-                    (0, n - 1, n)
-                } else {
-                    (c[a] - k, c[a] + k, n)
-                }
-            };
-            let (rx, ry, rz) = (range(0), range(1), range(2));
-            let wrap = |v: i64, n: i64| if n > 0 { v.rem_euclid(n) } else { v };
-            for cz in rz.0..=rz.1 {
-                for cy in ry.0..=ry.1 {
-                    for cx in rx.0..=rx.1 {
-                        for &(_, j) in self.cell(pack(l, [wrap(cx, rx.2), wrap(cy, ry.2), cz])) {
-                            f(j as usize);
+            return;
+        }
+        // A box narrower than a periodic axis of n cells spans cells in (−n, 2n): one fold wraps.
+        let fold = |c: i64, n: i64| {
+            if c < 0 {
+                c + n
+            } else if c >= n {
+                c - n
+            } else {
+                c
+            }
+        };
+        let x = match axis(0) {
+            (a, b, true) => XRange::Span(fold(a, lv.n[0]), fold(b, lv.n[0])),
+            (_, _, false) if lv.n[0] > 0 => XRange::All,
+            (a, b, false) => XRange::Span(a, b),
+        };
+        for cz in za..=zb {
+            for y in ya..=yb {
+                let cy = if ywrap { fold(y, lv.n[1]) } else { y };
+                let (start, len) = self.row(l, cy, cz);
+                let row = start as usize..(start + len) as usize;
+                // The row's spheres are sorted by x cell: visit those in the span.
+                let from = |a: i64| {
+                    let cells = &self.cx[row.clone()];
+                    if cells.len() <= 16 {
+                        row.start + cells.iter().take_while(|&&c| c < a).count()
+                    } else {
+                        row.start + cells.partition_point(|&c| c < a)
+                    }
+                };
+                let mut upto = |s: usize, b: i64| {
+                    for s in s..row.end {
+                        if self.cx[s] > b {
+                            break;
                         }
+                        f(s);
+                    }
+                };
+                match x {
+                    XRange::All => upto(row.start, i64::MAX),
+                    XRange::Span(a, b) if a <= b => upto(from(a), b),
+                    XRange::Span(a, b) => {
+                        upto(row.start, b);
+                        upto(from(a), i64::MAX);
                     }
                 }
             }
+        }
+    }
+
+    /// Call `f(j)` once for every pair (i, j) of binned spheres closer than `r_i + r_j + skin`
+    /// (search radii and positions of the build), from one side only: sphere i finds its
+    /// partners at its own level with a larger index and at every finer level. At level l the
+    /// search covers the cells within `r_i + (h_l + skin)/2` of i.
+    #[inline]
+    pub fn for_each_neighbour(&self, i: usize, domain: &Domain, mut f: impl FnMut(usize)) {
+        let li = self.level_of[i] as usize;
+        let b = self.body[self.slot_of[i] as usize];
+        let p = DVec3::from_array(b.p);
+        let skin = self.skin;
+        for l in 0..=li {
+            let lv = &self.levels[l];
+            let own = l == li;
+            self.for_each_in_box(l, p, b.r + 0.5 * (lv.h + skin), |s| {
+                let j = self.id[s] as usize;
+                if own && j <= i {
+                    return;
+                }
+                let q = self.body[s];
+                let cut = b.r + q.r + skin;
+                if domain.separation(p, DVec3::from_array(q.p)).length_squared() < cut * cut {
+                    f(j);
+                }
+            });
+        }
+    }
+
+    /// Call `f(j)` for every binned sphere j, of any level, that may lie within `reach + r_j`
+    /// of `p` (r_j its search radius): the spheres of the cells within `reach + h_l/2` of p at
+    /// every level. A superset: the caller tests the distance. Used by partial pair-list
+    /// updates and the ball's search, where the searching body is not binned.
+    pub fn for_each_within(&self, p: DVec3, reach: f64, mut f: impl FnMut(usize)) {
+        if !(p.is_finite() && reach.is_finite()) {
+            // Nothing sensible to search around: hand out every sphere.
+            for &k in &self.id {
+                f(k as usize);
+            }
+            return;
+        }
+        for l in 0..self.levels.len() {
+            let cut = reach + 0.5 * self.levels[l].h;
+            self.for_each_in_box(l, p, cut, |s| f(self.id[s] as usize));
         }
     }
 
@@ -364,36 +485,5 @@ impl Grid {
         let mut order: Vec<usize> = (0..self.key_of.len()).collect();
         order.sort_unstable_by_key(|&k| (self.key_of[k], ids[k]));
         order
-    }
-}
-
-/// The 13 cell offsets (dx, dy, dz) that come after (0, 0, 0) in (z, y, x) order: with their
-/// negations and the origin they make the 27-cell stencil, so each pair of distinct cells is
-/// visited from one side only.
-const HALF_STENCIL: [[i64; 3]; 13] = [
-    [1, 0, 0],
-    [-1, 1, 0],
-    [0, 1, 0],
-    [1, 1, 0],
-    [-1, -1, 1],
-    [0, -1, 1],
-    [1, -1, 1],
-    [-1, 0, 1],
-    [0, 0, 1],
-    [1, 0, 1],
-    [-1, 1, 1],
-    [0, 1, 1],
-    [1, 1, 1],
-];
-
-/// Distinct neighbour coordinates along one axis: c−1, c, c+1 (wrapped and de-duplicated on a
-/// periodic axis of n cells).
-#[inline]
-fn stencil(c: i64, n: i64) -> ([i64; 3], usize) {
-    match n {
-        0 => ([c - 1, c, c + 1], 3),
-        1 => ([0, 0, 0], 1),
-        2 => ([0, 1, 0], 2),
-        _ => ([(c - 1).rem_euclid(n), c, (c + 1).rem_euclid(n)], 3),
     }
 }

@@ -204,22 +204,14 @@ impl PairList {
         self.reach.clear();
         self.reach.extend(radius.iter().zip(&self.margin).map(|(r, s)| r + s));
         self.grid.build(pos, &self.reach, domain, 0.0)?;
-        let reach = &self.reach;
         // Candidate pairs, per chunk of particles, in parallel.
         let chunks = n.div_ceil(BUILD_CHUNK).max(1);
         self.chunk_pairs.resize_with(chunks, Vec::new);
         let grid = &self.grid;
         self.chunk_pairs.par_iter_mut().enumerate().for_each(|(c, buf)| {
             buf.clear();
-            let mut cache = grid::StencilCache::default();
             for i in c * BUILD_CHUNK..((c + 1) * BUILD_CHUNK).min(n) {
-                let (pi, ri) = (pos[i], reach[i]);
-                grid.for_each_candidate(i, pi, &mut cache, |j| {
-                    let cut = ri + reach[j];
-                    if domain.separation(pi, pos[j]).length_squared() < cut * cut {
-                        buf.push((i.min(j) as u32, i.max(j) as u32));
-                    }
-                });
+                grid.for_each_neighbour(i, domain, |j| buf.push((i.min(j) as u32, i.max(j) as u32)));
             }
         });
         // Counting sort by i, then sort each bucket by j: sorted (i, j) in O(P).

@@ -33,10 +33,11 @@ const EMPTY: u64 = u64::MAX;
 const MAX_CELL: f64 = (1u64 << 50) as f64;
 /// Levels with at most this many spheres are scanned directly instead of by cells.
 const DIRECT_SCAN: usize = 48;
-/// A level's rows are indexed densely while its occupied (y, z) range has at most
-/// `DENSE_ROWS_PER_SPHERE × count + DENSE_ROWS_MIN` rows; otherwise they are hashed.
-const DENSE_ROWS_PER_SPHERE: i64 = 8;
-const DENSE_ROWS_MIN: i64 = 4096;
+/// A level's rows are indexed densely (8 bytes a row) while its occupied (y, z) range has at
+/// most `DENSE_ROWS_PER_SPHERE × count + DENSE_ROWS_MIN` rows (8 MB and more); otherwise, when
+/// spheres fly so far that the range is mostly empty, they are hashed.
+const DENSE_ROWS_PER_SPHERE: i64 = 64;
+const DENSE_ROWS_MIN: i64 = 1 << 20;
 
 #[derive(Debug, Clone, Copy, Default)]
 struct Level {

@@ -276,11 +276,47 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                 let (fk, tk, vk, wk) = unsafe { (force.at(k), torque.at(k), vel.at(k), omega.at(k)) };
                 let r = radius[k];
                 let m = mass[k];
+                let entries = &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize];
+                if entries.is_empty()
+                    && (!FLOOR || position[k].z > r)
+                    && ctx.external.is_none_or(|ext| ext[k] == ExternalSum::default())
+                {
+                    // Contact-free (in flight): gravity alone. The same arithmetic as below with
+                    // every contact term zero, without looking for them.
+                    if FLOOR {
+                        // SAFETY: particle k is handled by this task only.
+                        unsafe {
+                            *floor_touch.at(k) = 0;
+                            *floor_xi.at(k) = DVec3::ZERO;
+                            if offsets {
+                                *floor_offset.at(k) = 0.0;
+                            }
+                        }
+                    }
+                    let f = m * gravity;
+                    *fk = f;
+                    *tk = DVec3::ZERO;
+                    let load = Load { force: f, torque: DVec3::ZERO, mass: m, inertia: sphere_inertia(m, r) };
+                    let (close, open) = close_kick(vk, wk, &load, &KickParts::default(), ctx.dt);
+                    sum.work += close;
+                    sum.work += open;
+                    // SAFETY: as above.
+                    unsafe { *open_work.at(k) = open.to_vec3() };
+                    let v2 = vk.length_squared();
+                    if v2 > sum.max_v2 {
+                        sum.max_v2 = v2;
+                        sum.fastest = k;
+                    }
+                    if sum.bad.is_none() && !(v2.is_finite() && position[k].is_finite() && wk.is_finite()) {
+                        sum.bad = Some(k);
+                    }
+                    continue;
+                }
                 let mut f = m * gravity;
                 let mut t = DVec3::ZERO;
                 let mut roll = 0.0;
                 let (mut f_damp, mut f_tang) = (DVec3::ZERO, DVec3::ZERO);
-                for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
+                for &e in entries {
                     let o = &pairs.out[(e >> 1) as usize];
                     if e & 1 == 0 {
                         f += o.force;

@@ -8,8 +8,8 @@
 //! DEM. Nothing dissipates, so kinetic + Hertz energy is conserved exactly in continuous time,
 //! and the ejection speed is a property of the model, not of the step.
 //!
-//! Checks. (1) At the default step (0.1 of the fragment's Rayleigh time) the worst energy
-//! error over the squeeze stays below 2e-5 relative (measured 8e-6), and at dt/16 it is at
+//! Checks. (1) At the default step (`DEFAULT_STEP_FACTOR` of the fragment's Rayleigh time) the worst energy
+//! error over the squeeze stays below 2e-5 relative (measured 3.9e-6 at 0.15), and at dt/16 it is at
 //! least 100× smaller (dt² gives 256×): a step too coarse for the deep, stiff contact would
 //! show as an energy gain. (2) The squeeze goes on until the fragment lies entirely below the
 //! floor (its top under z = 0, about 2 radii into the floor), and there the engine's guard
@@ -41,8 +41,9 @@ fn pinch(step_factor: f64) -> (f64, f64, String) {
 
 #[test]
 fn a_fragment_pinched_by_the_ball_conserves_energy_until_the_guard_stops_it() {
-    let (worst, deepest, stop) = pinch(0.1);
-    let (worst_fine, _, stop_fine) = pinch(0.00625);
+    let f = dembreak::scene::DEFAULT_STEP_FACTOR;
+    let (worst, deepest, stop) = pinch(f);
+    let (worst_fine, _, stop_fine) = pinch(f / 16.0);
     eprintln!("energy error {worst:.3e} (dt/16: {worst_fine:.3e}); deepest {deepest:.2} radii; stopped: {stop}");
     assert!(deepest > 1.5, "the squeeze is deep ({deepest} radii)");
     assert!(worst < 2e-5, "energy error {worst:e}");

@@ -9,7 +9,7 @@
 //! and the ejection speed is a property of the model, not of the step.
 //!
 //! Checks. (1) At the default step (`DEFAULT_STEP_FACTOR` of the fragment's Rayleigh time) the worst energy
-//! error over the squeeze stays below 2e-5 relative (measured 3.9e-6 at 0.15), and at dt/16 it is at
+//! error over the squeeze stays below 2e-5 relative (measured 8e-6), and at dt/16 it is at
 //! least 100× smaller (dt² gives 256×): a step too coarse for the deep, stiff contact would
 //! show as an energy gain. (2) The squeeze goes on until the fragment lies entirely below the
 //! floor (its top under z = 0, about 2 radii into the floor), and there the engine's guard

@@ -289,7 +289,7 @@ pub enum LostPolicy {
 }
 
 /// The default `time.step_factor` (fraction of the smallest sphere's Rayleigh time).
-pub const DEFAULT_STEP_FACTOR: f64 = 0.15;
+pub const DEFAULT_STEP_FACTOR: f64 = 0.1;
 
 impl Scene {
     /// Parse and validate scene text. `file` names the source in error messages.

@@ -351,17 +351,30 @@ impl Grid {
         }
     }
 
-    /// Call `f(slot)` for every sphere of level l whose cell lies in the box of half-width
-    /// `cut` around `p` (a superset of the spheres within `cut` of p: the caller tests the
-    /// distance). Scans the level directly when it is sparse or the box has more rows than
-    /// the level has spheres.
+    /// Call `f(s)` for every slot of level l whose cell lies in the box of half-width `cut`
+    /// around `p` (a superset of the spheres within `cut` of p: the caller tests the distance).
     #[inline]
     fn for_each_in_box(&self, l: usize, p: DVec3, cut: f64, mut f: impl FnMut(usize)) {
+        self.for_each_run(l, p, cut, 0, |run| run.for_each(&mut f));
+    }
+
+    /// Call `f(run)` for runs of consecutive slots, at or after `first`, that together hold
+    /// every sphere of level l whose cell lies in the box of half-width `cut` around `p`: one
+    /// run per row of the box (two where the box wraps around a periodic x axis). Scans the
+    /// level directly when it is sparse or the box has more rows than the level has spheres.
+    #[inline]
+    fn for_each_run(&self, l: usize, p: DVec3, cut: f64, first: usize, mut f: impl FnMut(std::ops::Range<usize>)) {
         let count = self.level_count[l] as usize;
         if count == 0 {
             return;
         }
         let s0 = self.level_start[l] as usize;
+        let mut emit = |a: usize, b: usize| {
+            let a = a.max(first);
+            if a < b {
+                f(a..b);
+            }
+        };
         let lv = &self.levels[l];
         let (mut lo, mut hi) = ([0i64; 3], [0i64; 3]);
         for a in 0..3 {
@@ -382,9 +395,7 @@ impl Grid {
         let (za, zb) = (lo[2].max(lv.z0), hi[2].min(lv.z0 + lv.nz - 1));
         let rows = (yb - ya + 1).saturating_mul((zb - za + 1).max(0));
         if count <= DIRECT_SCAN || rows > count as i64 {
-            for s in s0..s0 + count {
-                f(s);
-            }
+            emit(s0, s0 + count);
             return;
         }
         // A box narrower than a periodic axis of n cells spans cells in (−n, 2n): one fold wraps.
@@ -406,59 +417,63 @@ impl Grid {
             for y in ya..=yb {
                 let cy = if ywrap { fold(y, lv.n[1]) } else { y };
                 let (start, len) = self.row(l, cy, cz);
-                let row = start as usize..(start + len) as usize;
-                // The row's spheres are sorted by x cell: visit those in the span.
-                let from = |a: i64| {
-                    let cells = &self.cx[row.clone()];
+                let (start, end) = (start as usize, (start + len) as usize);
+                if end <= first {
+                    continue; // the whole row lies before the first slot wanted
+                }
+                // The row's spheres are sorted by x cell: the first slot with x cell ≥ c.
+                let from = |c: i64| {
+                    let cells = &self.cx[start..end];
                     if cells.len() <= 16 {
-                        row.start + cells.iter().take_while(|&&c| c < a).count()
+                        start + cells.iter().take_while(|&&x| x < c).count()
                     } else {
-                        row.start + cells.partition_point(|&c| c < a)
-                    }
-                };
-                let mut upto = |s: usize, b: i64| {
-                    for s in s..row.end {
-                        if self.cx[s] > b {
-                            break;
-                        }
-                        f(s);
+                        start + cells.partition_point(|&x| x < c)
                     }
                 };
                 match x {
-                    XRange::All => upto(row.start, i64::MAX),
-                    XRange::Span(a, b) if a <= b => upto(from(a), b),
+                    XRange::All => emit(start, end),
+                    XRange::Span(a, b) if a <= b => emit(from(a), from(b.saturating_add(1))),
                     XRange::Span(a, b) => {
-                        upto(row.start, b);
-                        upto(from(a), i64::MAX);
+                        emit(start, from(b.saturating_add(1)));
+                        emit(from(a), end);
                     }
                 }
             }
         }
     }
 
-    /// Call `f(j)` once for every pair (i, j) of binned spheres closer than `r_i + r_j + skin`
-    /// (search radii and positions of the build), from one side only: sphere i finds its
-    /// partners at its own level with a larger index and at every finer level. At level l the
-    /// search covers the cells within `r_i + (h_l + skin)/2` of i.
+    /// Append to `out` every pair `(min(i, j), max(i, j))` of binned spheres i, j closer than
+    /// `r_i + r_j + skin` (search radii and positions of the build) that sphere i finds: its
+    /// partners at its own level in later slots (each same-level pair is found once, from the
+    /// side that comes first in cell order) and at every finer level. At level l the search
+    /// covers the cells within `r_i + (h_l + skin)/2` of i, which holds every partner: a sphere
+    /// at level l has `2 r_j + skin ≤ h_l`. The distance test does not branch: every candidate
+    /// is written and kept by advancing the length.
     #[inline]
-    pub fn for_each_neighbour(&self, i: usize, domain: &Domain, mut f: impl FnMut(usize)) {
+    pub fn neighbours_into(&self, i: usize, domain: &Domain, out: &mut Vec<(u32, u32)>) {
         let li = self.level_of[i] as usize;
-        let b = self.body[self.slot_of[i] as usize];
+        let slot = self.slot_of[i] as usize;
+        let b = self.body[slot];
         let p = DVec3::from_array(b.p);
         let skin = self.skin;
+        let i32 = i as u32;
         for l in 0..=li {
-            let lv = &self.levels[l];
-            let own = l == li;
-            self.for_each_in_box(l, p, b.r + 0.5 * (lv.h + skin), |s| {
-                let j = self.id[s] as usize;
-                if own && j <= i {
-                    return;
+            let first = if l == li { slot + 1 } else { 0 };
+            self.for_each_run(l, p, b.r + 0.5 * (self.levels[l].h + skin), first, |run| {
+                out.reserve(run.len());
+                let len = out.len();
+                let spare = &mut out.spare_capacity_mut()[..run.len()];
+                let mut m = 0;
+                for s in run {
+                    let q = &self.body[s];
+                    let j = self.id[s];
+                    let cut = b.r + q.r + skin;
+                    let near = domain.separation(p, DVec3::from_array(q.p)).length_squared() < cut * cut;
+                    spare[m].write((i32.min(j), i32.max(j)));
+                    m += near as usize;
                 }
-                let q = self.body[s];
-                let cut = b.r + q.r + skin;
-                if domain.separation(p, DVec3::from_array(q.p)).length_squared() < cut * cut {
-                    f(j);
-                }
+                // SAFETY: the first m entries of the spare capacity were written above.
+                unsafe { out.set_len(len + m) };
             });
         }
     }

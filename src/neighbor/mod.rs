@@ -211,7 +211,7 @@ impl PairList {
         self.chunk_pairs.par_iter_mut().enumerate().for_each(|(c, buf)| {
             buf.clear();
             for i in c * BUILD_CHUNK..((c + 1) * BUILD_CHUNK).min(n) {
-                grid.for_each_neighbour(i, domain, |j| buf.push((i.min(j) as u32, i.max(j) as u32)));
+                grid.neighbours_into(i, domain, buf);
             }
         });
         // Counting sort by i, then sort each bucket by j: sorted (i, j) in O(P).

@@ -282,8 +282,35 @@ fn non_negative(file: &Path, key: &str, v: f64) -> Check {
 }
 
 /// First pair (i, j), i < j, of explicit spheres overlapping by more than half the smaller
-/// radius (minimum image in a periodic box). Sweep along z: O(n log n + n k).
+/// radius (minimum image in a periodic box). The candidates (every overlapping pair) come from
+/// the neighbour grid, O(n); a sweep along z is the fallback for positions the grid refuses.
 fn deep_overlap(ps: &[ParticleCfg], size: Option<[f64; 2]>) -> Option<(usize, usize)> {
+    use crate::domain::Domain;
+    use crate::neighbor::grid::Grid;
+    use glam::DVec3;
+    let deep = |a: usize, b: usize| {
+        let mut d2 = 0.0;
+        for ax in 0..3 {
+            let mut dx = ps[b].position[ax] - ps[a].position[ax];
+            if let (Some(s), true) = (size, ax < 2) {
+                dx -= s[ax] * (dx / s[ax]).round();
+            }
+            d2 += dx * dx;
+        }
+        let (ra, rb) = (0.5 * ps[a].diameter, 0.5 * ps[b].diameter);
+        ra + rb - f64::sqrt(d2) > 0.5 * ra.min(rb)
+    };
+    let domain = Domain { size, floor: None, gravity: DVec3::ZERO };
+    let pos: Vec<DVec3> = ps.iter().map(|p| domain.wrap(DVec3::from_array(p.position))).collect();
+    let radius: Vec<f64> = ps.iter().map(|p| 0.5 * p.diameter).collect();
+    let mut grid = Grid::default();
+    if radius.iter().all(|&r| r > 0.0) && grid.build(&pos, &radius, &domain, 0.0).is_ok() {
+        let mut pairs = Vec::new();
+        for i in 0..ps.len() {
+            grid.neighbours_into(i, &domain, &mut pairs);
+        }
+        return pairs.into_iter().map(|(a, b)| (a as usize, b as usize)).filter(|&(a, b)| deep(a, b)).min();
+    }
     let mut order: Vec<usize> = (0..ps.len()).collect();
     order.sort_by(|&a, &b| ps[a].position[2].total_cmp(&ps[b].position[2]));
     let d_max = ps.iter().map(|p| p.diameter).fold(0.0, f64::max);
@@ -293,23 +320,69 @@ fn deep_overlap(ps: &[ParticleCfg], size: Option<[f64; 2]>) -> Option<(usize, us
             if ps[b].position[2] - ps[a].position[2] > d_max {
                 break;
             }
-            let mut d2 = 0.0;
-            for ax in 0..3 {
-                let mut dx = ps[b].position[ax] - ps[a].position[ax];
-                if let (Some(s), true) = (size, ax < 2) {
-                    dx -= s[ax] * (dx / s[ax]).round();
-                }
-                d2 += dx * dx;
-            }
-            let (ra, rb) = (0.5 * ps[a].diameter, 0.5 * ps[b].diameter);
-            let overlap = ra + rb - d2.sqrt();
-            if overlap > 0.5 * ra.min(rb) {
-                let pair = (a.min(b), a.max(b));
-                if found.is_none_or(|f| pair < f) {
-                    found = Some(pair);
-                }
+            let pair = (a.min(b), a.max(b));
+            if deep(a, b) && found.is_none_or(|f| pair < f) {
+                found = Some(pair);
             }
         }
     }
     found
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{deep_overlap, ParticleCfg};
+    use rand_xoshiro::rand_core::{Rng, SeedableRng};
+
+    fn u(rng: &mut rand_xoshiro::Xoshiro256PlusPlus, a: f64, b: f64) -> f64 {
+        a + (b - a) * ((rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
+    }
+
+    /// Every pair, the definition itself.
+    fn brute(ps: &[ParticleCfg], size: Option<[f64; 2]>) -> Option<(usize, usize)> {
+        for a in 0..ps.len() {
+            for b in a + 1..ps.len() {
+                let mut d2 = 0.0;
+                for ax in 0..3 {
+                    let mut dx = ps[b].position[ax] - ps[a].position[ax];
+                    if let (Some(s), true) = (size, ax < 2) {
+                        dx -= s[ax] * (dx / s[ax]).round();
+                    }
+                    d2 += dx * dx;
+                }
+                let (ra, rb) = (0.5 * ps[a].diameter, 0.5 * ps[b].diameter);
+                if ra + rb - f64::sqrt(d2) > 0.5 * ra.min(rb) {
+                    return Some((a, b));
+                }
+            }
+        }
+        None
+    }
+
+    /// Polydisperse spheres (diameters over a factor 30) scattered in a thin periodic box, some
+    /// outside it, so that deep overlaps occur across the seam and between sizes: the grid's
+    /// answer is the brute force's, with and without periodic sides.
+    #[test]
+    fn deep_overlap_matches_brute_force() {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
+        let mut hits = 0;
+        for trial in 0..60 {
+            let n = 5 + trial / 2;
+            let ps: Vec<ParticleCfg> = (0..n)
+                .map(|_| ParticleCfg {
+                    material: "m".into(),
+                    diameter: if u(&mut rng, 0.0, 1.0) < 0.1 { 0.03 } else { u(&mut rng, 0.001, 0.005) },
+                    position: [u(&mut rng, -0.01, 0.11), u(&mut rng, -0.01, 0.11), u(&mut rng, 0.0, 0.05)],
+                    velocity: [0.0; 3],
+                    angular_velocity: [0.0; 3],
+                })
+                .collect();
+            for size in [Some([0.1, 0.1]), None] {
+                let want = brute(&ps, size);
+                hits += want.is_some() as usize;
+                assert_eq!(deep_overlap(&ps, size), want, "trial {trial}, size {size:?}");
+            }
+        }
+        assert!(hits > 20 && hits < 110, "the cases should mix overlapping and clear beds: {hits} of 120");
+    }
 }

@@ -144,11 +144,15 @@ fn pair_pass_impl<const T: bool, const R: bool, const OPEN: bool, const SIB: boo
                             // SAFETY: as above.
                             unsafe { *opened.at(base + s) = 0.0 };
                         }
-                        out[s] = ContactOut::default();
-                        touch[s] = 0;
-                        xi[s] = DVec3::ZERO;
-                        if SIB {
-                            offset[s] = 0.0;
+                        // A slot that does not touch holds zeros (result, spring, offset): only
+                        // a contact that just opened has anything to clear.
+                        if touch[s] != 0 {
+                            out[s] = ContactOut::default();
+                            touch[s] = 0;
+                            xi[s] = DVec3::ZERO;
+                            if SIB {
+                                offset[s] = 0.0;
+                            }
                         }
                     }
                 }
@@ -277,7 +281,41 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                 let r = radius[k];
                 let m = mass[k];
                 let entries = &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize];
-                if entries.is_empty()
+                // The sums of the touching slots, in slot order. A slot that does not touch
+                // holds exact zeros (see the pair pass) and is skipped.
+                let mut f = m * gravity;
+                let mut t = DVec3::ZERO;
+                let mut roll = 0.0;
+                let (mut f_damp, mut f_tang) = (DVec3::ZERO, DVec3::ZERO);
+                let mut touched = false;
+                for &e in entries {
+                    let slot = (e >> 1) as usize;
+                    if pairs.touch[slot] == 0 {
+                        continue;
+                    }
+                    touched = true;
+                    let o = &pairs.out[slot];
+                    if e & 1 == 0 {
+                        f += o.force;
+                        f_damp += o.damping;
+                        if T {
+                            f_tang += o.tangential;
+                        }
+                    } else {
+                        f -= o.force;
+                        f_damp -= o.damping;
+                        if T {
+                            f_tang -= o.tangential;
+                        }
+                    }
+                    if T {
+                        t += r * o.n_cross_ft;
+                    }
+                    if R {
+                        roll += r * o.rolling;
+                    }
+                }
+                if !touched
                     && (!FLOOR || position[k].z > r)
                     && ctx.external.is_none_or(|ext| ext[k] == ExternalSum::default())
                 {
@@ -311,32 +349,6 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                         sum.bad = Some(k);
                     }
                     continue;
-                }
-                let mut f = m * gravity;
-                let mut t = DVec3::ZERO;
-                let mut roll = 0.0;
-                let (mut f_damp, mut f_tang) = (DVec3::ZERO, DVec3::ZERO);
-                for &e in entries {
-                    let o = &pairs.out[(e >> 1) as usize];
-                    if e & 1 == 0 {
-                        f += o.force;
-                        f_damp += o.damping;
-                        if T {
-                            f_tang += o.tangential;
-                        }
-                    } else {
-                        f -= o.force;
-                        f_damp -= o.damping;
-                        if T {
-                            f_tang -= o.tangential;
-                        }
-                    }
-                    if T {
-                        t += r * o.n_cross_ft;
-                    }
-                    if R {
-                        roll += r * o.rolling;
-                    }
                 }
                 if FLOOR {
                     let b = Body { radius: r, velocity: *vk, angular_velocity: *wk };

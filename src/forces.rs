@@ -20,7 +20,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 /// Pair slots per rayon task.
-pub const PAIR_CHUNK: usize = 2048;
+pub const PAIR_CHUNK: usize = 512;
 
 /// A raw pointer shared by tasks that write disjoint indices.
 #[derive(Clone, Copy)]

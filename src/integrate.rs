@@ -16,7 +16,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 /// Particles per rayon task in per-particle loops (the kicks here and the particle pass).
-pub const PARTICLE_CHUNK: usize = 1024;
+pub const PARTICLE_CHUNK: usize = 256;
 
 /// The non-conservative parts of a body's force and torque, whose work the ledger books:
 /// normal damping and tangential forces, tangential and rolling torques.

@@ -21,6 +21,7 @@
 use crate::domain::Domain;
 use crate::error::SimError;
 use glam::DVec3;
+use rayon::slice::ParallelSliceMut;
 
 const COORD_BITS: u32 = 19;
 const COORD_OFFSET: i64 = 1 << (COORD_BITS - 1);
@@ -31,6 +32,8 @@ const EMPTY: u64 = u64::MAX;
 /// key, so rows far apart may share a key; they only cost a few extra candidate tests, which
 /// the distance test rejects.
 const MAX_CELL: f64 = (1u64 << 50) as f64;
+/// Rows of at most this many spheres are handed out whole, without finding their x span.
+const SHORT_ROW: usize = 8;
 /// Levels with at most this many spheres are scanned directly instead of by cells.
 const DIRECT_SCAN: usize = 48;
 /// A level's rows are indexed densely (8 bytes a row) while its occupied (y, z) range has at
@@ -217,7 +220,8 @@ impl Grid {
             self.key_of.push(pack(l, c));
             self.sorted.push((pack(l, c), k as u32));
         }
-        self.sorted.sort_unstable();
+        // (key, index) pairs are distinct, so any sort gives the same order.
+        self.sorted.par_sort_unstable();
         self.body.clear();
         self.id.clear();
         self.cx.clear();
@@ -352,7 +356,8 @@ impl Grid {
     }
 
     /// Call `f(s)` for every slot of level l whose cell lies in the box of half-width `cut`
-    /// around `p` (a superset of the spheres within `cut` of p: the caller tests the distance).
+    /// around `p`, and perhaps a few more (a superset of the spheres within `cut` of p: the
+    /// caller tests the distance).
     #[inline]
     fn for_each_in_box(&self, l: usize, p: DVec3, cut: f64, mut f: impl FnMut(usize)) {
         self.for_each_run(l, p, cut, 0, |run| run.for_each(&mut f));
@@ -360,7 +365,8 @@ impl Grid {
 
     /// Call `f(run)` for runs of consecutive slots, at or after `first`, that together hold
     /// every sphere of level l whose cell lies in the box of half-width `cut` around `p`: one
-    /// run per row of the box (two where the box wraps around a periodic x axis). Scans the
+    /// run per row of the box (two where the box wraps around a periodic x axis; a short row
+    /// whole, so runs may hold spheres outside the box). Scans the
     /// level directly when it is sparse or the box has more rows than the level has spheres.
     #[inline]
     fn for_each_run(&self, l: usize, p: DVec3, cut: f64, first: usize, mut f: impl FnMut(std::ops::Range<usize>)) {
@@ -419,7 +425,13 @@ impl Grid {
                 let (start, len) = self.row(l, cy, cz);
                 let (start, end) = (start as usize, (start + len) as usize);
                 if end <= first {
-                    continue; // the whole row lies before the first slot wanted
+                    continue; // the whole row lies before the first slot wanted (or is empty)
+                }
+                if end - start <= SHORT_ROW {
+                    // A short row is handed out whole: finding its x span would cost more than
+                    // the distance tests it saves.
+                    emit(start, end);
+                    continue;
                 }
                 // The row's spheres are sorted by x cell: the first slot with x cell ≥ c.
                 let from = |c: i64| {

@@ -21,7 +21,7 @@ use grid::Grid;
 use rayon::prelude::*;
 
 /// Particles per rayon task when building the list.
-const BUILD_CHUNK: usize = 512;
+const BUILD_CHUNK: usize = 64;
 
 /// The history of one touching pair (i < j by particle index).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -241,8 +241,25 @@ impl PairList {
                 }
             }
         }
-        for k in 0..n {
-            self.new_j[self.bucket[k] as usize..self.bucket[k + 1] as usize].sort_unstable();
+        // Each particle's partners in order, in parallel over chunks of particles (their
+        // buckets are contiguous).
+        {
+            let mut rest: &mut [u32] = &mut self.new_j;
+            let mut parts = Vec::with_capacity(chunks);
+            for c in 0..chunks {
+                let (a, b) =
+                    (self.bucket[c * BUILD_CHUNK] as usize, self.bucket[((c + 1) * BUILD_CHUNK).min(n)] as usize);
+                let (part, tail) = rest.split_at_mut(b - a);
+                parts.push((c * BUILD_CHUNK, part));
+                rest = tail;
+            }
+            let bucket = &self.bucket;
+            parts.into_par_iter().for_each(|(k0, part)| {
+                let base = bucket[k0] as usize;
+                for k in k0..(k0 + BUILD_CHUNK).min(n) {
+                    part[bucket[k] as usize - base..bucket[k + 1] as usize - base].sort_unstable();
+                }
+            });
         }
         // Merge history from the old list (both sorted by (i, j)).
         self.new_xi.clear();

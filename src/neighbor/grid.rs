@@ -5,7 +5,8 @@
 //! spheres with `2 r + skin ≤ h_l`. Every partner j of sphere i at level l lies within
 //! `r_i + (h_l + skin)/2` of it, so a search at level l visits the cells of that box around i:
 //! at the own level and at every *finer* one. Each pair is thus found once, from the larger
-//! sphere's side (same-level pairs from the lower index). Searching from the large side visits
+//! sphere's side (same-level pairs from the side that comes first in cell order, which skips
+//! the rows before its own: a half stencil). Searching from the large side visits
 //! small cells around the large sphere instead of large cells around each of the many small
 //! ones: on the study's beds it tests a few times the number of pairs, not a hundred times.
 //!

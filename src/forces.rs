@@ -315,41 +315,12 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                         roll += r * o.rolling;
                     }
                 }
-                if !touched
+                // In flight (touching no sphere, off the floor, no ball sum): gravity alone. It
+                // skips the ball's sum and kicks with zero parts (the same arithmetic as with
+                // every contact term zero; the floor finds no contact and clears its state).
+                let free = !touched
                     && (!FLOOR || position[k].z > r)
-                    && ctx.external.is_none_or(|ext| ext[k] == ExternalSum::default())
-                {
-                    // Contact-free (in flight): gravity alone. The same arithmetic as below with
-                    // every contact term zero, without looking for them.
-                    if FLOOR {
-                        // SAFETY: particle k is handled by this task only.
-                        unsafe {
-                            *floor_touch.at(k) = 0;
-                            *floor_xi.at(k) = DVec3::ZERO;
-                            if offsets {
-                                *floor_offset.at(k) = 0.0;
-                            }
-                        }
-                    }
-                    let f = m * gravity;
-                    *fk = f;
-                    *tk = DVec3::ZERO;
-                    let load = Load { force: f, torque: DVec3::ZERO, mass: m, inertia: sphere_inertia(m, r) };
-                    let (close, open) = close_kick(vk, wk, &load, &KickParts::default(), ctx.dt);
-                    sum.work += close;
-                    sum.work += open;
-                    // SAFETY: as above.
-                    unsafe { *open_work.at(k) = open.to_vec3() };
-                    let v2 = vk.length_squared();
-                    if v2 > sum.max_v2 {
-                        sum.max_v2 = v2;
-                        sum.fastest = k;
-                    }
-                    if sum.bad.is_none() && !(v2.is_finite() && position[k].is_finite() && wk.is_finite()) {
-                        sum.bad = Some(k);
-                    }
-                    continue;
-                }
+                    && ctx.external.is_none_or(|ext| ext[k] == ExternalSum::default());
                 if FLOOR {
                     let b = Body { radius: r, velocity: *vk, angular_velocity: *wk };
                     let (xi, touch) = unsafe { (floor_xi.at(k), floor_touch.at(k)) };
@@ -392,7 +363,7 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                         }
                     }
                 }
-                if let Some(ext) = ctx.external {
+                if let Some(ext) = ctx.external.filter(|_| !free) {
                     let e = &ext[k];
                     f += e.force;
                     t += e.torque;
@@ -409,9 +380,14 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                 }
                 *fk = f;
                 *tk = t;
-                let parts = KickParts { damping: f_damp, tangential: f_tang, t_tang, t_roll };
                 let load = Load { force: f, torque: t, mass: m, inertia };
-                let (close, open) = close_kick(vk, wk, &load, &parts, ctx.dt);
+                let (close, open) = if free {
+                    // Zero parts, known at compile time: the work arithmetic folds away.
+                    close_kick(vk, wk, &load, &KickParts::default(), ctx.dt)
+                } else {
+                    let parts = KickParts { damping: f_damp, tangential: f_tang, t_tang, t_roll };
+                    close_kick(vk, wk, &load, &parts, ctx.dt)
+                };
                 sum.work += close;
                 sum.work += open;
                 // SAFETY: as above.

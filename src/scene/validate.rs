@@ -283,7 +283,8 @@ fn non_negative(file: &Path, key: &str, v: f64) -> Check {
 
 /// First pair (i, j), i < j, of explicit spheres overlapping by more than half the smaller
 /// radius (minimum image in a periodic box). The candidates (every overlapping pair) come from
-/// the neighbour grid, O(n); a sweep along z is the fallback for positions the grid refuses.
+/// the neighbour grid, O(n); a sweep along z is the fallback when the grid refuses the spheres
+/// (a size ratio beyond 2^15).
 fn deep_overlap(ps: &[ParticleCfg], size: Option<[f64; 2]>) -> Option<(usize, usize)> {
     use crate::domain::Domain;
     use crate::neighbor::grid::Grid;
@@ -304,7 +305,7 @@ fn deep_overlap(ps: &[ParticleCfg], size: Option<[f64; 2]>) -> Option<(usize, us
     let pos: Vec<DVec3> = ps.iter().map(|p| domain.wrap(DVec3::from_array(p.position))).collect();
     let radius: Vec<f64> = ps.iter().map(|p| 0.5 * p.diameter).collect();
     let mut grid = Grid::default();
-    if radius.iter().all(|&r| r > 0.0) && grid.build(&pos, &radius, &domain, 0.0).is_ok() {
+    if grid.build(&pos, &radius, &domain, 0.0).is_ok() {
         let mut pairs = Vec::new();
         for i in 0..ps.len() {
             grid.neighbours_into(i, &domain, &mut pairs);

@@ -199,7 +199,7 @@ fn partial_updates_keep_every_touching_pair_listed() {
         fresh[movers[0]] = 0.05;
         assert!(list.needs_rebuild(&pos, &domain));
         let builds = list.builds();
-        list.update(&pos, &rad, |k| fresh[k], &domain).unwrap();
+        list.update(&pos, &rad, |k, _| (pos[k], fresh[k]), &domain).unwrap();
         assert_eq!(list.builds(), builds, "round {round}: a partial update, not a rebuild");
         for &k in &movers {
             refs[k] = pos[k];
@@ -268,4 +268,53 @@ fn dense_lattice_rows_under_large_spheres_match_brute_force() {
     let want = brute_force_pairs(&pos, &rad, &domain, skin);
     assert!(want.iter().any(|&(i, j)| rad[i as usize] != rad[j as usize]), "large–small pairs present");
     assert_eq!(got, want);
+}
+
+#[test]
+fn spheres_listed_ahead_on_their_flight_paths_are_never_missed() {
+    // A cloud of spheres in free flight under a strong gravity (so that the path's curvature
+    // matters at the margin's scale), stepped along their exact parabolas, each listed about the
+    // point of its path τ ahead (`flight_reference`). Every step, every pair that touches must
+    // be listed: the brute-force check. Some spheres fly across the periodic seam.
+    let mut rng = RunRng::seeded(0x5eed_f1e5);
+    let size = Some([0.04, 0.04]);
+    let g = DVec3::new(0.0, 0.0, -2000.0);
+    let domain = Domain { size, floor: None, gravity: g };
+    let (mut pos, rad) = random_box(&mut rng, 900, size, 0.001, 4.0);
+    let mut vel: Vec<DVec3> = (0..pos.len())
+        .map(|_| 3.0 * DVec3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5))
+        .collect();
+    let (dt, tau) = (2e-5, 20.0 * 2e-5);
+    let refer = |pos: &[DVec3], vel: &[DVec3], k: usize| {
+        let (at, reach) = dembreak::neighbor::flight_reference(pos[k], vel[k], g, tau);
+        (domain.wrap(at), reach.max(1e-5))
+    };
+    let mut list = PairList::default();
+    let (mut touching_seen, mut changes) = (0usize, 0u64);
+    for step in 0..300 {
+        {
+            let (p, v) = (&pos, &vel);
+            list.update(p, &rad, |k, _| refer(p, v, k), &domain).unwrap();
+        }
+        changes = list.builds() + list.updates();
+        let listed: std::collections::HashSet<(u32, u32)> =
+            list.i.iter().copied().zip(list.j.iter().copied()).collect();
+        for i in 0..pos.len() {
+            for j in i + 1..pos.len() {
+                if domain.separation(pos[i], pos[j]).length() < rad[i] + rad[j] {
+                    touching_seen += 1;
+                    assert!(listed.contains(&(i as u32, j as u32)), "step {step}: touching pair ({i}, {j}) not listed");
+                }
+            }
+        }
+        for k in 0..pos.len() {
+            pos[k] = domain.wrap(pos[k] + dt * vel[k] + (0.5 * dt * dt) * g);
+            vel[k] += dt * g;
+        }
+    }
+    assert!(touching_seen > 20_000, "{touching_seen} touching pairs checked");
+    // Listed about the point τ ahead, a margin holds its sphere's path for 2τ = 40 steps: the
+    // list is renewed every 40 steps or so (8 times in 300), not every 20 (as about where the
+    // sphere is) or every step.
+    assert!((5..=10).contains(&changes), "the list was renewed {changes} times in 300 steps");
 }

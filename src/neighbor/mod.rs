@@ -74,8 +74,10 @@ pub struct PairList {
     margin: Vec<f64>,
     /// Reach r + s of each sphere (workspace).
     reach: Vec<f64>,
-    /// Positions at the last build (for the skin criterion).
+    /// Reference positions (for the skin criterion).
     ref_pos: Vec<DVec3>,
+    /// New reference positions of a full build (workspace).
+    new_ref: Vec<DVec3>,
     builds: u64,
     updates: u64,
     /// Movers of the last partial update (workspace).
@@ -161,6 +163,13 @@ impl PairList {
         (0..pos.len()).into_par_iter().with_min_len(4096).any(|k| self.beyond_margin(k, pos[k], domain))
     }
 
+    /// Does one of sphere k's listed pairs touch? (The list's CSR index must be current.)
+    #[inline]
+    pub fn touches(&self, k: usize) -> bool {
+        let e = &self.entries[self.start[k] as usize..self.start[k + 1] as usize];
+        e.iter().any(|&e| self.touch[(e >> 1) as usize] != 0)
+    }
+
     /// Has sphere k, now at `p`, moved more than its margin from its reference position?
     #[inline]
     fn beyond_margin(&self, k: usize, p: DVec3, domain: &Domain) -> bool {
@@ -199,6 +208,14 @@ impl PairList {
         margin: Vec<f64>,
         domain: &Domain,
     ) -> Result<(), SimError> {
+        self.build_at(pos, radius, margin, domain)
+    }
+
+    /// [`build_with_margins`](PairList::build_with_margins) about reference positions `refs`
+    /// (each sphere within its margin of its reference for as long as the list is to hold):
+    /// pairs with `|ref_i − ref_j| < R_i + R_j + s_i + s_j` are listed.
+    fn build_at(&mut self, refs: &[DVec3], radius: &[f64], margin: Vec<f64>, domain: &Domain) -> Result<(), SimError> {
+        let pos = refs;
         let n = pos.len();
         self.margin = margin;
         self.reach.clear();
@@ -312,14 +329,16 @@ impl PairList {
 
     /// Bring the list up to date for the current positions: nothing if no sphere has moved more
     /// than its margin; otherwise a *partial update* when few have (the movers), else a full
-    /// [`build_with_margins`](PairList::build_with_margins). `margin_of(k)` is sphere k's
-    /// margin for now; a partial update asks only for the movers'. One pass over the spheres
-    /// when nothing has to change.
+    /// build. `refer(k, touching)` gives sphere k's reference position and margin for now
+    /// (`touching`: one of its listed pairs touches); the reference is any point the sphere
+    /// stays within its margin of for a while: its position, or a point ahead on its path. A
+    /// partial update asks only for the movers'. One pass over the spheres when nothing has to
+    /// change.
     ///
     /// Partial update. Each sphere k keeps a reference position `ref_k` (where it was last
     /// listed) and reach `R_k + s_k`; the list holds every pair with
     /// `|ref_i − ref_j| < reach_i + reach_j`, and stays valid while every sphere is within its
-    /// margin of its reference. A mover is re-referenced at its current position with a fresh
+    /// margin of its reference. A mover is re-referenced with a fresh reference and
     /// margin, its old pairs are dropped and its pairs are found again (from the grid of the
     /// last full build, plus a direct scan of the spheres re-referenced since); every other pair
     /// is kept as it is. The result holds the
@@ -329,15 +348,27 @@ impl PairList {
         &mut self,
         pos: &[DVec3],
         radius: &[f64],
-        margin_of: impl Fn(usize) -> f64 + Sync,
+        refer: impl Fn(usize, bool) -> (DVec3, f64) + Sync,
         domain: &Domain,
     ) -> Result<(), SimError> {
         let n = pos.len();
         let full = |list: &mut PairList| {
             let mut margin = std::mem::take(&mut list.margin);
+            let mut refs = std::mem::take(&mut list.new_ref);
             margin.clear();
-            margin.par_extend((0..n).into_par_iter().with_min_len(4096).map(&margin_of));
-            list.build_with_margins(pos, radius, margin, domain)
+            refs.clear();
+            {
+                let list = &*list;
+                let known = list.start.len() == n + 1;
+                (0..n)
+                    .into_par_iter()
+                    .with_min_len(4096)
+                    .map(|k| refer(k, !known || list.touches(k)))
+                    .unzip_into_vecs(&mut refs, &mut margin);
+            }
+            let r = list.build_at(&refs, radius, margin, domain);
+            list.new_ref = refs;
+            r
         };
         if n != self.ref_pos.len() {
             return full(self);
@@ -363,9 +394,10 @@ impl PairList {
         for &k in &self.movers {
             let k = k as usize;
             self.is_mover[k] = true;
-            self.margin[k] = margin_of(k);
-            self.reach[k] = radius[k] + self.margin[k];
-            self.ref_pos[k] = pos[k];
+            let (at, margin) = refer(k, self.touches(k));
+            self.margin[k] = margin;
+            self.reach[k] = radius[k] + margin;
+            self.ref_pos[k] = at;
             if !self.stale[k] {
                 self.stale[k] = true;
                 self.stale_list.push(k as u32);
@@ -523,6 +555,9 @@ impl PairList {
             self.touch.push(1);
         }
         self.ref_pos.clear();
+        // The CSR index belongs to the old list: gone until the next build.
+        self.start.clear();
+        self.entries.clear();
     }
 
     /// Every sphere that may overlap a sphere of radius `radius` centred at `p` while the list
@@ -543,6 +578,19 @@ impl PairList {
     pub fn grid(&self) -> &Grid {
         &self.grid
     }
+}
+
+/// Where to list a body in ballistic flight (position `x`, velocity `v`, acceleration `g`), and
+/// with what margin, so that the listing holds for time `2τ`: the point of its path `τ` ahead,
+/// `c = x + τ v + ½ τ² g`, and the margin `|v| τ + 3/2 |g| τ²`. The path is
+/// `x + t v + ½ t² g`, and `path(t) − c = (t − τ) v + ½ (t² − τ²) g` with `|t − τ| ≤ τ` and
+/// `|t² − τ²| ≤ 3τ²` on [0, 2τ]. Centred on its path, a margin lasts twice as long as one
+/// centred on where the body is. The margin is a hair wider than the bound, so that rounding
+/// never puts the body outside it; `c` is not wrapped into a periodic box.
+#[inline]
+pub fn flight_reference(x: DVec3, v: DVec3, g: DVec3, tau: f64) -> (DVec3, f64) {
+    let reach = (v.length() * tau + 1.5 * g.length() * tau * tau) * (1.0 + 1e-9);
+    (x + tau * v + (0.5 * tau * tau) * g, reach)
 }
 
 /// Brute force reference: every pair i < j closer than `R_i + R_j + skin` (minimum image),

@@ -53,6 +53,32 @@ fn margin(v: DVec3, r: f64, s_min: f64, dt: f64) -> f64 {
     (MARGIN_STEPS * v.length() * dt).min(MARGIN_CAP * r).max(s_min)
 }
 
+/// Reference position and margin of a sphere at `x` moving at `v` in the pair list (see
+/// [`crate::neighbor::PairList::update`]). A sphere in contact is listed about where it is, with
+/// [`margin`]. A sphere in flight (`free`: it touches no sphere and not the floor) is listed
+/// about the point of its ballistic path `τ = MARGIN_STEPS·dt` ahead, with a margin that holds
+/// its path for 2τ ([`crate::neighbor::flight_reference`]): the same margin lasts twice as
+/// many steps of flight. Beyond [`MARGIN_CAP`] radii it is listed where it is. The margin is at
+/// least `s_min`.
+#[inline]
+fn reference(
+    x: DVec3,
+    v: DVec3,
+    r: f64,
+    free: bool,
+    domain: &crate::domain::Domain,
+    s_min: f64,
+    dt: f64,
+) -> (DVec3, f64) {
+    if free {
+        let (at, reach) = crate::neighbor::flight_reference(x, v, domain.gravity, MARGIN_STEPS * dt);
+        if reach <= MARGIN_CAP * r {
+            return (domain.wrap(at), reach.max(s_min));
+        }
+    }
+    (x, margin(v, r, s_min, dt))
+}
+
 /// Every sphere's margin.
 fn margins(p: &crate::state::Particles, s_min: f64, dt: f64) -> Vec<f64> {
     use rayon::prelude::*;

@@ -1,7 +1,7 @@
 //! One step, as its stages run: [`Simulation::advance`] (stages 1–5, the dynamics) and
 //! [`Simulation::end_step`] (stages 6–7: the strike events and the breakage commit).
 
-use super::{margin, Simulation};
+use super::{reference, Simulation};
 use crate::domain::Domain;
 use crate::error::SimError;
 use crate::forces::{self, ExternalSum, ParticlePassCtx};
@@ -150,10 +150,15 @@ fn kick_drift(state: &mut State, setup: &Setup, dt: f64) {
 }
 
 /// Stage 2: bring the pair list up to date (nothing, a partial update or a full build); each
-/// sphere's margin covers [`super::MARGIN_STEPS`] steps of its speed, at least `skin`.
+/// sphere's margin covers [`super::MARGIN_STEPS`] steps of its speed, at least `skin`, and a
+/// sphere in flight is listed about a point ahead on its path ([`reference`]).
 fn update_neighbours(pairs: &mut PairList, p: &Particles, domain: &Domain, skin: f64, dt: f64) -> Result<(), SimError> {
-    let (v, r) = (&p.velocity, &p.radius);
-    pairs.update(&p.position, r, |k| margin(v[k], r[k], skin, dt), domain)
+    let (x, v, r, on_floor) = (&p.position, &p.velocity, &p.radius, &p.floor_touch);
+    let refer = |k: usize, touching: bool| {
+        let free = !touching && on_floor[k] == 0;
+        reference(x[k], v[k], r[k], free, domain, skin, dt)
+    };
+    pairs.update(x, r, refer, domain)
 }
 
 /// Stage 3: every listed pair's contact, in parallel. Returns the deepest overlap ratio.

@@ -78,6 +78,8 @@ pub struct PairList {
     ref_pos: Vec<DVec3>,
     /// New reference positions of a full build (workspace).
     new_ref: Vec<DVec3>,
+    /// Fill pointers of the CSR build (workspace).
+    fill: Vec<u32>,
     builds: u64,
     updates: u64,
     /// Movers of the last partial update (workspace).
@@ -248,7 +250,9 @@ impl PairList {
         self.new_j.clear();
         self.new_j.resize(total, 0);
         {
-            let mut fill: Vec<u32> = self.bucket[..n].to_vec();
+            let mut fill = std::mem::take(&mut self.fill);
+            fill.clear();
+            fill.extend_from_slice(&self.bucket[..n]);
             for buf in &self.chunk_pairs {
                 for &(a, b) in buf {
                     let s = fill[a as usize] as usize;
@@ -257,6 +261,7 @@ impl PairList {
                     fill[a as usize] += 1;
                 }
             }
+            self.fill = fill;
         }
         // Each particle's partners in order, in parallel over chunks of particles (their
         // buckets are contiguous).
@@ -474,14 +479,16 @@ impl PairList {
         Ok(())
     }
 
-    /// Make the `new_*` arrays the list, with fresh result slots and CSR index.
+    /// Make the `new_*` arrays the list, with result slots and the CSR index. The result slots
+    /// keep whatever they held: a slot's result is read only while the pair touches, and the
+    /// pair pass writes every touching slot's result before anything reads it (the particle
+    /// pass and the commit test `touch` first).
     fn install_new(&mut self, n: usize) {
         std::mem::swap(&mut self.i, &mut self.new_i);
         std::mem::swap(&mut self.j, &mut self.new_j);
         std::mem::swap(&mut self.xi, &mut self.new_xi);
         std::mem::swap(&mut self.offset, &mut self.new_offset);
         std::mem::swap(&mut self.touch, &mut self.new_touch);
-        self.out.clear();
         self.out.resize(self.i.len(), ContactOut::default());
         self.build_csr(n);
     }
@@ -507,7 +514,9 @@ impl PairList {
         }
         self.entries.clear();
         self.entries.resize(self.start[n] as usize, 0);
-        let mut fill: Vec<u32> = self.start[..n].to_vec();
+        let mut fill = std::mem::take(&mut self.fill);
+        fill.clear();
+        fill.extend_from_slice(&self.start[..n]);
         for s in 0..self.i.len() {
             let (a, b) = (self.i[s] as usize, self.j[s] as usize);
             self.entries[fill[a] as usize] = (s as u32) << 1;
@@ -515,6 +524,7 @@ impl PairList {
             self.entries[fill[b] as usize] = ((s as u32) << 1) | 1;
             fill[b] += 1;
         }
+        self.fill = fill;
     }
 
     /// Rename particle indices after a reorder or commit: `new_index[old]` is the new index,

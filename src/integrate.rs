@@ -106,18 +106,30 @@ impl Work {
 }
 
 /// Opening half-kick and drift of velocity Verlet: `v += dt/2 · F/m`, `ω += dt/2 · T/I`,
-/// `x += dt · v`, wrapped into the box.
-pub fn kick_drift(p: &mut Particles, domain: &Domain, dt: f64) {
+/// `x += dt · v`, wrapped into the box. Fused with the pair list's skin check: the indices k
+/// whose new position x has `moved(k, x)` are appended to `movers`, in ascending order (one
+/// pass over the particles and one parallel region for both).
+pub fn kick_drift(
+    p: &mut Particles,
+    domain: &Domain,
+    dt: f64,
+    moved: impl Fn(usize, DVec3) -> bool + Sync,
+    movers: &mut Vec<u32>,
+) {
     let Particles { position, velocity, angular_velocity, force, torque, mass, radius, .. } = p;
-    position
-        .par_iter_mut()
-        .zip(velocity.par_iter_mut())
-        .zip(angular_velocity.par_iter_mut())
-        .zip(force.par_iter().zip(torque.par_iter()))
-        .zip(mass.par_iter().zip(radius.par_iter()))
-        .with_min_len(PARTICLE_CHUNK)
-        .for_each(|((((x, v), w), (f, t)), (m, r))| {
-            let load = Load { force: *f, torque: *t, mass: *m, inertia: sphere_inertia(*m, *r) };
-            open_kick_drift(x, v, w, &load, domain, dt);
-        });
+    movers.par_extend(
+        position
+            .par_iter_mut()
+            .zip(velocity.par_iter_mut())
+            .zip(angular_velocity.par_iter_mut())
+            .zip(force.par_iter().zip(torque.par_iter()))
+            .zip(mass.par_iter().zip(radius.par_iter()))
+            .enumerate()
+            .with_min_len(PARTICLE_CHUNK)
+            .filter_map(|(k, ((((x, v), w), (f, t)), (m, r)))| {
+                let load = Load { force: *f, torque: *t, mass: *m, inertia: sphere_inertia(*m, *r) };
+                open_kick_drift(x, v, w, &load, domain, dt);
+                moved(k, *x).then_some(k as u32)
+            }),
+    );
 }

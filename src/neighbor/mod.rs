@@ -172,6 +172,21 @@ impl PairList {
         e.iter().any(|&e| self.touch[(e >> 1) as usize] != 0)
     }
 
+    /// Is sphere k, now at `p`, a mover for the next [`update_found`](PairList::update_found)?
+    /// (False for every sphere when the list is to be built anew anyway.)
+    #[inline]
+    pub fn moved(&self, k: usize, p: DVec3, n: usize, domain: &Domain) -> bool {
+        self.ref_pos.len() == n && self.beyond_margin(k, p, domain)
+    }
+
+    /// The movers' buffer, empty, for the caller to fill (see
+    /// [`update_found`](PairList::update_found)).
+    pub fn take_movers(&mut self) -> Vec<u32> {
+        let mut m = std::mem::take(&mut self.movers);
+        m.clear();
+        m
+    }
+
     /// Has sphere k, now at `p`, moved more than its margin from its reference position?
     #[inline]
     fn beyond_margin(&self, k: usize, p: DVec3, domain: &Domain) -> bool {
@@ -357,6 +372,30 @@ impl PairList {
         domain: &Domain,
     ) -> Result<(), SimError> {
         let n = pos.len();
+        let mut movers = std::mem::take(&mut self.movers);
+        movers.clear();
+        movers.par_extend(
+            (0..n as u32)
+                .into_par_iter()
+                .with_min_len(4096)
+                .filter(|&k| self.moved(k as usize, pos[k as usize], n, domain)),
+        );
+        self.update_found(pos, radius, refer, domain, movers)
+    }
+
+    /// [`update`](PairList::update) with the movers already found: `movers` holds, in
+    /// ascending order, every k with [`moved`](PairList::moved)`(k, pos[k], n)` (as
+    /// [`crate::integrate::kick_drift`] finds them while it drifts). Takes the buffer back.
+    pub fn update_found(
+        &mut self,
+        pos: &[DVec3],
+        radius: &[f64],
+        refer: impl Fn(usize, bool) -> (DVec3, f64) + Sync,
+        domain: &Domain,
+        movers: Vec<u32>,
+    ) -> Result<(), SimError> {
+        let n = pos.len();
+        self.movers = movers;
         let full = |list: &mut PairList| {
             let mut margin = std::mem::take(&mut list.margin);
             let mut refs = std::mem::take(&mut list.new_ref);
@@ -378,15 +417,6 @@ impl PairList {
         if n != self.ref_pos.len() {
             return full(self);
         }
-        let mut movers = std::mem::take(&mut self.movers);
-        movers.clear();
-        movers.par_extend(
-            (0..n as u32)
-                .into_par_iter()
-                .with_min_len(4096)
-                .filter(|&k| self.beyond_margin(k as usize, pos[k as usize], domain)),
-        );
-        self.movers = movers;
         if self.movers.is_empty() {
             return Ok(());
         }

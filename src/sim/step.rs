@@ -30,8 +30,8 @@ impl Simulation {
         let dt = state.dt;
         new_contacts.clear();
         let (summary, deep_pairs, deep_ball) = pool.install(|| -> Result<_, SimError> {
-            kick_drift(state, setup, dt);
-            update_neighbours(pairs, &state.particles, &setup.domain, skin, dt)?;
+            let movers = kick_drift(state, pairs, setup, dt);
+            update_neighbours(pairs, &state.particles, &setup.domain, skin, dt, movers)?;
             let deep_pairs = pair_pass(pairs, &state.particles, setup, dt);
             let ball = ball_contacts(state, pairs, ball_search, external, new_contacts, setup, dt);
             let summary = particle_sums(state, pairs, external, summaries, ball, setup, dt);
@@ -141,24 +141,36 @@ impl Simulation {
     }
 }
 
-/// Stage 1: opening half-kick and drift of the particles and of the ball in play.
-fn kick_drift(state: &mut State, setup: &Setup, dt: f64) {
-    crate::integrate::kick_drift(&mut state.particles, &setup.domain, dt);
+/// Stage 1: opening half-kick and drift of the particles and of the ball in play. Returns the
+/// spheres that left their pair-list margin (found as they drift).
+fn kick_drift(state: &mut State, pairs: &mut PairList, setup: &Setup, dt: f64) -> Vec<u32> {
+    let mut movers = pairs.take_movers();
+    let (n, domain) = (state.particles.len(), &setup.domain);
+    let pairs = &*pairs;
+    crate::integrate::kick_drift(&mut state.particles, domain, dt, |k, x| pairs.moved(k, x, n, domain), &mut movers);
     if let Some(ball) = state.ball.as_mut().filter(|b| b.active) {
         strike::kick_drift(ball, &setup.domain, dt);
     }
+    movers
 }
 
 /// Stage 2: bring the pair list up to date (nothing, a partial update or a full build); each
 /// sphere's margin covers [`super::MARGIN_STEPS`] steps of its speed, at least `skin`, and a
 /// sphere in flight is listed about a point ahead on its path ([`reference`]).
-fn update_neighbours(pairs: &mut PairList, p: &Particles, domain: &Domain, skin: f64, dt: f64) -> Result<(), SimError> {
+fn update_neighbours(
+    pairs: &mut PairList,
+    p: &Particles,
+    domain: &Domain,
+    skin: f64,
+    dt: f64,
+    movers: Vec<u32>,
+) -> Result<(), SimError> {
     let (x, v, r, on_floor) = (&p.position, &p.velocity, &p.radius, &p.floor_touch);
     let refer = |k: usize, touching: bool| {
         let free = !touching && on_floor[k] == 0;
         reference(x[k], v[k], r[k], free, domain, skin, dt)
     };
-    pairs.update(x, r, refer, domain)
+    pairs.update_found(x, r, refer, domain, movers)
 }
 
 /// Stage 3: every listed pair's contact, in parallel. Returns the deepest overlap ratio.

@@ -1,10 +1,11 @@
 //! Who touches whom: the multilevel cell [`grid`], the margin-padded pair list with contact
 //! history, and a brute-force reference used by the tests.
 //!
-//! The pair list holds every pair (i, j), i < j, closer than `R_i + R_j + s_i + s_j`, sorted
-//! by (i, j), where s_i is sphere i's margin (half the skin when uniform). It is rebuilt only
-//! when some sphere has moved more than its own margin since the
-//! last build. Each pair carries its contact history (tangential spring ξ, sibling offset and a
+//! The pair list holds every pair (i, j), i < j, whose reference positions are closer than
+//! `R_i + R_j + s_i + s_j`, sorted by (i, j), where s_i is sphere i's margin (half the skin when
+//! uniform). A sphere's reference is where it was listed, or for a sphere in flight a point
+//! ahead on its path ([`flight_reference`]). The list is renewed (partly or fully) only when
+//! some sphere is farther than its own margin from its reference. Each pair carries its contact history (tangential spring ξ, sibling offset and a
 //! touching flag); a rebuild carries history over by merging the old and new sorted lists, O(P).
 //! When particle indices change (a reorder or a breakage commit), [`PairList::remap`] first
 //! renames the old pairs and re-sorts them. A per-particle CSR index lists each sphere's pair
@@ -155,9 +156,9 @@ impl PairList {
         self.updates
     }
 
-    /// Must the list be rebuilt? True when some sphere has moved more than its margin: a pair
-    /// not listed was farther than R_i + R_j + s_i + s_j apart, so it cannot touch before one
-    /// of them has moved more than its own margin.
+    /// Must the list be rebuilt? True when some sphere is farther than its margin from its
+    /// reference: a pair not listed has references farther than R_i + R_j + s_i + s_j apart,
+    /// so it cannot touch while both spheres are within their margins of them.
     pub fn needs_rebuild(&self, pos: &[DVec3], domain: &Domain) -> bool {
         if pos.len() != self.ref_pos.len() {
             return true;
@@ -187,7 +188,7 @@ impl PairList {
         m
     }
 
-    /// Has sphere k, now at `p`, moved more than its margin from its reference position?
+    /// Is sphere k, now at `p`, farther than its margin from its reference position?
     #[inline]
     fn beyond_margin(&self, k: usize, p: DVec3, domain: &Domain) -> bool {
         domain.separation(self.ref_pos[k], p).length_squared() > self.margin[k] * self.margin[k]

@@ -5,8 +5,9 @@
 //! `R_i + R_j + s_i + s_j`, sorted by (i, j), where s_i is sphere i's margin (half the skin when
 //! uniform). A sphere's reference is where it was listed, or for a sphere in flight a point
 //! ahead on its path ([`flight_reference`]). The list is renewed (partly or fully) only when
-//! some sphere is farther than its own margin from its reference. Each pair carries its contact history (tangential spring ξ, sibling offset and a
-//! touching flag); a rebuild carries history over by merging the old and new sorted lists, O(P).
+//! some sphere is farther than its own margin from its reference. Each pair carries its
+//! contact history (tangential spring ξ, sibling offset and a touching flag); a rebuild
+//! carries history over by merging the old and new sorted lists, O(P).
 //! When particle indices change (a reorder or a breakage commit), [`PairList::remap`] first
 //! renames the old pairs and re-sorts them. A per-particle CSR index lists each sphere's pair
 //! slots in ascending order: the force sums follow it, so they come out the same whatever
@@ -79,7 +80,7 @@ pub struct PairList {
     ref_pos: Vec<DVec3>,
     /// New reference positions of a full build (workspace).
     new_ref: Vec<DVec3>,
-    /// Fill pointers of the CSR build (workspace).
+    /// Fill pointers of the build's counting sort and of the CSR index (workspace).
     fill: Vec<u32>,
     builds: u64,
     updates: u64,

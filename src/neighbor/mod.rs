@@ -218,8 +218,10 @@ impl PairList {
     }
 
     /// [`build`](PairList::build) with a margin per sphere (m): pairs closer than
-    /// `R_i + R_j + s_i + s_j` are listed, and the list stays valid while every sphere has
-    /// moved less than its own margin. Takes the margins' buffer to reuse it.
+    /// `R_i + R_j + s_i + s_j` are listed, and the list stays valid while every sphere stays
+    /// within its own margin of its position here. `pos` are the spheres' reference positions:
+    /// where they are, or any points they stay within their margins of (see
+    /// [`flight_reference`]). Takes the margins' buffer to reuse it.
     pub fn build_with_margins(
         &mut self,
         pos: &[DVec3],
@@ -227,14 +229,6 @@ impl PairList {
         margin: Vec<f64>,
         domain: &Domain,
     ) -> Result<(), SimError> {
-        self.build_at(pos, radius, margin, domain)
-    }
-
-    /// [`build_with_margins`](PairList::build_with_margins) about reference positions `refs`
-    /// (each sphere within its margin of its reference for as long as the list is to hold):
-    /// pairs with `|ref_i − ref_j| < R_i + R_j + s_i + s_j` are listed.
-    fn build_at(&mut self, refs: &[DVec3], radius: &[f64], margin: Vec<f64>, domain: &Domain) -> Result<(), SimError> {
-        let pos = refs;
         let n = pos.len();
         self.margin = margin;
         self.reach.clear();
@@ -412,7 +406,7 @@ impl PairList {
                     .map(|k| refer(k, !known || list.touches(k)))
                     .unzip_into_vecs(&mut refs, &mut margin);
             }
-            let r = list.build_at(&refs, radius, margin, domain);
+            let r = list.build_with_margins(&refs, radius, margin, domain);
             list.new_ref = refs;
             r
         };

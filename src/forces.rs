@@ -115,7 +115,11 @@ fn pair_pass_impl<const T: bool, const R: bool, const OPEN: bool, const SIB: boo
             for s in 0..out.len() {
                 let (a, b) = (i[base + s] as usize, j[base + s] as usize);
                 let d = domain.separation(p.position[a], p.position[b]);
-                match Geometry::spheres(d, &body(p, a), &body(p, b)) {
+                // Apart (the common case among listed pairs): decided from the positions and
+                // radii alone, before the velocities are read.
+                let sum = p.radius[a] + p.radius[b];
+                let near = d.length_squared() < sum * sum;
+                match if near { Geometry::spheres(d, &body(p, a), &body(p, b)) } else { None } {
                     Some(mut g) => {
                         if OPEN {
                             let v_n = if touch[s] == 0 { g.v_c.dot(g.n).abs() } else { 0.0 };
@@ -363,7 +367,24 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                         }
                     }
                 }
-                if let Some(ext) = ctx.external.filter(|_| !free) {
+                if free {
+                    // Gravity alone: the closing kick with zero torque and zero parts, to the bit.
+                    *fk = f;
+                    *tk = DVec3::ZERO;
+                    let open = crate::integrate::close_kick_free(vk, wk, f, m, ctx.dt);
+                    // SAFETY: as above.
+                    unsafe { *open_work.at(k) = open.to_vec3() };
+                    let v2 = vk.length_squared();
+                    if v2 > sum.max_v2 {
+                        sum.max_v2 = v2;
+                        sum.fastest = k;
+                    }
+                    if sum.bad.is_none() && !(v2.is_finite() && position[k].is_finite() && wk.is_finite()) {
+                        sum.bad = Some(k);
+                    }
+                    continue;
+                }
+                if let Some(ext) = ctx.external {
                     let e = &ext[k];
                     f += e.force;
                     t += e.torque;

@@ -77,6 +77,26 @@ pub fn close_kick(v: &mut DVec3, w: &mut DVec3, load: &Load, parts: &KickParts, 
     (close, open)
 }
 
+/// [`close_kick`] of a body in free flight: force `f`, no torque, every part zero. The same
+/// arithmetic to the bit, without the division by the inertia (`(dt/2)/I · 0` is +0 for any
+/// body with I > 0) and without the closing half's work (zero, which adds nothing to a sum
+/// that starts at +0). Returns the opening half's work, whose zeros keep the signs
+/// [`close_kick`] gives them.
+#[inline(always)]
+pub fn close_kick_free(v: &mut DVec3, w: &mut DVec3, f: DVec3, m: f64, dt: f64) -> Work {
+    let half = 0.5 * dt;
+    *v += (half / m) * f;
+    *w += DVec3::ZERO;
+    let (v_b, w_b) = (*v, *w);
+    let (v_c, w_c) = (v_b + (half / m) * f, w_b + DVec3::ZERO);
+    let (dv, dw) = (0.25 * dt * (v_b + v_c), 0.25 * dt * (w_b + w_c));
+    Work {
+        damping: DVec3::ZERO.dot(dv),
+        tangential: DVec3::ZERO.dot(dv) + DVec3::ZERO.dot(dw),
+        rolling: DVec3::ZERO.dot(dw),
+    }
+}
+
 /// Work (J) of the non-conservative contact forces, by kind: normal damping, tangential
 /// (spring, friction and damping together) and rolling resistance. Negative when they take
 /// energy out.
@@ -132,4 +152,41 @@ pub fn kick_drift(
                 moved(k, *x).then_some(k as u32)
             }),
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `close_kick_free` must be `close_kick` with zero torque and zero parts, bit for bit,
+    /// signed zeros included (they are stored in `open_work` and checkpointed).
+    #[test]
+    fn free_kick_is_the_general_kick_to_the_bit() {
+        let mut s = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            match s % 5 {
+                0 => 0.0,
+                1 => -0.0,
+                _ => ((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 10f64.powi((s % 7) as i32 - 3),
+            }
+        };
+        let bits = |v: DVec3| v.to_array().map(f64::to_bits);
+        for _ in 0..10_000 {
+            let (v0, w0) = (DVec3::new(next(), next(), next()), DVec3::new(next(), next(), next()));
+            let f = DVec3::new(next(), next(), -9.81 * next().abs());
+            let (m, r, dt) = (1e-3 + next().abs(), 1e-3 + next().abs(), 1e-5);
+            let load = Load { force: f, torque: DVec3::ZERO, mass: m, inertia: sphere_inertia(m, r) };
+            let (mut v1, mut w1) = (v0, w0);
+            let (close, open) = close_kick(&mut v1, &mut w1, &load, &KickParts::default(), dt);
+            let (mut v2, mut w2) = (v0, w0);
+            let open2 = close_kick_free(&mut v2, &mut w2, f, m, dt);
+            assert_eq!((bits(v1), bits(w1)), (bits(v2), bits(w2)));
+            assert_eq!(bits(open.to_vec3()), bits(open2.to_vec3()));
+            // The closing half's work is a zero and adds nothing to a sum started at +0.
+            assert_eq!(bits(close.to_vec3() + DVec3::ZERO), bits(DVec3::ZERO));
+        }
+    }
 }

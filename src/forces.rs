@@ -319,12 +319,42 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                         roll += r * o.rolling;
                     }
                 }
-                // In flight (touching no sphere, off the floor, no ball sum): gravity alone. It
-                // skips the ball's sum and kicks with zero parts (the same arithmetic as with
-                // every contact term zero; the floor finds no contact and clears its state).
+                // In flight (touching no sphere, off the floor, no ball sum): gravity alone, on a
+                // path of its own that gives the same bits as the general one below with every
+                // contact term zero (see `close_kick_free`).
                 let free = !touched
                     && (!FLOOR || position[k].z > r)
                     && ctx.external.is_none_or(|ext| ext[k] == ExternalSum::default());
+                if free {
+                    // Gravity alone: the closing kick with zero torque and zero parts, to the bit.
+                    if FLOOR {
+                        // Off the floor: its contact state is cleared, as the general path does.
+                        // SAFETY: as above.
+                        unsafe {
+                            *floor_touch.at(k) = 0;
+                            *floor_xi.at(k) = DVec3::ZERO;
+                            if offsets {
+                                *floor_offset.at(k) = 0.0;
+                            }
+                        }
+                    }
+                    *fk = f;
+                    *tk = DVec3::ZERO;
+                    let (mut v_b, mut w_b) = (*vk, *wk);
+                    let open = crate::integrate::close_kick_free(&mut v_b, &mut w_b, f, m, ctx.dt);
+                    (*vk, *wk) = (v_b, w_b);
+                    // SAFETY: as above.
+                    unsafe { *open_work.at(k) = open.to_vec3() };
+                    let v2 = v_b.length_squared();
+                    if v2 > sum.max_v2 {
+                        sum.max_v2 = v2;
+                        sum.fastest = k;
+                    }
+                    if sum.bad.is_none() && !(v2.is_finite() && position[k].is_finite() && w_b.is_finite()) {
+                        sum.bad = Some(k);
+                    }
+                    continue;
+                }
                 if FLOOR {
                     let b = Body { radius: r, velocity: *vk, angular_velocity: *wk };
                     let (xi, touch) = unsafe { (floor_xi.at(k), floor_touch.at(k)) };
@@ -367,23 +397,6 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                         }
                     }
                 }
-                if free {
-                    // Gravity alone: the closing kick with zero torque and zero parts, to the bit.
-                    *fk = f;
-                    *tk = DVec3::ZERO;
-                    let open = crate::integrate::close_kick_free(vk, wk, f, m, ctx.dt);
-                    // SAFETY: as above.
-                    unsafe { *open_work.at(k) = open.to_vec3() };
-                    let v2 = vk.length_squared();
-                    if v2 > sum.max_v2 {
-                        sum.max_v2 = v2;
-                        sum.fastest = k;
-                    }
-                    if sum.bad.is_none() && !(v2.is_finite() && position[k].is_finite() && wk.is_finite()) {
-                        sum.bad = Some(k);
-                    }
-                    continue;
-                }
                 if let Some(ext) = ctx.external {
                     let e = &ext[k];
                     f += e.force;
@@ -402,18 +415,16 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                 *fk = f;
                 *tk = t;
                 let load = Load { force: f, torque: t, mass: m, inertia };
-                let (close, open) = if free {
-                    // Zero parts, known at compile time: the work arithmetic folds away.
-                    close_kick(vk, wk, &load, &KickParts::default(), ctx.dt)
-                } else {
-                    let parts = KickParts { damping: f_damp, tangential: f_tang, t_tang, t_roll };
-                    close_kick(vk, wk, &load, &parts, ctx.dt)
-                };
+                let parts = KickParts { damping: f_damp, tangential: f_tang, t_tang, t_roll };
+                // Kicked in registers and stored once: reading the new velocity back through
+                // the pointer would stall on the store (the 16 + 8 byte halves of a DVec3).
+                let (mut v_b, mut w_b) = (*vk, *wk);
+                let (close, open) = close_kick(&mut v_b, &mut w_b, &load, &parts, ctx.dt);
+                (*vk, *wk) = (v_b, w_b);
                 sum.work += close;
                 sum.work += open;
                 // SAFETY: as above.
                 unsafe { *open_work.at(k) = open.to_vec3() };
-                let (v_b, w_b) = (*vk, *wk);
                 let v2 = v_b.length_squared();
                 if v2 > sum.max_v2 {
                     sum.max_v2 = v2;

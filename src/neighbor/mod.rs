@@ -88,6 +88,8 @@ pub struct PairList {
     movers: Vec<u32>,
     is_mover: Vec<bool>,
     mover_pairs: Vec<(u32, u32)>,
+    /// Old pair slots that involve a mover (workspace of a partial update).
+    affected: Vec<u32>,
     /// Spheres re-referenced by partial updates since the last full build: the grid still
     /// holds them at their old place, so they are found by a direct scan of this list.
     stale: Vec<bool>,
@@ -128,6 +130,19 @@ impl<'a> Refs<'a> {
             test(j as usize);
         }
     }
+}
+
+/// The first slot in `lo..hi` whose key `(i[s], j[s])` is not below `key` (the keys are sorted).
+fn lower_bound(i: &[u32], j: &[u32], mut lo: usize, mut hi: usize, key: (u32, u32)) -> usize {
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if (i[mid], j[mid]) < key {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
 }
 
 /// Partial updates go on while at most `max(PARTIAL_MIN, N / PARTIAL_DIV)` spheres have been
@@ -458,48 +473,51 @@ impl PairList {
         self.mover_pairs.sort_unstable();
         self.mover_pairs.dedup();
         // Merge: old pairs without a mover (kept with their history) and the movers' new pairs
-        // (history carried from their old entries), both sorted by (i, j).
+        // (history carried from their old entries), both sorted by (i, j). The old pairs that
+        // involve a mover are the movers' CSR entries; the runs of old pairs between them are
+        // copied whole, and each new pair goes where its key falls among them (a new pair never
+        // equals an old pair without a mover: it has a mover in it).
+        debug_assert_eq!(self.start.len(), n + 1);
+        self.affected.clear();
+        for &k in &self.movers {
+            let k = k as usize;
+            let run = &self.entries[self.start[k] as usize..self.start[k + 1] as usize];
+            self.affected.extend(run.iter().map(|&e| e >> 1));
+        }
+        self.affected.sort_unstable();
+        self.affected.dedup();
         self.new_i.clear();
         self.new_j.clear();
         self.new_xi.clear();
         self.new_offset.clear();
         self.new_touch.clear();
-        let (mut o, mut m) = (0usize, 0usize);
         let old_len = self.i.len();
-        loop {
-            // Next old entry that involves a mover is either matched by a new pair or dropped.
-            while o < old_len && (self.is_mover[self.i[o] as usize] || self.is_mover[self.j[o] as usize]) {
-                let key = (self.i[o], self.j[o]);
-                while m < self.mover_pairs.len() && self.mover_pairs[m] < key {
-                    let (a, b) = self.mover_pairs[m];
-                    self.push_new(a, b, DVec3::ZERO, 0.0, 0);
-                    m += 1;
-                }
-                if m < self.mover_pairs.len() && self.mover_pairs[m] == key {
-                    self.push_new(key.0, key.1, self.xi[o], self.offset[o], self.touch[o]);
-                    m += 1;
-                } else {
-                    self.check_dropped(o, &self.ref_pos, &self.ref_pos, domain)?;
-                }
-                o += 1;
-            }
-            if o == old_len {
-                break;
-            }
-            let key = (self.i[o], self.j[o]);
-            while m < self.mover_pairs.len() && self.mover_pairs[m] < key {
-                let (a, b) = self.mover_pairs[m];
-                self.push_new(a, b, DVec3::ZERO, 0.0, 0);
+        let (mut o, mut m) = (0usize, 0usize);
+        let affected = std::mem::take(&mut self.affected);
+        for &a in affected.iter().chain(std::iter::once(&(old_len as u32))) {
+            let a = a as usize;
+            let key_a = (a < old_len).then(|| (self.i[a], self.j[a]));
+            // New pairs before the affected pair, each after the old pairs below its key.
+            while m < self.mover_pairs.len() && key_a.is_none_or(|k| self.mover_pairs[m] < k) {
+                let key = self.mover_pairs[m];
+                let at = lower_bound(&self.i, &self.j, o, a, key);
+                self.copy_old(o, at);
+                o = at;
+                self.push_new(key.0, key.1, DVec3::ZERO, 0.0, 0);
                 m += 1;
             }
-            self.push_new(key.0, key.1, self.xi[o], self.offset[o], self.touch[o]);
-            o += 1;
+            self.copy_old(o, a);
+            let Some(key) = key_a else { break };
+            // The affected pair: matched by a new pair (history carried) or dropped.
+            if m < self.mover_pairs.len() && self.mover_pairs[m] == key {
+                self.push_new(key.0, key.1, self.xi[a], self.offset[a], self.touch[a]);
+                m += 1;
+            } else {
+                self.check_dropped(a, &self.ref_pos, &self.ref_pos, domain)?;
+            }
+            o = a + 1;
         }
-        while m < self.mover_pairs.len() {
-            let (a, b) = self.mover_pairs[m];
-            self.push_new(a, b, DVec3::ZERO, 0.0, 0);
-            m += 1;
-        }
+        self.affected = affected;
         self.install_new(n);
         self.updates += 1;
         Ok(())
@@ -517,6 +535,15 @@ impl PairList {
         std::mem::swap(&mut self.touch, &mut self.new_touch);
         self.out.resize(self.i.len(), ContactOut::default());
         self.build_csr(n);
+    }
+
+    /// Append old slots `from..to` (with their history) to the `new_*` arrays.
+    fn copy_old(&mut self, from: usize, to: usize) {
+        self.new_i.extend_from_slice(&self.i[from..to]);
+        self.new_j.extend_from_slice(&self.j[from..to]);
+        self.new_xi.extend_from_slice(&self.xi[from..to]);
+        self.new_offset.extend_from_slice(&self.offset[from..to]);
+        self.new_touch.extend_from_slice(&self.touch[from..to]);
     }
 
     #[inline]

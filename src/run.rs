@@ -73,6 +73,8 @@ pub struct RunInfo {
     pub neighbour_builds: u64,
     /// Partial pair-list updates (a few movers re-listed).
     pub neighbour_updates: u64,
+    /// Wall time of each stage of the step over this invocation, settling included (s).
+    pub stage_seconds: crate::sim::StageTimes,
 }
 
 /// Build a scene's simulation (bed placed, not yet settled).
@@ -357,25 +359,27 @@ pub fn run_scene(scene_path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Re
     std::fs::write(&scene_copy, &sim.setup.scene_toml)
         .with_context(|| format!("cannot write {}", scene_copy.display()))?;
     let mut reporter = Reporter::new(opts.quiet);
-    let settle_start = sim.state.time;
-    let settle_steps = match settle(&mut sim, &mut reporter) {
-        Err(e) if stop_requested() => return Err(interrupt(&sim, out).context(e)),
-        Err(e) => return Err(diagnose(&sim, out, e.into())),
-        Ok(n) => n,
-    };
-    let settle_time = sim.state.time - settle_start;
-    sim.canonicalize()?;
-    sim.start_ledger();
-    let (steps0, wall0) = (sim.state.step, Instant::now());
-    let r = match impacts {
-        Some(n) => run_strikes(&mut sim, n, out, false, &mut reporter),
-        None => {
-            let duration = sim.setup.scene.run.duration.unwrap_or(0.0);
-            run_duration(&mut sim, duration, out, &mut reporter)
-        }
-    };
-    r.map_err(|e| diagnose(&sim, out, e))?;
-    finish(&sim, scene_path, out, settle_steps, settle_time, wall, (steps0, wall0))
+    sim.in_pool(|sim| {
+        let settle_start = sim.state.time;
+        let settle_steps = match settle(sim, &mut reporter) {
+            Err(e) if stop_requested() => return Err(interrupt(sim, out).context(e)),
+            Err(e) => return Err(diagnose(sim, out, e.into())),
+            Ok(n) => n,
+        };
+        let settle_time = sim.state.time - settle_start;
+        sim.canonicalize()?;
+        sim.start_ledger();
+        let (steps0, wall0) = (sim.state.step, Instant::now());
+        let r = match impacts {
+            Some(n) => run_strikes(sim, n, out, false, &mut reporter),
+            None => {
+                let duration = sim.setup.scene.run.duration.unwrap_or(0.0);
+                run_duration(sim, duration, out, &mut reporter)
+            }
+        };
+        r.map_err(|e| diagnose(sim, out, e))?;
+        finish(sim, scene_path, out, settle_steps, settle_time, wall, (steps0, wall0))
+    })
 }
 
 /// `dembreak extend CHECKPOINT.h5 --impacts N --out DIR`: continue a strike run exactly.
@@ -396,11 +400,13 @@ pub fn extend(path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<RunI
     let n = opts.impacts.ok_or_else(|| InputError::new(path, "--impacts", "extend needs --impacts N"))?;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create output folder {}", out.display()))?;
     let mut reporter = Reporter::new(opts.quiet);
-    let (steps0, wall0) = (sim.state.step, Instant::now());
-    let target = sim.state.impact + n;
-    let r = run_strikes(&mut sim, target, out, true, &mut reporter);
-    r.map_err(|e| diagnose(&sim, out, e))?;
-    finish(&sim, path, out, 0, 0.0, wall, (steps0, wall0))
+    sim.in_pool(|sim| {
+        let (steps0, wall0) = (sim.state.step, Instant::now());
+        let target = sim.state.impact + n;
+        let r = run_strikes(sim, target, out, true, &mut reporter);
+        r.map_err(|e| diagnose(sim, out, e))?;
+        finish(sim, path, out, 0, 0.0, wall, (steps0, wall0))
+    })
 }
 
 /// When a guard stopped the run (an unstable step), write `DIR/diagnostic.h5`: the full state
@@ -444,6 +450,7 @@ fn finish(
         particle_steps_per_s: n as f64 * (sim.state.step - steps0) as f64 / run_s,
         neighbour_builds: sim.pairs().builds(),
         neighbour_updates: sim.pairs().updates(),
+        stage_seconds: sim.times,
     };
     write_json(&out.join("run.json"), &info)?;
     Ok(info)

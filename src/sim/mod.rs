@@ -96,7 +96,7 @@ pub struct Simulation {
     /// The ball's contact search (workspace).
     ball_search: strike::BallSearch,
     new_contacts: Vec<strike::Opening>,
-    pool: rayon::ThreadPool,
+    pool: std::sync::Arc<rayon::ThreadPool>,
     threads: usize,
     /// Per-chunk results of the particle pass (reused).
     summaries: Vec<PassSummary>,
@@ -108,6 +108,29 @@ pub struct Simulation {
     pub guard_tripped: Option<String>,
     /// What the last particle pass found (for the guards after the commit).
     last_summary: PassSummary,
+    /// Wall time spent in each stage of the step since this simulation was made.
+    pub times: StageTimes,
+}
+
+/// Wall time (s) spent in each stage of [`Simulation::step`] (written to `run.json` as
+/// `stage_seconds`): where a run's time goes, without a profiler. Not part of the state: a
+/// restarted run counts from zero.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct StageTimes {
+    /// Opening half-kick and drift, with the skin check.
+    pub kick_drift: f64,
+    /// Pair-list maintenance: full builds and partial updates.
+    pub neighbours: f64,
+    /// Of `neighbours`, the steps that made a full build.
+    pub neighbour_builds: f64,
+    /// Per-contact pass (geometry, contact laws, history).
+    pub pair_pass: f64,
+    /// The ball's contacts.
+    pub ball: f64,
+    /// Per-particle sums, floor contacts and the closing half-kick.
+    pub particle_pass: f64,
+    /// Strike events, breakage decisions and commits, guards.
+    pub end_step: f64,
 }
 
 /// A speed above this many times the impact speed is unstable.
@@ -125,6 +148,15 @@ impl Simulation {
         let mut sim = Simulation::restore(setup, state, &[], threads)?;
         sim.canonicalize()?;
         Ok(sim)
+    }
+
+    /// Run `f` on one of the pool's own threads. A driver loop run this way steps without
+    /// handing each step to the pool and waiting for it (a wake-up of a worker and of the
+    /// caller per step): the stages' `install` calls then run in place, and every parallel
+    /// region, including those of the serial phases (commit, guards), uses this pool.
+    pub fn in_pool<R: Send>(&mut self, f: impl FnOnce(&mut Simulation) -> R + Send) -> R {
+        let pool = std::sync::Arc::clone(&self.pool);
+        pool.install(|| f(self))
     }
 
     /// Worker threads in use.
@@ -299,13 +331,14 @@ impl Simulation {
             external: Vec::new(),
             ball_search: strike::BallSearch::default(),
             new_contacts: Vec::new(),
-            pool,
+            pool: std::sync::Arc::new(pool),
             threads,
             summaries: Vec::new(),
             step_deepest: 0.0,
             speed_limit: 0.0,
             guard_tripped: None,
             last_summary: PassSummary::default(),
+            times: StageTimes::default(),
         };
         sim.speed_limit =
             sim.setup.scene.ball.as_ref().map_or(SPEED_LIMIT, |b| SPEED_LIMIT_FACTOR * b.impact_speed.max(1e-3));

@@ -11,13 +11,17 @@ use crate::scene::ReplaceAt;
 use crate::setup::Setup;
 use crate::state::{Particles, State};
 use crate::strike::{self, BallSearch};
+use std::time::Instant;
 
 impl Simulation {
     /// Advance one step: [`Simulation::advance`] (the dynamics), then
     /// [`Simulation::end_step`] (events and the breakage commit).
     pub fn step(&mut self) -> Result<(), SimError> {
         self.advance()?;
-        self.end_step()
+        let t = Instant::now();
+        let r = self.end_step();
+        self.times.end_step += t.elapsed().as_secs_f64();
+        r
     }
 
     /// The dynamics of one step, stage by stage (each a function below): 1. kick and drift;
@@ -26,15 +30,26 @@ impl Simulation {
     /// [`Simulation::end_step`].
     pub fn advance(&mut self) -> Result<(), SimError> {
         let skin = self.skin();
-        let Simulation { pool, pairs, state, setup, external, new_contacts, summaries, ball_search, .. } = self;
+        let Simulation { pool, pairs, state, setup, external, new_contacts, summaries, ball_search, times, .. } = self;
         let dt = state.dt;
         new_contacts.clear();
         let (summary, deep_pairs, deep_ball) = pool.install(|| -> Result<_, SimError> {
+            let mut clock = Clock::start();
             let movers = kick_drift(state, pairs, setup, dt);
+            times.kick_drift += clock.lap();
+            let builds = pairs.builds();
             update_neighbours(pairs, &state.particles, &setup.domain, skin, dt, movers)?;
+            let t = clock.lap();
+            times.neighbours += t;
+            if pairs.builds() > builds {
+                times.neighbour_builds += t;
+            }
             let deep_pairs = pair_pass(pairs, &state.particles, setup, dt);
+            times.pair_pass += clock.lap();
             let ball = ball_contacts(state, pairs, ball_search, external, new_contacts, setup, dt);
+            times.ball += clock.lap();
             let summary = particle_sums(state, pairs, external, summaries, ball, setup, dt);
+            times.particle_pass += clock.lap();
             Ok((summary, deep_pairs, ball.map_or(0.0, |b| b.deepest)))
         })?;
         let ledger = &mut state.ledger;
@@ -138,6 +153,23 @@ impl Simulation {
             self.commit(&mut candidates)?;
         }
         self.guard()
+    }
+}
+
+/// Wall time between laps.
+struct Clock(Instant);
+
+impl Clock {
+    fn start() -> Clock {
+        Clock(Instant::now())
+    }
+
+    /// Seconds since the last lap (or the start).
+    fn lap(&mut self) -> f64 {
+        let now = Instant::now();
+        let t = (now - self.0).as_secs_f64();
+        self.0 = now;
+        t
     }
 }
 

@@ -84,7 +84,17 @@ fn strike_outputs_are_identical_for_one_and_two_threads() {
     let mut files = Vec::new();
     for threads in [1, 2] {
         let out = dir.path().join(format!("t{threads}"));
-        run_scene(breaking_scene(), &out, &RunOptions { impacts: Some(1), threads, quiet: true }).unwrap();
+        let info = run_scene(breaking_scene(), &out, &RunOptions { impacts: Some(1), threads, quiet: true }).unwrap();
+        // The stage timers account for the steps' time without counting any twice: each
+        // stage took some time, builds are part of the neighbour stage, and together they
+        // fit in the invocation's wall time (which also holds loading and output).
+        let st = info.stage_seconds;
+        let stages = [st.kick_drift, st.neighbours, st.pair_pass, st.ball, st.particle_pass, st.end_step];
+        assert!(stages.iter().all(|&t| t > 0.0), "every stage ran: {st:?}");
+        assert!(st.full_builds > 0.0 && st.full_builds <= st.neighbours, "{st:?}");
+        assert!(stages.iter().sum::<f64>() <= info.wall_time_s, "{st:?} within {} s", info.wall_time_s);
+        let json = std::fs::read_to_string(out.join("run.json")).unwrap();
+        assert!(json.contains("\"stage_seconds\"") && json.contains("\"particle_pass\""), "{json}");
         let read = |n: &str| std::fs::read(out.join(n)).unwrap();
         files.push((
             read("impacts.csv"),

@@ -122,7 +122,7 @@ pub struct StageTimes {
     /// Pair-list maintenance: full builds and partial updates.
     pub neighbours: f64,
     /// Of `neighbours`, the steps that made a full build.
-    pub neighbour_builds: f64,
+    pub full_builds: f64,
     /// Per-contact pass (geometry, contact laws, history).
     pub pair_pass: f64,
     /// The ball's contacts.

@@ -42,7 +42,7 @@ impl Simulation {
             let t = clock.lap();
             times.neighbours += t;
             if pairs.builds() > builds {
-                times.neighbour_builds += t;
+                times.full_builds += t;
             }
             let deep_pairs = pair_pass(pairs, &state.particles, setup, dt);
             times.pair_pass += clock.lap();

@@ -73,6 +73,8 @@ pub struct RunInfo {
     pub neighbour_builds: u64,
     /// Partial pair-list updates (a few movers re-listed).
     pub neighbour_updates: u64,
+    /// Breakage commits that broke or crushed something (each a full pair-list build).
+    pub breakage_commits: u64,
     /// Wall time of each stage of the step over this invocation, settling included (s).
     pub stage_seconds: crate::sim::StageTimes,
 }
@@ -450,6 +452,7 @@ fn finish(
         particle_steps_per_s: n as f64 * (sim.state.step - steps0) as f64 / run_s,
         neighbour_builds: sim.pairs().builds(),
         neighbour_updates: sim.pairs().updates(),
+        breakage_commits: sim.commits,
         stage_seconds: sim.times,
     };
     write_json(&out.join("run.json"), &info)?;

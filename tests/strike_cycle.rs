@@ -92,6 +92,7 @@ fn strike_outputs_are_identical_for_one_and_two_threads() {
         let stages = [st.kick_drift, st.neighbours, st.pair_pass, st.ball, st.particle_pass, st.end_step];
         assert!(stages.iter().all(|&t| t > 0.0), "every stage ran: {st:?}");
         assert!(st.full_builds > 0.0 && st.full_builds <= st.neighbours, "{st:?}");
+        assert!(info.breakage_commits > 0 && st.commits > 0.0 && st.commits <= st.end_step, "{st:?}");
         assert!(stages.iter().sum::<f64>() <= info.wall_time_s, "{st:?} within {} s", info.wall_time_s);
         let json = std::fs::read_to_string(out.join("run.json")).unwrap();
         assert!(json.contains("\"stage_seconds\"") && json.contains("\"particle_pass\""), "{json}");

@@ -110,6 +110,8 @@ pub struct Simulation {
     last_summary: PassSummary,
     /// Wall time spent in each stage of the step since this simulation was made.
     pub times: StageTimes,
+    /// Breakage commits that broke or crushed something, since this simulation was made.
+    pub commits: u64,
 }
 
 /// Wall time (s) spent in each stage of [`Simulation::step`] (written to `run.json` as
@@ -131,6 +133,9 @@ pub struct StageTimes {
     pub particle_pass: f64,
     /// Strike events, breakage decisions and commits, guards.
     pub end_step: f64,
+    /// Of `end_step`, the breakage commits that broke or crushed something (each renews the
+    /// order and the pair list: a full build).
+    pub commits: f64,
 }
 
 /// A speed above this many times the impact speed is unstable.
@@ -226,10 +231,12 @@ impl Simulation {
         let law = self.setup.breakage.as_ref().expect("a commit needs a breakage law");
         let env = Env { domain: self.setup.domain, table: &self.setup.table, materials: &self.setup.materials };
         let mut ctx = Ctx { state: &mut self.state, pairs: &mut self.pairs, external: &self.external, setup: env };
+        let started = std::time::Instant::now();
         let applied = commit::apply(&mut ctx, law, candidates)?;
         if applied.broken == 0 {
             return Ok(0);
         }
+        self.commits += 1;
         let old_dt = self.state.dt;
         let p = &self.state.particles;
         // With no particle left (all crushed to fines) the step stays as it was.
@@ -238,7 +245,9 @@ impl Simulation {
         self.canonicalize()?;
         let env = Env { domain: self.setup.domain, table: &self.setup.table, materials: &self.setup.materials };
         let mut ctx = Ctx { state: &mut self.state, pairs: &mut self.pairs, external: &self.external, setup: env };
-        commit::finish(&mut ctx, &applied)
+        let r = commit::finish(&mut ctx, &applied);
+        self.times.commits += started.elapsed().as_secs_f64();
+        r
     }
 
     /// Largest surface speed |v| + R|ω| over all particles (m/s).
@@ -339,6 +348,7 @@ impl Simulation {
             guard_tripped: None,
             last_summary: PassSummary::default(),
             times: StageTimes::default(),
+            commits: 0,
         };
         sim.speed_limit =
             sim.setup.scene.ball.as_ref().map_or(SPEED_LIMIT, |b| SPEED_LIMIT_FACTOR * b.impact_speed.max(1e-3));

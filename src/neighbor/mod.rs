@@ -86,7 +86,6 @@ pub struct PairList {
     updates: u64,
     /// Movers of the last partial update (workspace).
     movers: Vec<u32>,
-    is_mover: Vec<bool>,
     mover_pairs: Vec<(u32, u32)>,
     /// Old pair slots that involve a mover (workspace of a partial update).
     affected: Vec<u32>,
@@ -435,11 +434,8 @@ impl PairList {
         if self.stale_list.len() + fresh > PARTIAL_MIN.max(n / PARTIAL_DIV) {
             return full(self);
         }
-        self.is_mover.clear();
-        self.is_mover.resize(n, false);
         for &k in &self.movers {
             let k = k as usize;
-            self.is_mover[k] = true;
             let (at, margin) = refer(k, self.touches(k));
             self.margin[k] = margin;
             self.reach[k] = radius[k] + margin;

@@ -326,8 +326,11 @@ impl Simulation {
             entries.push(HistoryRow { i: lo, j: hi, xi, offset: h.offset });
         }
         entries.sort_unstable_by_key(|h| (h.i, h.j));
+        // The driver loop runs on a worker (`in_pool`): give the workers the main thread's
+        // usual 8 MiB of stack rather than the 2 MiB of a spawned thread.
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
+            .stack_size(8 << 20)
             .build()
             .map_err(|e| SimError(format!("cannot start the thread pool: {e}")))?;
         let threads = pool.current_num_threads();

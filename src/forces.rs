@@ -216,6 +216,21 @@ pub struct PassSummary {
 }
 
 impl PassSummary {
+    /// Note particle k after its closing kick (new velocity `v`, spin `w`, position `x`): the
+    /// fastest so far, and the first that is non-finite or (`below()`, asked only then) entirely
+    /// under the floor.
+    #[inline(always)]
+    fn watch(&mut self, k: usize, v: DVec3, w: DVec3, x: &DVec3, below: impl FnOnce() -> bool) {
+        let v2 = v.length_squared();
+        if v2 > self.max_v2 {
+            self.max_v2 = v2;
+            self.fastest = k;
+        }
+        if self.bad.is_none() && (!(v2.is_finite() && x.is_finite() && w.is_finite()) || below()) {
+            self.bad = Some(k);
+        }
+    }
+
     fn combine(mut self, o: &PassSummary) -> PassSummary {
         self.deepest = self.deepest.max(o.deepest);
         if o.max_v2 > self.max_v2 {
@@ -345,14 +360,8 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                     (*vk, *wk) = (v_b, w_b);
                     // SAFETY: as above.
                     unsafe { *open_work.at(k) = open.to_vec3() };
-                    let v2 = v_b.length_squared();
-                    if v2 > sum.max_v2 {
-                        sum.max_v2 = v2;
-                        sum.fastest = k;
-                    }
-                    if sum.bad.is_none() && !(v2.is_finite() && position[k].is_finite() && w_b.is_finite()) {
-                        sum.bad = Some(k);
-                    }
+                    // Off the floor (z > r), so not below it.
+                    sum.watch(k, v_b, w_b, &position[k], || false);
                     continue;
                 }
                 if FLOOR {
@@ -425,17 +434,7 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                 sum.work += open;
                 // SAFETY: as above.
                 unsafe { *open_work.at(k) = open.to_vec3() };
-                let v2 = v_b.length_squared();
-                if v2 > sum.max_v2 {
-                    sum.max_v2 = v2;
-                    sum.fastest = k;
-                }
-                if sum.bad.is_none()
-                    && (!(v2.is_finite() && position[k].is_finite() && w_b.is_finite())
-                        || (FLOOR && position[k].z + r < 0.0))
-                {
-                    sum.bad = Some(k);
-                }
+                sum.watch(k, v_b, w_b, &position[k], || FLOOR && position[k].z + r < 0.0);
             }
             sum
         })

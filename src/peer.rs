@@ -102,7 +102,7 @@ fn build(case: PeerCase, threads: usize, root: &Path) -> anyhow::Result<(Vec<Sph
     match case {
         PeerCase::Polydisperse => {
             let mut sim = polydisperse_bed(2550, 42, threads);
-            settle(&mut sim, SETTLE_MAX)?;
+            sim.in_pool(|sim| settle(sim, SETTLE_MAX))?;
             let side = sim.setup.domain.size.expect("the fixture has a box")[0];
             let p = &sim.state.particles;
             let top = (0..p.len()).map(|k| p.position[k].z + p.radius[k]).fold(0.0, f64::max);
@@ -113,7 +113,7 @@ fn build(case: PeerCase, threads: usize, root: &Path) -> anyhow::Result<(Vec<Sph
         PeerCase::Tiles => {
             let scene = root.join("data/scenes/bed-settle.toml");
             let mut sim = crate::run::build_simulation(&scene, threads)?;
-            crate::run::settle(&mut sim, &mut crate::progress::Reporter::new(true))?;
+            sim.in_pool(|sim| crate::run::settle(sim, &mut crate::progress::Reporter::new(true)))?;
             let side = sim.setup.domain.size.expect("the study's bed has a box")[0];
             let p = &sim.state.particles;
             let top = (0..p.len()).map(|k| p.position[k].z + p.radius[k]).fold(0.0, f64::max);

@@ -111,3 +111,95 @@ pub fn read_attr_str(loc: &hdf5::Location, name: &str) -> hdf5::Result<String> {
     let v: hdf5::types::VarLenUnicode = loc.attr(name)?.read_scalar()?;
     Ok(v.as_str().to_string())
 }
+
+/// Held while HDF5 opens or creates a file and its descriptors are sealed (see [`open`]), and
+/// by code that spawns child processes ([`spawn_guard`]), so no child is born in between.
+static SEAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Hold this while spawning a child process from a process that also opens HDF5 files (the
+/// campaign runner, tests): no HDF5 descriptor can then be open without close-on-exec.
+pub fn spawn_guard() -> std::sync::MutexGuard<'static, ()> {
+    SEAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Mark every descriptor of this process above stderr close-on-exec. The HDF5 C library opens
+/// its files without `O_CLOEXEC` and locks them (`flock`); a child process spawned while such a
+/// descriptor is open would inherit it, and the lock would outlive the writer's close until the
+/// child exits. Rust's own descriptors are close-on-exec already, so this changes only HDF5's.
+pub fn seal_descriptors() {
+    let Ok(dir) = std::fs::read_dir("/proc/self/fd") else { return };
+    for fd in dir.filter_map(|e| e.ok()?.file_name().to_str()?.parse::<i32>().ok()) {
+        if fd <= 2 {
+            continue;
+        }
+        // SAFETY: fcntl on a descriptor number only reads or sets its flags; a number that
+        // closed meanwhile (the listing's own) returns an error, which is ignored.
+        unsafe {
+            let flags = libc::fcntl(fd, libc::F_GETFD);
+            if flags >= 0 && flags & libc::FD_CLOEXEC == 0 {
+                libc::fcntl(fd, libc::F_SETFD, flags | libc::FD_CLOEXEC);
+            }
+        }
+    }
+}
+
+/// Close every descriptor above stderr that this process inherited (call first thing in
+/// `main`): a parent's HDF5 file descriptor, inherited by accident, would otherwise keep that
+/// file locked as long as this process lives.
+pub fn close_inherited() {
+    let Ok(dir) = std::fs::read_dir("/proc/self/fd") else { return };
+    let fds: Vec<i32> =
+        dir.filter_map(|e| e.ok()?.file_name().to_str()?.parse::<i32>().ok()).filter(|&fd| fd > 2).collect();
+    for fd in fds {
+        // SAFETY: at the start of main no descriptor above stderr belongs to this program
+        // (Rust opens none before main); the listing's own descriptor, closed by then, gives
+        // EBADF, which is ignored.
+        unsafe {
+            libc::close(fd);
+        }
+    }
+}
+
+/// Open an HDF5 file for reading, its descriptors sealed against child processes.
+pub fn open(path: &std::path::Path) -> hdf5::Result<hdf5::File> {
+    let _g = spawn_guard();
+    let f = hdf5::File::open(path);
+    seal_descriptors();
+    f
+}
+
+/// Create an HDF5 file (truncating), with a strong close degree, its descriptors sealed.
+pub fn create(path: &std::path::Path) -> hdf5::Result<hdf5::File> {
+    use hdf5::file::FileCloseDegree;
+    let _g = spawn_guard();
+    let f = hdf5::File::with_options().with_fapl(|p| p.fclose_degree(FileCloseDegree::Strong)).create(path);
+    seal_descriptors();
+    f
+}
+
+/// Why an HDF5 file did not open, in words: locked by another process, not an HDF5 file at
+/// all, or an HDF5 file that is truncated or damaged.
+pub fn open_failure(path: &std::path::Path, e: &hdf5::Error) -> String {
+    let text = e.to_string();
+    if text.contains("unable to lock") || text.contains("lock file") {
+        return "locked by another process (a job still writing or holding it open); \
+                try again once it has finished"
+            .into();
+    }
+    use std::io::Read;
+    let mut head = Vec::new();
+    match std::fs::File::open(path) {
+        Err(io) => return format!("cannot open: {io}"),
+        Ok(f) => {
+            let _ = f.take(1 << 16).read_to_end(&mut head);
+        }
+    }
+    // The HDF5 signature sits at offset 0, 512, 1024, 2048, ...
+    const SIG: &[u8] = b"\x89HDF\r\n\x1a\n";
+    let signed = std::iter::once(0).chain((9..17).map(|k| 1usize << k)).any(|o| head.get(o..o + 8) == Some(SIG));
+    if !signed {
+        return "not an HDF5 file".into();
+    }
+    let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    format!("an HDF5 file that does not open ({size} bytes): truncated or damaged")
+}

@@ -16,6 +16,7 @@
 //! | [`neighbor`] | multilevel cell grid, pair list with per-sphere margins and contact history, CSR index, searches near a point |
 //! | [`integrate`] | velocity Verlet's kicks and drift, with the work they book |
 //! | [`forces`] | the deterministic parallel pair pass and particle pass |
+//! | [`bed`] | the bed: spheres the floor carries through force-bearing contacts (union–find) |
 //! | [`strike`] | the ball's contacts (candidates from the grid), placement and strike events |
 //! | [`energy`] | elastic energy of contacts (ledger, fracture sink) |
 //! | [`breakage`] | Vogel–Peukert probability, fragment sizes, and the serial commit |
@@ -37,6 +38,7 @@
 #![warn(missing_docs)]
 
 pub mod analysis;
+pub mod bed;
 pub mod breakage;
 pub mod contact;
 pub mod domain;

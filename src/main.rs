@@ -110,6 +110,9 @@ fn peer_case(kind: &str, out: &std::path::Path, dt: f64, time: f64) -> anyhow::R
 }
 
 fn main() {
+    // A parent that opened HDF5 files without close-on-exec (HDF5's own opens) may have passed
+    // their locked descriptors on: drop them, so this process never holds another's lock.
+    dembreak::h5::close_inherited();
     let cli = Cli::parse();
     if matches!(cli.command, Command::Run { .. } | Command::Extend { .. }) {
         // Ctrl-C and SIGTERM: finish the step, write a checkpoint, exit 130.

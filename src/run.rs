@@ -104,7 +104,7 @@ fn size_class_view(sim: &Simulation) -> Vec<u8> {
 /// `frames.xdmf`.
 fn light_frame(sim: &Simulation, out: &Path, k: u64) -> anyhow::Result<()> {
     let path = out.join(format!("frames/frame-{k:08}.h5"));
-    xdmf::write_frame(&path, sim.state.time, &sim.state.particles, &size_class_view(sim))
+    xdmf::write_frame(&path, sim.state.time, &sim.state.particles, &size_class_view(sim), sim.state.ball.as_ref())
         .with_context(|| format!("cannot write {}", path.display()))?;
     xdmf::update_frames(out).with_context(|| format!("cannot write {}", out.join("frames.xdmf").display()))
 }
@@ -292,7 +292,9 @@ pub fn run_strikes(
 }
 
 fn impact_row(sim: &Simulation, classes: &SizeClasses) -> ImpactRow {
+    use crate::state::Channel;
     let p = &sim.state.particles;
+    let st = &sim.state.stats;
     let class_mass = classes.masses(p.radius.iter().map(|r| 2.0 * r), &p.mass);
     ImpactRow {
         impact: sim.state.impact,
@@ -320,7 +322,16 @@ fn impact_row(sim: &Simulation, classes: &SizeClasses) -> ImpactRow {
         crush_energy: sim.state.stats.crush_energy,
         engulfed: sim.state.stats.engulfed,
         fines_placements: sim.state.stats.fines_placements,
+        bed_top: st.bed_top,
+        ball_speed_at_bed: (st.ball_speed_at_bed >= 0.0).then_some(st.ball_speed_at_bed),
+        ball_energy_at_bed: (st.ball_speed_at_bed >= 0.0).then_some(st.ball_energy_at_bed),
+        flier_strikes: st.flier_strikes,
+        flier_mass_share: st.flier_mass_share,
+        ball_held: st.ball_held,
+        top_losses: [Channel::Struck, Channel::Crushed, Channel::ToFines, Channel::Lost]
+            .map(|c| sim.state.losses.get(0, c).0),
         ledger: ledger_row(sim),
+        losses: sim.state.losses.clone(),
     }
 }
 

@@ -1,10 +1,10 @@
 //! The ball and its strike cycle (SPEC §5).
 //!
-//! At each cycle's start the ball is placed with its lowest point [`GAP`] above the bed top,
-//! at the centre or a random x, y, with no spin and the downward speed that gives exactly
-//! `impact_speed` after falling the gap under gravity: `v₀ = √(V² − 2 g·gap)`. The bed top is
-//! the highest sphere top among spheres touching the floor or another sphere (spheres in free
-//! flight do not count).
+//! At each cycle's start the ball is placed at the centre or a random x, y, with its lowest
+//! point [`GAP`] above the first bed sphere on its vertical path ([`crate::bed`]: the spheres
+//! the floor carries through force-bearing contacts), raised if it would overlap a flier, with
+//! no spin and the downward speed that gives exactly `impact_speed` when it reaches that bed
+//! sphere; a ball that must start higher than V²/2g is held ([`place`]).
 //!
 //! A *strike event* is the opening of a ball–particle contact while the ball descends (before
 //! its vertical velocity first turns upward in the cycle). Once the ball rises and touches no
@@ -103,31 +103,64 @@ pub struct Opening {
     pub delta: f64,
 }
 
-/// Top of the bed: highest sphere top among spheres touching the floor or another sphere.
-pub fn bed_top(p: &Particles, touching: &[bool]) -> f64 {
-    (0..p.len())
-        .filter(|&k| touching[k] || p.floor_touch[k] != 0)
-        .map(|k| p.position[k].z + p.radius[k])
-        .fold(0.0, f64::max)
+/// Where and how the ball was placed for a cycle ([`place`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Placement {
+    /// Height of the ball's centre when it first touches a bed sphere (or the floor) on its
+    /// vertical path (m).
+    pub touch_z: f64,
+    /// Height it was raised by beyond the gap to clear spheres in flight (m).
+    pub raised: f64,
+    /// It is held: free fall from its start could not give `impact_speed` at the bed.
+    pub held: bool,
 }
 
-/// Place the ball for a new cycle at (x, y), its lowest point `GAP` above `top`, raised
-/// further if it would overlap a sphere there (spheres in flight from the last strike): to the
-/// lowest height at which it overlaps none. Its downward speed `v₀ = √(V² − 2 g h)`, with h the
-/// height of its lowest point above `top`, gives exactly `impact_speed` at the bed top.
-/// Returns the height it was raised by beyond the gap (m).
+/// Height of the ball's centre (radius `radius`, at x, y) when, coming down vertically, it
+/// first touches a bed sphere; the floor (`radius`) if no bed sphere lies under it.
+pub fn first_touch(radius: f64, x: f64, y: f64, p: &Particles, bed: &[bool], domain: &Domain) -> f64 {
+    let centre = DVec3::new(x, y, 0.0);
+    let mut z = radius;
+    for k in (0..p.len()).filter(|&k| bed[k]) {
+        let d = domain.separation(centre, p.position[k]);
+        let reach = radius + p.radius[k];
+        let rho2 = d.x * d.x + d.y * d.y;
+        if rho2 < reach * reach {
+            z = z.max(p.position[k].z + (reach * reach - rho2).sqrt());
+        }
+    }
+    z
+}
+
+/// Place the ball for a new cycle at (x, y), its lowest point [`GAP`] (or V²/4g for a ball
+/// too slow for that gap) above the point where,
+/// coming down vertically, it first touches a bed sphere (`bed` flags the bed's spheres,
+/// [`crate::bed::members`]), raised further if it would overlap any sphere there (spheres in
+/// flight from the last strike): to the lowest height at which it overlaps none. Its
+/// downward speed `v₀ = √(V² − 2 g h)`, with h its fall to that first touch, gives exactly
+/// `impact_speed` there.
+///
+/// When the start must be higher than V²/2g above the first touch, free fall cannot give the
+/// speed. The ball is then *held*: it moves down at the constant speed `v_h = √(V² − 2 g·GAP)`
+/// as a body of unbounded mass (the fliers it meets bounce off it; it neither slows nor
+/// spins; the work its holder does is booked as ball energy added), until its centre is the
+/// gap above the first touch, where it is released into free fall and reaches the bed at
+/// exactly `impact_speed`.
 #[allow(clippy::too_many_arguments)]
 pub fn place(
     ball: &mut Ball,
     x: f64,
     y: f64,
-    top: f64,
+    bed: &[bool],
     impact_speed: f64,
     g: f64,
     p: &Particles,
     domain: &Domain,
-) -> f64 {
-    let mut z = top + GAP + ball.radius;
+) -> Placement {
+    let touch_z = first_touch(ball.radius, x, y, p, bed, domain);
+    let v2 = impact_speed * impact_speed;
+    // The gap, or half the fall that gives the speed when that is shorter (a slow ball).
+    let gap = GAP.min(0.25 * v2 / g);
+    let mut z = touch_z + gap;
     // Raise the ball just above every sphere it would overlap; repeat, as the raised ball
     // may meet spheres higher up (a few passes at most: each pass clears at least one sphere).
     loop {
@@ -147,11 +180,17 @@ pub fn place(
         }
         z = clear;
     }
-    let raised = z - (top + GAP + ball.radius);
+    let raised = z - (touch_z + gap);
     ball.position = domain.wrap(DVec3::new(x, y, z));
-    let fall = z - ball.radius - top;
-    let v0 = (impact_speed * impact_speed - 2.0 * g * fall).max(0.0).sqrt();
+    let fall = z - touch_z;
+    let held = 2.0 * g * fall > v2;
+    let (v0, hold_z) = if held {
+        ((v2 - 2.0 * g * gap).max(0.0).sqrt(), touch_z + gap)
+    } else {
+        ((v2 - 2.0 * g * fall).max(0.0).sqrt(), 0.0)
+    };
     ball.velocity = DVec3::new(0.0, 0.0, -v0);
+    ball.hold_z = hold_z;
     ball.angular_velocity = DVec3::ZERO;
     ball.force = ball.mass * DVec3::new(0.0, 0.0, -g);
     ball.torque = DVec3::ZERO;
@@ -159,7 +198,7 @@ pub fn place(
     ball.descending = true;
     ball.floor_xi = DVec3::ZERO;
     ball.floor_touch = 0;
-    raised
+    Placement { touch_z, raised, held }
 }
 
 /// The ball's force and torque at the last evaluation, with its mass and inertia, for a kick.
@@ -167,10 +206,22 @@ fn load(ball: &Ball) -> Load {
     Load { force: ball.force, torque: ball.torque, mass: ball.mass, inertia: ball.inertia() }
 }
 
-/// Opening half-kick and drift of the ball ([`open_kick_drift`]).
-pub fn kick_drift(ball: &mut Ball, domain: &Domain, dt: f64) {
+/// Opening half-kick and drift of the ball ([`open_kick_drift`]). A held ball ([`place`])
+/// only drifts at its velocity, and is released once its centre is down to `hold_z`.
+/// Returns the work its holder did over the opening half-step (J; zero when free): the
+/// holder's force cancels the ball's, `W = −F·v dt/2`.
+pub fn kick_drift(ball: &mut Ball, domain: &Domain, dt: f64) -> f64 {
+    if ball.hold_z > 0.0 {
+        let work = -0.5 * dt * ball.force.dot(ball.velocity);
+        ball.position = domain.wrap(ball.position + dt * ball.velocity);
+        if ball.position.z <= ball.hold_z {
+            ball.hold_z = 0.0;
+        }
+        return work;
+    }
     let load = load(ball);
     open_kick_drift(&mut ball.position, &mut ball.velocity, &mut ball.angular_velocity, &load, domain, dt);
+    0.0
 }
 
 /// Ball–particle (and ball–floor) contacts: fills `external` for the particle pass, records
@@ -277,13 +328,34 @@ pub fn contacts(
     (deepest, touching, parts)
 }
 
+/// The kick of a held ball: its velocity stays, and its parts work over the half-steps'
+/// displacement `v dt/2` each (no spin).
+fn held_kick(v: DVec3, parts: &KickParts, dt: f64) -> (Work, Work) {
+    let half =
+        Work { damping: parts.damping.dot(0.5 * dt * v), tangential: parts.tangential.dot(0.5 * dt * v), rolling: 0.0 };
+    (half, half)
+}
+
+/// Work of the holder of a held ball over the closing half-step (J): `−F·v dt/2`.
+pub fn hold_work_close(ball: &Ball, dt: f64) -> f64 {
+    if ball.hold_z > 0.0 {
+        -0.5 * dt * ball.force.dot(ball.velocity)
+    } else {
+        0.0
+    }
+}
+
 /// Closing half-kick of the ball ([`close_kick`]); updates the descending flag and takes the
 /// ball out of play once it rises clear of every particle (`touching` = particles in contact
 /// this step). Returns the work of the non-conservative parts over this kick and, if the ball
 /// stays in play, the next opening kick (kept in `open_work`), as the particle pass does.
 pub fn kick_close(ball: &mut Ball, touching: usize, dt: f64, parts: &KickParts) -> Work {
     let load = load(ball);
-    let (close, open) = close_kick(&mut ball.velocity, &mut ball.angular_velocity, &load, parts, dt);
+    let (close, open) = if ball.hold_z > 0.0 {
+        held_kick(ball.velocity, parts, dt)
+    } else {
+        close_kick(&mut ball.velocity, &mut ball.angular_velocity, &load, parts, dt)
+    };
     if ball.velocity.z > 0.0 {
         ball.descending = false;
     }

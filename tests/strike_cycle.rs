@@ -39,9 +39,6 @@ fn ball_strikes_once_per_cycle_and_only_while_descending() {
         let end = sim.state.cycle_start + period;
         let (mut rose, mut left) = (false, false);
         let mut first = None;
-        let b0 = sim.state.ball.unwrap();
-        let top = b0.position.z - b0.radius - dembreak::strike::GAP;
-        let mut speed_at_top = None;
         while sim.state.time < end - 0.5 * sim.state.dt {
             let before = sim.state.events.len();
             sim.step().unwrap();
@@ -49,9 +46,6 @@ fn ball_strikes_once_per_cycle_and_only_while_descending() {
             if sim.state.events.len() > before {
                 assert!(!rose, "a strike event after the ball turned upward");
                 first.get_or_insert(sim.state.events[before]);
-            }
-            if ball.position.z - ball.radius <= top && speed_at_top.is_none() {
-                speed_at_top = Some(if first.is_none() { ball.velocity.length() } else { f64::NAN });
             }
             if !ball.descending {
                 rose = true;
@@ -66,15 +60,18 @@ fn ball_strikes_once_per_cycle_and_only_while_descending() {
         eprintln!("cycle {}: rose {rose}, left {left}", sim.state.impact + 1);
         left_cycles += (rose && left) as usize;
         let first = first.expect("the ball struck the bed");
-        let at_top = speed_at_top.expect("the ball reached the bed top");
-        if !at_top.is_nan() {
-            assert!((at_top - v).abs() < 1e-3 * v, "ball reaches the bed top at {at_top} m/s, asked {v}");
+        // With no flier met on the way, the ball reaches the first bed sphere at the speed asked
+        // (after a strike of this 0.2 s cycle every sphere may still be in flight: no bed).
+        let st = sim.state.stats;
+        if st.flier_strikes == 0 && !sim.state.bed.is_empty() {
+            let at_bed = st.ball_speed_at_bed;
+            assert!((at_bed - v).abs() < 1e-3 * v, "ball reaches the bed at {at_bed} m/s, asked {v}");
             checked += 1;
         }
         assert!((first.specific_energy - 0.5 * first.normal_speed.powi(2)).abs() < 1e-12 * first.specific_energy);
         sim.state.impact += 1;
     }
-    assert!(checked >= 1, "no cycle reached the bed top untouched");
+    assert!(checked >= 1, "no cycle reached the bed without meeting a flier");
     assert!(left_cycles >= 1, "in no cycle did the ball rebound and leave the bed");
 }
 

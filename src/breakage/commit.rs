@@ -50,6 +50,7 @@ use crate::domain::Domain;
 use crate::error::SimError;
 use crate::forces::ExternalSum;
 use crate::neighbor::PairList;
+use crate::state::Channel;
 use crate::state::{ParticleRecord, State};
 use glam::DVec3;
 
@@ -244,6 +245,34 @@ pub fn book_to_fines(state: &mut State, k: usize, contact: (f64, f64), gravity: 
 }
 
 /// Is the unordered id pair (a, b) in the sorted list?
+/// Book a breakage in the loss channels: the parent leaves its class (struck, or crushed when
+/// no strike event decided it), every fragment the breakage function asked for is gained by
+/// its class, and those that found no place (`siblings` holds the placed ones) leave it again
+/// to the fines.
+fn book_classes(
+    losses: &mut crate::state::Losses,
+    law: &BreakageLaw,
+    parent: &ParticleRecord,
+    cand: &Candidate,
+    asked: &[(f64, u32)],
+    siblings: &[Placed],
+) {
+    let channel = if cand.crush && cand.event.is_none() { Channel::Crushed } else { Channel::Struck };
+    losses.book(law.class_of(2.0 * parent.radius), channel, parent.mass);
+    let d = 2.0 * parent.radius;
+    for &(x, count) in asked {
+        let class = law.class_of(x);
+        let mass = parent.mass * (x / d).powi(3);
+        let placed = siblings.iter().filter(|s| (2.0 * s.radius - x).abs() <= 1e-12 * x).count() as u32;
+        for n in 0..count {
+            losses.book(class, Channel::Gained, mass);
+            if n >= placed {
+                losses.book(class, Channel::ToFines, mass);
+            }
+        }
+    }
+}
+
 fn has_pair(list: &[(u64, u64)], a: u64, b: u64) -> bool {
     list.binary_search(&(a.min(b), a.max(b))).is_ok()
 }
@@ -280,6 +309,7 @@ pub fn apply(sim: &mut Ctx, law: &BreakageLaw, candidates: &mut [Candidate]) -> 
             stale.0 += a;
             stale.1 += b;
             let (n, t) = contact_energy_parts(sim, k);
+            sim.state.losses.book(law.class_of(d), Channel::Crushed, p.mass[k]);
             book_to_fines(sim.state, k, (n, t), sim.setup.domain.gravity);
             sim.state.stats.crushed += 1;
             sim.state.stats.crush_energy += n + t;
@@ -397,6 +427,7 @@ pub fn apply(sim: &mut Ctx, law: &BreakageLaw, candidates: &mut [Candidate]) -> 
         };
         offset_pairs.extend(relatives);
         offset_pairs.sort_unstable();
+        book_classes(&mut sim.state.losses, law, &parent, cand, &frag.classes, &siblings);
         let (parent_normal, parent_spring) = contact_energy_parts(sim, k);
         let parent_elastic = parent_normal + parent_spring;
         // Rigid motion of the cluster about its centre of mass c (see the module docs).

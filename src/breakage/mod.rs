@@ -26,6 +26,14 @@ pub struct BreakageLaw {
     pub feed_diameter: f64,
 }
 
+/// Size class of a sphere of diameter `d` by the sieves `sieves` (fractions of `feed`,
+/// largest first): class k holds `s_k d_feed < d ≤ s_{k−1} d_feed` (s_0 = ∞), the last class
+/// `d ≤ s_last d_feed`. Edges carry a 1e-9 relative tolerance so a fragment of exactly
+/// `s_k d_feed` falls in the class below sieve k.
+pub fn size_class(sieves: &[f64], feed: f64, d: f64) -> usize {
+    sieves.iter().position(|s| d > s * feed * (1.0 + 1e-9)).unwrap_or(sieves.len())
+}
+
 /// Fragments of one breakage: `(diameter, count)` per sieve class, largest first, and the
 /// mass fraction of the parent that goes to fines.
 #[derive(Debug, Clone, PartialEq)]
@@ -41,6 +49,11 @@ pub struct Fragments {
 }
 
 impl BreakageLaw {
+    /// Size class of a sphere of diameter `d` ([`size_class`]).
+    pub fn class_of(&self, d: f64) -> usize {
+        size_class(&self.sieves, self.feed_diameter, d)
+    }
+
     /// The law of a scene's `[breakage]`, with the feed diameter `feed_diameter` (m).
     pub fn from_cfg(cfg: &BreakageCfg, feed_diameter: f64) -> Self {
         BreakageLaw {

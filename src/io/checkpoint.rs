@@ -17,7 +17,6 @@ use crate::state::{
 use crate::state::{StrikeEvent, MAX_SIEVES};
 use anyhow::Context;
 use glam::DVec3;
-use hdf5::file::FileCloseDegree;
 use std::path::{Path, PathBuf};
 
 /// The `format` attribute of a checkpoint.
@@ -105,7 +104,7 @@ pub fn write(path: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
 }
 
 fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
-    let file = hdf5::File::with_options().with_fapl(|p| p.fclose_degree(FileCloseDegree::Strong)).create(tmp)?;
+    let file = h5::create(tmp)?;
     let s = &ck.state;
     h5::attr_str(&file, "format", FORMAT)?;
     h5::attr(&file, "version", VERSION)?;
@@ -155,6 +154,7 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
             h5::attr(&bg, n, v as u8)?;
         }
         h5::attr(&bg, "floor_touch", b.floor_touch)?;
+        h5::attr(&bg, "hold_z", b.hold_z)?;
         for (n, v) in ball_vectors(b) {
             bg.new_attr::<f64>().shape(3).create(n)?.write_raw(&v.to_array())?;
         }
@@ -173,6 +173,9 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     for (name, value) in ledger_f64(&s.ledger) {
         h5::attr(&lg, name, value)?;
     }
+    u64::write(&run, "bed", &s.bed)?;
+    u64::write(&run, "losses_count", &s.losses.count)?;
+    f64::write(&run, "losses_mass", &s.losses.mass)?;
     let dg = run.create_group("doomed")?;
     let dm = &s.doomed;
     u64::write(&dg, "id", &dm.iter().map(|d| d.id).collect::<Vec<_>>())?;
@@ -196,6 +199,9 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     }
     let view = file.create_group("view")?;
     u8::write(&view, "size_class", &ck.size_class)?;
+    if let Some(b) = &s.ball {
+        crate::io::xdmf::write_ball_view(&file, b)?;
+    }
     file.close()?;
     Ok(())
 }
@@ -203,7 +209,7 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
 /// The scene text stored in a checkpoint (`/scene` attribute `toml`), without reading the rest.
 pub fn read_scene_toml(path: &Path) -> Result<String, InputError> {
     hdf5::silence_errors(true);
-    let file = hdf5::File::open(path).map_err(|_| InputError::new(path, "", "not an HDF5 file, or truncated"))?;
+    let file = h5::open(path).map_err(|e| InputError::new(path, "", h5::open_failure(path, &e)))?;
     file.group("scene")
         .and_then(|g| h5::read_attr_str(&g, "toml"))
         .map_err(|e| InputError::new(path, "/scene toml", e.to_string()))
@@ -216,7 +222,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         return Err(bad("", "no such file".into()));
     }
     hdf5::silence_errors(true);
-    let file = hdf5::File::open(path).map_err(|_| bad("", "not an HDF5 file, or truncated".into()))?;
+    let file = h5::open(path).map_err(|e| bad("", h5::open_failure(path, &e)))?;
     let format = h5::read_attr_str(&file, "format")
         .map_err(|_| bad("/ format", "not a dembreak checkpoint (no format attribute)".into()))?;
     if format != FORMAT {
@@ -308,6 +314,26 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
         *v = h5::read_attr(&run, n).unwrap_or(0);
     }
     stats.ball_left = h5::read_attr::<u8>(&run, "ball_left").map(|v| v != 0).unwrap_or(false);
+    // Added to version 1 with the bed and the loss channels: older files lack them (empty).
+    let optional_u64 = |n: &str| -> Result<Vec<u64>, InputError> {
+        if !run.link_exists(n) {
+            return Ok(Vec::new());
+        }
+        u64::read(&run, n).map_err(|e| bad(&format!("/run/{n}"), e.to_string()))
+    };
+    let bed = optional_u64("bed")?;
+    let losses_count = optional_u64("losses_count")?;
+    let losses_mass = if run.link_exists("losses_mass") {
+        f64::read(&run, "losses_mass").map_err(|e| bad("/run/losses_mass", e.to_string()))?
+    } else {
+        Vec::new()
+    };
+    if losses_mass.len() != losses_count.len() || losses_count.len() % crate::state::CHANNELS.len() != 0 {
+        return Err(bad("/run/losses_mass", "losses_count and losses_mass disagree in length".into()));
+    }
+    if bed.windows(2).any(|w| w[0] >= w[1]) {
+        return Err(bad("/run/bed", "bed ids must be sorted and distinct".into()));
+    }
     let doomed = if run.link_exists("doomed") {
         let dg = run.group("doomed").map_err(|e| bad("/run/doomed", e.to_string()))?;
         let u = |n: &str| u64::read(&dg, n).map_err(|e| bad(&format!("/run/doomed/{n}"), e.to_string()));
@@ -389,6 +415,8 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
             floor_xi: v("floor_xi")?,
             // Added to version 1 with the energy ledger: older files lack it (zero).
             open_work: if bg.attr("open_work").is_ok() { v("open_work")? } else { DVec3::ZERO },
+            // Added to version 1 with the held ball: older files lack it (a free ball).
+            hold_z: if bg.attr("hold_z").is_ok() { f("hold_z")? } else { 0.0 },
             ..Default::default()
         };
         for (n, x) in ball_f64_mut(&mut b) {
@@ -426,6 +454,8 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     state.fines_mass = fines_mass;
     state.fines_momentum = fines_momentum.first().copied().unwrap_or_default();
     (state.ledger, state.doomed, state.ball, state.events, state.stats) = (ledger, doomed, ball, events, stats);
+    state.bed = bed;
+    state.losses = crate::state::Losses { count: losses_count, mass: losses_mass };
     Ok(Checkpoint { scene_toml, state, history, size_class: Vec::new() })
 }
 
@@ -454,9 +484,14 @@ fields!(state_flags, state_flags_mut: State => bool { in_cycle, settled });
 // `/run` attributes: the cycle's stats. The `_late` ones were added to version 1 with
 // peak-compression breakage; older files lack them (read as zeros).
 fields!(stats_f64, stats_f64_mut: Stats => f64 { max_overlap_ratio });
-fields!(stats_f64_late, stats_f64_late_mut: Stats => f64 { ball_energy_in, ball_energy_out, ball_raised, crush_energy });
+fields!(stats_f64_late, stats_f64_late_mut: Stats => f64 {
+    ball_energy_in, ball_energy_out, ball_raised, crush_energy, bed_top, ball_speed_at_bed, ball_energy_at_bed,
+    flier_mass_share,
+});
 fields!(stats_u64, stats_u64_mut: Stats => u64 { alpha_clamps, placement_skips, crushed_placements, contact_breakages });
-fields!(stats_u64_late, stats_u64_late_mut: Stats => u64 { offset_placements, crushed, fines_placements, engulfed, lost });
+fields!(stats_u64_late, stats_u64_late_mut: Stats => u64 {
+    offset_placements, crushed, fines_placements, engulfed, lost, flier_strikes, ball_held,
+});
 // `/ball` attributes (and `ball_vectors`).
 fields!(ball_f64, ball_f64_mut: Ball => f64 { radius, mass });
 fields!(ball_flags, ball_flags_mut: Ball => bool { active, descending });

@@ -38,7 +38,7 @@ impl SizeClasses {
     /// Class index of a diameter (0 = top size). Edges carry a 1e-9 relative tolerance so a
     /// fragment of exactly `s_k d_feed` falls in the class below sieve k.
     pub fn class_of(&self, d: f64) -> usize {
-        self.sieves.iter().position(|s| d > s * self.feed_diameter * (1.0 + 1e-9)).unwrap_or(self.sieves.len())
+        crate::breakage::size_class(&self.sieves, self.feed_diameter, d)
     }
 
     /// Mass per class (kg).
@@ -104,8 +104,24 @@ pub struct ImpactRow {
     pub engulfed: u64,
     /// Breakages where fragments without a place joined the fines.
     pub fines_placements: u64,
+    /// Highest sphere top in the bed at the cycle's start (m).
+    pub bed_top: f64,
+    /// The ball's speed when it first touched a bed sphere (m/s); `None` if it touched none.
+    pub ball_speed_at_bed: Option<f64>,
+    /// The ball's kinetic energy then (J).
+    pub ball_energy_at_bed: Option<f64>,
+    /// Strike events on spheres outside the bed before the ball reached it.
+    pub flier_strikes: u64,
+    /// Share of the particle mass outside the bed at the cycle's start.
+    pub flier_mass_share: f64,
+    /// The ball was held to reach the bed at `impact_speed` (0 or 1).
+    pub ball_held: u64,
+    /// Top-size spheres that left the class by channel: struck, crushed, to fines, lost.
+    pub top_losses: [u64; 4],
     /// The energy ledger at the cycle's end, in [`LEDGER_COLUMNS`] order (J).
     pub ledger: Vec<f64>,
+    /// Size-class changes by channel in the strike (`losses.csv`).
+    pub losses: crate::state::Losses,
 }
 
 /// The energy ledger's `impacts.csv` columns (J): current kinetic, potential and elastic
@@ -115,12 +131,18 @@ pub struct ImpactRow {
 pub const LEDGER_COLUMNS: &str = "e_kinetic,e_potential,e_elastic,e_damping,e_friction,e_rolling,e_fines,e_sink,e_crush,e_injected,e_ball_added,e_ball_removed,energy_residual";
 
 /// `impacts.csv` columns after the per-class masses.
-pub const IMPACT_EXTRA: &str = "ball_energy_in,ball_energy_out,breakage_energy,collision_energy,airborne,max_speed,crushed_placements,offset_placements,placement_skips,ball_raised,crushed,crush_energy,engulfed,fines_placements";
+pub const IMPACT_EXTRA: &str = "ball_energy_in,ball_energy_out,breakage_energy,collision_energy,airborne,max_speed,crushed_placements,offset_placements,placement_skips,ball_raised,crushed,crush_energy,engulfed,fines_placements,bed_top,ball_speed_at_bed,ball_energy_at_bed,flier_strikes,flier_mass_share,ball_held,top_struck,top_crushed,top_to_fines,top_lost";
 
-/// The run's open CSV files, `impacts.csv` and `collisions.csv`.
+/// `losses.csv` columns.
+pub const LOSSES_HEADER: &str = "impact,class,channel,count,mass";
+
+/// The run's open CSV files, `impacts.csv`, `collisions.csv` and `losses.csv`.
 pub struct CsvOut {
     impacts: BufWriter<File>,
     collisions: BufWriter<File>,
+    losses: BufWriter<File>,
+    /// Class names for `losses.csv` (the `mass_` columns' suffixes).
+    class_names: Vec<String>,
     /// Number of sieves (per-sieve fragment columns).
     sieves: usize,
 }
@@ -136,6 +158,10 @@ impl CsvOut {
         };
         let (mut impacts, fresh_i) = open("impacts.csv")?;
         let (mut collisions, fresh_c) = open("collisions.csv")?;
+        let (mut losses, fresh_l) = open("losses.csv")?;
+        if fresh_l {
+            writeln!(losses, "{LOSSES_HEADER}")?;
+        }
         if fresh_i {
             writeln!(
                 impacts,
@@ -150,7 +176,8 @@ impl CsvOut {
                 classes.sieves.iter().map(|s| format!("fragments_{s}")).collect::<Vec<_>>().join(",")
             )?;
         }
-        Ok(CsvOut { impacts, collisions, sieves: classes.sieves.len() })
+        let class_names = classes.columns().iter().map(|c| c.trim_start_matches("mass_").to_string()).collect();
+        Ok(CsvOut { impacts, collisions, losses, class_names, sieves: classes.sieves.len() })
     }
 
     /// Write one strike's rows and flush both files.
@@ -158,7 +185,7 @@ impl CsvOut {
         let masses: Vec<String> = row.class_mass.iter().map(|m| format!("{m:e}")).collect();
         writeln!(
             self.impacts,
-            "{},{:e},{},{},{},{:e},{:e},{:e},{:e},{:e},{},{:e},{:e},{:e},{:e},{},{:e},{},{},{},{:e},{},{:e},{},{},{}",
+            "{},{:e},{},{},{},{:e},{:e},{:e},{:e},{:e},{},{:e},{:e},{:e},{:e},{},{:e},{},{},{},{:e},{},{:e},{},{},{:e},{},{},{},{:e},{},{},{}",
             row.impact,
             row.time,
             row.particles,
@@ -184,6 +211,13 @@ impl CsvOut {
             row.crush_energy,
             row.engulfed,
             row.fines_placements,
+            row.bed_top,
+            row.ball_speed_at_bed.map(|v| format!("{v:e}")).unwrap_or_default(),
+            row.ball_energy_at_bed.map(|v| format!("{v:e}")).unwrap_or_default(),
+            row.flier_strikes,
+            row.flier_mass_share,
+            row.ball_held,
+            row.top_losses.map(|n| n.to_string()).join(","),
             row.ledger.iter().map(|v| format!("{v:e}")).collect::<Vec<_>>().join(","),
         )?;
         for e in events {
@@ -205,7 +239,14 @@ impl CsvOut {
                 by_sieve.join(",")
             )?;
         }
+        for (class, name) in self.class_names.iter().enumerate() {
+            for (channel, channel_name) in crate::state::CHANNELS {
+                let (count, mass) = row.losses.get(class, channel);
+                writeln!(self.losses, "{},{name},{channel_name},{count},{mass:e}", row.impact)?;
+            }
+        }
         self.impacts.flush()?;
-        self.collisions.flush()
+        self.collisions.flush()?;
+        self.losses.flush()
     }
 }

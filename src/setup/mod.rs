@@ -49,6 +49,8 @@ pub struct Setup {
     pub replace_at: ReplaceAt,
     /// Crush spheres pressed deeper than their radius (`breakage.crush`).
     pub crush: bool,
+    /// The size classes of the outputs (sieves and feed diameter).
+    pub classes: crate::io::csv::SizeClasses,
 }
 
 impl Setup {
@@ -80,7 +82,9 @@ impl Setup {
         let contact_events = scene.breakage.as_ref().is_some_and(|b| b.events == BreakageEvents::All);
         let replace_at = scene.breakage.as_ref().map_or(ReplaceAt::Opening, |b| b.replace_at);
         let crush = scene.breakage.as_ref().is_some_and(|b| b.crush);
+        let classes = crate::io::csv::SizeClasses::of_scene(&scene);
         Setup {
+            classes,
             scene,
             scene_toml,
             domain,

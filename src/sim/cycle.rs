@@ -150,8 +150,7 @@ impl Simulation {
             return Ok(());
         };
         let p = &self.state.particles;
-        let touching = self.touching_particles();
-        let top = strike::bed_top(p, &touching);
+        let bed = crate::bed::members(p, &self.pairs, &self.setup.domain);
         let size = self.setup.domain.size.unwrap_or([0.0, 0.0]);
         let (x, y) = match cfg.position {
             crate::scene::BallPosition::Centre => (0.5 * size[0], 0.5 * size[1]),
@@ -180,15 +179,24 @@ impl Simulation {
         }
         let p = &self.state.particles;
         let ball = self.state.ball.as_mut().expect("a scene with [ball] has a ball");
-        let raised = strike::place(ball, x, y, top, cfg.impact_speed, g, p, &self.setup.domain);
+        let placed = strike::place(ball, x, y, &bed, cfg.impact_speed, g, p, &self.setup.domain);
         self.state.cycle_start = self.state.time;
         self.state.in_cycle = true;
         self.state.events.clear();
         ball.open_work = DVec3::ZERO;
         self.state.ledger.ball_added +=
             ball.kinetic_energy() - ball.mass * self.setup.domain.gravity.dot(ball.position);
-        self.state.stats =
-            crate::state::Stats { ball_energy_in: ball.kinetic_energy(), ball_raised: raised, ..Default::default() };
+        self.state.stats = crate::state::Stats {
+            ball_energy_in: ball.kinetic_energy(),
+            ball_raised: placed.raised,
+            bed_top: crate::bed::top(p, &bed),
+            ball_speed_at_bed: -1.0,
+            flier_mass_share: crate::bed::flier_mass_share(p, &bed),
+            ball_held: placed.held as u64,
+            ..Default::default()
+        };
+        self.state.losses = Default::default();
+        self.state.bed = crate::bed::ids(p, &bed);
         Ok(())
     }
 
@@ -204,18 +212,30 @@ impl Simulation {
         touching
     }
 
-    /// Particles in flight: touching nothing (no particle, the floor or the ball) and with
-    /// their lowest point above the bed top (the highest top of the spheres touching the bed
-    /// or floor).
+    /// Particles outside the bed ([`crate::bed::members`]): in flight, or resting on the
+    /// ball or on other fliers.
     pub fn airborne(&self) -> usize {
+        crate::bed::members(&self.state.particles, &self.pairs, &self.setup.domain).iter().filter(|&&b| !b).count()
+    }
+
+    /// Record this step's ball openings for the strike speed at the bed: the first opening on
+    /// a bed sphere gives `ball_speed_at_bed`; openings on other spheres before it are
+    /// `flier_strikes`.
+    pub(super) fn note_bed_contacts(&mut self) {
+        if self.state.stats.ball_speed_at_bed >= 0.0 || self.new_contacts.is_empty() {
+            return;
+        }
+        let Some(ball) = self.state.ball else { return };
         let p = &self.state.particles;
-        let touching = self.touching_particles();
-        let top = strike::bed_top(p, &touching);
-        (0..p.len())
-            .filter(|&k| {
-                !touching[k] && p.floor_touch[k] == 0 && p.ball_touch[k] == 0 && p.position[k].z - p.radius[k] > top
-            })
-            .count()
+        let mut ids: Vec<u64> = self.new_contacts.iter().map(|op| p.id[op.index]).collect();
+        ids.sort_unstable();
+        let on_bed = ids.iter().filter(|id| self.state.bed.binary_search(id).is_ok()).count();
+        if on_bed > 0 {
+            self.state.stats.ball_speed_at_bed = ball.velocity.length();
+            self.state.stats.ball_energy_at_bed = ball.kinetic_energy();
+        } else {
+            self.state.stats.flier_strikes += ids.len() as u64;
+        }
     }
 
     /// Largest particle speed |v| (m/s), ball excluded.

@@ -121,6 +121,10 @@ impl Simulation {
                 let p = &self.state.particles;
                 crate::energy::contact_energy_parts(p, &self.pairs, self.state.ball, &s.table, &s.domain, k)
             };
+            let d = 2.0 * self.state.particles.radius[k];
+            let class = crate::breakage::size_class(&self.setup.classes.sieves, self.setup.classes.feed_diameter, d);
+            let m = self.state.particles.mass[k];
+            self.state.losses.book(class, crate::state::Channel::Lost, m);
             crate::breakage::commit::book_to_fines(&mut self.state, k, (n, t), self.setup.domain.gravity);
             self.state.stats.lost += 1;
             keep[k] = false;

@@ -85,6 +85,9 @@ impl Simulation {
         let peak = self.setup.replace_at == ReplaceAt::Peak && self.setup.breakage.is_some();
         let mut candidates = Vec::with_capacity(self.new_contacts.len());
         let mut strikes = Vec::new();
+        if self.setup.scene.ball.is_some() {
+            self.note_bed_contacts();
+        }
         for op in &self.new_contacts {
             let (k, v_n) = (op.index, op.normal_speed);
             let p = &self.state.particles;
@@ -181,7 +184,7 @@ fn kick_drift(state: &mut State, pairs: &mut PairList, setup: &Setup, dt: f64) -
     let pairs = &*pairs;
     crate::integrate::kick_drift(&mut state.particles, domain, dt, |k, x| pairs.moved(k, x, n, domain), &mut movers);
     if let Some(ball) = state.ball.as_mut().filter(|b| b.active) {
-        strike::kick_drift(ball, &setup.domain, dt);
+        state.ledger.ball_added += strike::kick_drift(ball, &setup.domain, dt);
     }
     movers
 }
@@ -264,6 +267,7 @@ fn particle_sums(
     };
     let mut summary = forces::particle_pass(&mut state.particles, pairs, &ctx, summaries);
     if let (Some(b), Some(ball)) = (ball, state.ball.as_mut().filter(|b| b.active)) {
+        state.ledger.ball_added += strike::hold_work_close(ball, dt);
         summary.work += strike::kick_close(ball, b.touching, dt, &b.parts);
         if !ball.active {
             // It leaves play with its energy, including a floor contact's (a ball that struck

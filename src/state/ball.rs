@@ -35,6 +35,10 @@ pub struct Ball {
     /// Energy ledger: work of its next opening half-kick, already booked (see
     /// [`crate::strike::kick_close`]); x damping, y tangential, z rolling (J).
     pub open_work: DVec3,
+    /// While positive, the ball is held: it moves at its current velocity, unaffected by the
+    /// fliers it meets, until its centre comes down to this height (m), where it is released
+    /// into free fall ([`crate::strike::place`]). Zero when free.
+    pub hold_z: f64,
 }
 
 impl Ball {

@@ -71,6 +71,75 @@ pub struct Stats {
     /// Most spheres engulfed at once (centre inside another body: force-bearing overlap
     /// above the smaller radius, or the centre below the floor).
     pub engulfed: u64,
+    /// Highest sphere top in the bed at the cycle's start (m); see [`crate::bed`].
+    pub bed_top: f64,
+    /// The ball's speed when it first touched a bed sphere in this cycle (m/s); negative until
+    /// it has.
+    pub ball_speed_at_bed: f64,
+    /// The ball's kinetic energy then (J).
+    pub ball_energy_at_bed: f64,
+    /// Strike events on spheres outside the bed before the ball first touched the bed.
+    pub flier_strikes: u64,
+    /// Share of the particle mass outside the bed at the cycle's start.
+    pub flier_mass_share: f64,
+    /// 1 if the ball had to be held (moved at a prescribed speed) to reach the bed at
+    /// `impact_speed`; see [`crate::strike::place`].
+    pub ball_held: u64,
+}
+
+/// The ways a sphere enters or leaves its size class, as `losses.csv` books them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Channel {
+    /// Fragments arriving from a larger parent (broken at a strike event or crushed).
+    Gained = 0,
+    /// Broken at a strike event (or at a particle–particle opening with `breakage.events = "all"`).
+    Struck = 1,
+    /// Crushed (pressed deeper than its radius): broken with S = 1, or turned to fines.
+    Crushed = 2,
+    /// A fragment that found no place inside its parent and joined the fines (booked in the
+    /// class it would have had; it is also booked as gained).
+    ToFines = 3,
+    /// Dropped below the floor (`run.lost = "drop"`).
+    Lost = 4,
+}
+
+/// The channels in `losses.csv` order, with their names.
+pub const CHANNELS: [(Channel, &str); 5] = [
+    (Channel::Gained, "gained"),
+    (Channel::Struck, "struck"),
+    (Channel::Crushed, "crushed"),
+    (Channel::ToFines, "to_fines"),
+    (Channel::Lost, "lost"),
+];
+
+/// Spheres and mass moved by each channel of each size class in the current cycle: entry
+/// `class * 5 + channel`. For every class, mass change over the cycle = gained − the others.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Losses {
+    /// Spheres.
+    pub count: Vec<u64>,
+    /// Mass (kg).
+    pub mass: Vec<f64>,
+}
+
+impl Losses {
+    /// Book one sphere of `mass` in `class` through `channel`.
+    pub fn book(&mut self, class: usize, channel: Channel, mass: f64) {
+        let i = class * CHANNELS.len() + channel as usize;
+        if self.count.len() <= i {
+            let n = (class + 1) * CHANNELS.len();
+            self.count.resize(n, 0);
+            self.mass.resize(n, 0.0);
+        }
+        self.count[i] += 1;
+        self.mass[i] += mass;
+    }
+
+    /// (spheres, mass) of `class` through `channel`.
+    pub fn get(&self, class: usize, channel: Channel) -> (u64, f64) {
+        let i = class * CHANNELS.len() + channel as usize;
+        (self.count.get(i).copied().unwrap_or(0), self.mass.get(i).copied().unwrap_or(0.0))
+    }
 }
 
 /// A particle that the breakage draw has broken at its strike event, still whole until its

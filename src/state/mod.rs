@@ -6,7 +6,7 @@ mod cycle;
 mod particles;
 
 pub use ball::Ball;
-pub use cycle::{Doomed, Stats, StrikeEvent, MAX_SIEVES};
+pub use cycle::{Channel, Doomed, Losses, Stats, StrikeEvent, CHANNELS, MAX_SIEVES};
 pub use particles::{
     sphere_inertia, FieldValue, FieldVisitor, FieldVisitorMut, ParticleRecord, Particles, OPTIONAL_FIELDS,
     SOLID_SPHERE_INERTIA,
@@ -91,6 +91,10 @@ pub struct State {
     pub events: Vec<StrikeEvent>,
     /// The current cycle's statistics.
     pub stats: Stats,
+    /// The current cycle's size-class changes by channel.
+    pub losses: Losses,
+    /// Ids of the spheres in the bed at the cycle's start, sorted ([`crate::bed`]).
+    pub bed: Vec<u64>,
 }
 
 /// The energy ledger (J), cumulative since it started (when the bed has settled; at once for a
@@ -161,6 +165,8 @@ impl State {
             ledger: Ledger::default(),
             events: Vec::new(),
             stats: Stats::default(),
+            losses: Losses::default(),
+            bed: Vec::new(),
         }
     }
 }

@@ -24,6 +24,7 @@
 //! | [`io`] | HDF5 checkpoints, CSV outputs, XDMF views, `inspect` |
 //! | [`sim`] | the pipeline: a step's stages, the strike cycle, ledger, guards |
 //! | [`run`] | the driver behind `dembreak run` / `extend`: settle, strike cycles, outputs, interrupts |
+//! | [`campaign`] | ensembles of runs: the campaign file, members that resume, the local runner, the Slurm script |
 //! | [`analysis`] | `dembreak analyze`: kinetics fits with bootstrap intervals, energy spectra, size distributions, PBM check, plots |
 //! | [`fixtures`] | fixed-seed beds for tests and benches |
 //! | [`peer`] | start states shared with LAMMPS for side-by-side timing |
@@ -40,6 +41,7 @@
 pub mod analysis;
 pub mod bed;
 pub mod breakage;
+pub mod campaign;
 pub mod contact;
 pub mod domain;
 pub mod energy;

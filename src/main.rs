@@ -70,6 +70,11 @@ enum Command {
         #[arg(long, default_value_t = 0.1)]
         time: f64,
     },
+    /// Ensembles of runs (scenes × seeds × strikes) that resume after any stop.
+    Campaign {
+        #[command(subcommand)]
+        action: CampaignCommand,
+    },
     /// Fits, tables and PNG plots from one or more run folders (seeds of a scene form an ensemble).
     Analyze {
         /// Run folders written by run or extend.
@@ -79,6 +84,128 @@ enum Command {
         #[arg(long, default_value = "analysis")]
         out: PathBuf,
     },
+}
+
+#[derive(Subcommand)]
+enum CampaignCommand {
+    /// Run every unfinished member, N at a time; each resumes from its newest good snapshot.
+    Run {
+        /// Campaign file (TOML).
+        file: PathBuf,
+        /// Members at once (default: cores / threads per member).
+        #[arg(long, default_value_t = 0)]
+        jobs: usize,
+        /// Resume members that another engine version ran.
+        #[arg(long)]
+        allow_engine_change: bool,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// One line per member: strikes done of asked, wall time, state.
+    Status {
+        /// Campaign folder.
+        dir: PathBuf,
+        /// Print only the names of unfinished members, one per line (for scripts).
+        #[arg(long)]
+        unfinished: bool,
+        /// Print only the strikes done over all members (for scripts).
+        #[arg(long)]
+        strikes_done: bool,
+    },
+    /// Run or continue one member.
+    Member {
+        /// Campaign folder.
+        dir: PathBuf,
+        /// Member name.
+        name: String,
+        /// Stop at the first strike boundary after S seconds, checkpointed (exit 0).
+        #[arg(long)]
+        stop_after: Option<f64>,
+        /// Resume a member that another engine version ran.
+        #[arg(long)]
+        allow_engine_change: bool,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Write DIR/campaign.sbatch: a self-resubmitting Slurm array job, one task per member.
+    Slurm {
+        /// Campaign file (TOML).
+        file: PathBuf,
+        /// Time limit of each job (Slurm format).
+        #[arg(long, default_value = "02:00:00")]
+        time: String,
+        /// Wall budget of a member task in seconds (default: 85 % of --time less 2 minutes).
+        #[arg(long)]
+        stop_after: Option<f64>,
+        /// Slurm partition.
+        #[arg(long)]
+        partition: Option<String>,
+        /// Slurm account.
+        #[arg(long)]
+        account: Option<String>,
+        /// Memory per job (Slurm format).
+        #[arg(long)]
+        mem: Option<String>,
+        /// File of site lines (module loads) put before the commands.
+        #[arg(long)]
+        preamble: Option<PathBuf>,
+        /// Resubmissions at most.
+        #[arg(long, default_value_t = 20)]
+        max_resubmits: u32,
+        /// Submit it with sbatch and print the job id.
+        #[arg(long)]
+        submit: bool,
+    },
+}
+
+fn campaign(action: CampaignCommand) -> anyhow::Result<()> {
+    use dembreak::campaign::*;
+    match action {
+        CampaignCommand::Run { file, jobs, allow_engine_change, quiet } => {
+            let opts = CampaignRunOptions { jobs, allow_engine_change, quiet, engine: None };
+            let dir = run_campaign(&file, &opts, &dembreak::run::stop_requested)?;
+            if !quiet {
+                eprint!("{}", status_table(&status(&dir)?));
+            }
+            Ok(())
+        }
+        CampaignCommand::Status { dir, unfinished, strikes_done } => {
+            let lines = status(&dir)?;
+            if unfinished {
+                for l in lines.iter().filter(|l| l.state != "done") {
+                    println!("{}", l.name);
+                }
+            } else if strikes_done {
+                println!("{}", lines.iter().map(|l| l.done.min(l.asked)).sum::<u64>());
+            } else {
+                print!("{}", status_table(&lines));
+            }
+            Ok(())
+        }
+        CampaignCommand::Member { dir, name, stop_after, allow_engine_change, quiet } => {
+            let outcome = run_member(&dir, &name, &MemberOptions { stop_after, allow_engine_change, quiet })?;
+            if !quiet {
+                eprintln!("member {name}: {outcome:?}");
+            }
+            Ok(())
+        }
+        CampaignCommand::Slurm { file, time, stop_after, partition, account, mem, preamble, max_resubmits, submit } => {
+            let opts =
+                SlurmOptions { time, stop_after, partition, account, mem, preamble, max_resubmits, engine: None };
+            let script = write_sbatch(&file, &opts)?;
+            println!("wrote {}", script.display());
+            if submit {
+                let o = std::process::Command::new("sbatch").arg("--parsable").arg(&script).output()?;
+                if !o.status.success() {
+                    anyhow::bail!("sbatch failed: {}", String::from_utf8_lossy(&o.stderr).trim());
+                }
+                println!("submitted job {}", String::from_utf8_lossy(&o.stdout).trim());
+            }
+            Ok(())
+        }
+    }
 }
 
 fn report(info: &RunInfo, out: &std::path::Path, quiet: bool) {
@@ -114,7 +241,13 @@ fn main() {
     // their locked descriptors on: drop them, so this process never holds another's lock.
     dembreak::h5::close_inherited();
     let cli = Cli::parse();
-    if matches!(cli.command, Command::Run { .. } | Command::Extend { .. }) {
+    let stoppable = matches!(
+        cli.command,
+        Command::Run { .. }
+            | Command::Extend { .. }
+            | Command::Campaign { action: CampaignCommand::Run { .. } | CampaignCommand::Member { .. } }
+    );
+    if stoppable {
         // Ctrl-C and SIGTERM: finish the step, write a checkpoint, exit 130.
         if let Err(e) = ctrlc::set_handler(request_stop) {
             eprintln!("dembreak: warning: cannot install the interrupt handler: {e}");
@@ -130,6 +263,7 @@ fn main() {
         }
         Command::Inspect { file } => dembreak::io::inspect::describe(&file).map(|s| print!("{s}")).map_err(Into::into),
         Command::PeerCase { kind, out, dt, time } => peer_case(&kind, &out, dt, time),
+        Command::Campaign { action } => campaign(action),
         Command::Analyze { dirs, out } => dembreak::analysis::analyze(&dirs, &out).map(|r| {
             for w in &r.warnings {
                 eprintln!("{w}");

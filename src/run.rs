@@ -27,7 +27,8 @@ pub fn request_stop() {
     STOP.store(true, Ordering::SeqCst);
 }
 
-fn stop_requested() -> bool {
+/// Has a stop been asked for (SIGINT, SIGTERM)?
+pub fn stop_requested() -> bool {
     STOP.load(Ordering::Relaxed)
 }
 
@@ -205,6 +206,15 @@ fn warn_lost(sim: &Simulation, reporter: &mut Reporter, when: &str) {
     }
 }
 
+/// What a strike run does after a strike's outputs are written ([`run_strikes_with`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AfterStrike {
+    /// Go on.
+    Continue,
+    /// Stop here, with a checkpoint of this strike boundary (written if the schedule did not).
+    Stop,
+}
+
 /// Run strike cycles until `target` strikes are complete (finishing a cycle in progress
 /// first), writing one `impacts.csv` row per strike (and its events to `collisions.csv`) when
 /// its cycle ends, and a snapshot every `run.checkpoint_every` strikes.
@@ -214,6 +224,20 @@ pub fn run_strikes(
     out: &Path,
     append: bool,
     reporter: &mut Reporter,
+) -> anyhow::Result<()> {
+    run_strikes_with(sim, target, out, append, reporter, &mut |_: &Simulation, _: &Path| AfterStrike::Continue)
+}
+
+/// [`run_strikes`], asking `after` at each strike boundary (once the strike's rows and
+/// scheduled snapshot are written) whether to go on. Returns when `target` is reached or
+/// `after` said stop.
+pub fn run_strikes_with(
+    sim: &mut Simulation,
+    target: u64,
+    out: &Path,
+    append: bool,
+    reporter: &mut Reporter,
+    after: &mut (dyn FnMut(&Simulation, &Path) -> AfterStrike + Send),
 ) -> anyhow::Result<()> {
     let classes = SizeClasses::of_scene(&sim.setup.scene);
     let mut csv = CsvOut::open(out, &classes, append).context("cannot open the CSV outputs")?;
@@ -278,17 +302,29 @@ pub fn run_strikes(
         let row = impact_row(sim, &classes);
         csv.write_strike(&row, &sim.state.events).context("cannot write the CSV outputs")?;
         sim.state.events.clear();
-        if every.is_some_and(|n| sim.state.impact.is_multiple_of(n)) {
-            snapshot(sim, out, &format!("checkpoints/impact-{:06}.h5", sim.state.impact))?;
+        let scheduled = every.is_some_and(|n| sim.state.impact.is_multiple_of(n));
+        if scheduled {
+            snapshot(sim, out, &checkpoint_name(sim.state.impact))?;
         }
         reporter.set(sim.state.impact - first);
         reporter.line(&format!(
             "strike {}: {} collisions, {} breakages, {} particles, top mass {:.4e} kg",
             row.impact, row.collisions, row.breakages, row.particles, row.top_mass
         ));
+        if after(sim, out) == AfterStrike::Stop {
+            if !scheduled && sim.state.impact < target {
+                snapshot(sim, out, &checkpoint_name(sim.state.impact))?;
+            }
+            break;
+        }
     }
     reporter.finish(&format!("ran strikes {}–{}", first + 1, sim.state.impact));
     Ok(())
+}
+
+/// The checkpoint file of strike boundary `impact`, relative to the run folder.
+pub fn checkpoint_name(impact: u64) -> String {
+    format!("checkpoints/impact-{impact:06}.h5")
 }
 
 fn impact_row(sim: &Simulation, classes: &SizeClasses) -> ImpactRow {
@@ -359,8 +395,20 @@ fn ledger_row(sim: &Simulation) -> Vec<f64> {
 
 /// `dembreak run SCENE --out DIR`.
 pub fn run_scene(scene_path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<RunInfo> {
+    let sim = build_simulation(scene_path, opts.threads)?;
+    run_built(sim, scene_path, out, opts, &mut |_: &Simulation, _: &Path| AfterStrike::Continue)
+}
+
+/// [`run_scene`] of a simulation already built from the scene `scene_path` names, with
+/// `after` asked at each strike boundary ([`run_strikes_with`]).
+pub fn run_built(
+    mut sim: Simulation,
+    scene_path: &Path,
+    out: &Path,
+    opts: &RunOptions,
+    after: &mut (dyn FnMut(&Simulation, &Path) -> AfterStrike + Send),
+) -> anyhow::Result<RunInfo> {
     let wall = Instant::now();
-    let mut sim = build_simulation(scene_path, opts.threads)?;
     let impacts = match &sim.setup.scene.ball {
         Some(_) => Some(opts.impacts.or(sim.setup.scene.run.impacts).ok_or_else(|| {
             InputError::new(scene_path, "run.impacts", "required for a scene with [ball] (or pass --impacts)")
@@ -384,7 +432,7 @@ pub fn run_scene(scene_path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Re
         sim.start_ledger();
         let (steps0, wall0) = (sim.state.step, Instant::now());
         let r = match impacts {
-            Some(n) => run_strikes(sim, n, out, false, &mut reporter),
+            Some(n) => run_strikes_with(sim, n, out, false, &mut reporter, after),
             None => {
                 let duration = sim.setup.scene.run.duration.unwrap_or(0.0);
                 run_duration(sim, duration, out, &mut reporter)
@@ -397,8 +445,20 @@ pub fn run_scene(scene_path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Re
 
 /// `dembreak extend CHECKPOINT.h5 --impacts N --out DIR`: continue a strike run exactly.
 pub fn extend(path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<RunInfo> {
-    let wall = Instant::now();
     let ck = checkpoint::read(path)?;
+    extend_from(ck, path, out, opts, &mut |_: &Simulation, _: &Path| AfterStrike::Continue)
+}
+
+/// [`extend`] from a checkpoint already read from `path`, with `after` asked at each strike
+/// boundary ([`run_strikes_with`]).
+pub fn extend_from(
+    ck: checkpoint::Checkpoint,
+    path: &Path,
+    out: &Path,
+    opts: &RunOptions,
+    after: &mut (dyn FnMut(&Simulation, &Path) -> AfterStrike + Send),
+) -> anyhow::Result<RunInfo> {
+    let wall = Instant::now();
     let mut sim = Simulation::from_checkpoint(ck, path, opts.threads)?;
     if sim.setup.scene.ball.is_none() {
         return Err(
@@ -416,7 +476,7 @@ pub fn extend(path: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<RunI
     sim.in_pool(|sim| {
         let (steps0, wall0) = (sim.state.step, Instant::now());
         let target = sim.state.impact + n;
-        let r = run_strikes(sim, target, out, true, &mut reporter);
+        let r = run_strikes_with(sim, target, out, true, &mut reporter, after);
         r.map_err(|e| diagnose(sim, out, e))?;
         finish(sim, path, out, 0, 0.0, wall, (steps0, wall0))
     })

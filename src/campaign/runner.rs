@@ -1,0 +1,159 @@
+//! `dembreak campaign run FILE [--jobs N]`: every unfinished member, N at a time, each a child
+//! process `dembreak campaign member DIR NAME` (its output in `DIR/NAME/member.log`).
+//! Ctrl-C / SIGTERM interrupts every member as a lone run would (each writes its
+//! `interrupted.h5`), and the campaign exits 130; the next `campaign run` continues them.
+
+use super::{finished, strikes_done, Manifest, MemberRecord};
+use crate::error::{Interrupted, SimError};
+use crate::progress::Reporter;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Options of `campaign run`.
+#[derive(Debug, Clone, Default)]
+pub struct CampaignRunOptions {
+    /// Members at once (0: cores / threads per member).
+    pub jobs: usize,
+    /// Pass `--allow-engine-change` to the members.
+    pub allow_engine_change: bool,
+    /// No progress output.
+    pub quiet: bool,
+    /// The engine binary to run members with (default: this executable).
+    pub engine: Option<PathBuf>,
+}
+
+struct Running {
+    name: String,
+    child: Child,
+}
+
+/// Run the campaign of `file`; returns its folder.
+pub fn run_campaign(file: &Path, opts: &CampaignRunOptions, stop: &dyn Fn() -> bool) -> anyhow::Result<PathBuf> {
+    let (manifest, dir) = Manifest::from_file(file)?;
+    manifest.write(&dir)?;
+    let engine = match &opts.engine {
+        Some(e) => e.clone(),
+        None => std::env::current_exe()?,
+    };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let jobs = if opts.jobs > 0 { opts.jobs } else { (cores / manifest.threads.max(1)).max(1) };
+    // Longest expected first: the most strikes left, then file order.
+    let mut queue: Vec<(u64, usize)> = manifest
+        .members
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| !finished(&dir.join(&m.name), m))
+        .map(|(k, m)| (m.strikes - strikes_done(&dir.join(&m.name)).0.min(m.strikes), k))
+        .collect();
+    queue.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
+    let mut queue: std::collections::VecDeque<usize> = queue.into_iter().map(|(_, k)| k).collect();
+    let asked: u64 = manifest.members.iter().map(|m| m.strikes).sum();
+    let done_now = |dir: &Path| -> u64 {
+        manifest.members.iter().map(|m| strikes_done(&dir.join(&m.name)).0.min(m.strikes)).sum()
+    };
+    let mut reporter = Reporter::new(opts.quiet);
+    let first = done_now(&dir);
+    reporter.line(&format!(
+        "campaign {}: {} members, {} to run, {jobs} at a time; {first} of {asked} strikes done before",
+        manifest.name,
+        manifest.members.len(),
+        queue.len()
+    ));
+    reporter.start("campaign", Some(asked));
+    reporter.set(first);
+    let t0 = Instant::now();
+    let mut running: Vec<Running> = Vec::new();
+    let (mut failed, mut interrupted) = (Vec::new(), false);
+    let mut last_poll = Instant::now() - Duration::from_secs(10);
+    loop {
+        if stop() && !interrupted {
+            interrupted = true;
+            queue.clear();
+            for r in &running {
+                // SAFETY: kill(2) on the pid of a child this process started and has not reaped.
+                unsafe {
+                    libc::kill(r.child.id() as i32, libc::SIGTERM);
+                }
+            }
+        }
+        while running.len() < jobs && !interrupted {
+            let Some(k) = queue.pop_front() else { break };
+            let m = &manifest.members[k];
+            let mdir = dir.join(&m.name);
+            std::fs::create_dir_all(&mdir)?;
+            let log = std::fs::OpenOptions::new().create(true).append(true).open(mdir.join("member.log"))?;
+            let mut cmd = Command::new(&engine);
+            cmd.args(["campaign", "member"]).arg(&dir).arg(&m.name).arg("--quiet");
+            if opts.allow_engine_change {
+                cmd.arg("--allow-engine-change");
+            }
+            cmd.stdin(Stdio::null()).stdout(log.try_clone()?).stderr(log);
+            // Members get their own process group: a terminal's Ctrl-C reaches the campaign,
+            // which passes it on as SIGTERM (every member then stops the same way).
+            std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+            let child = {
+                let _g = crate::h5::spawn_guard();
+                cmd.spawn()?
+            };
+            running.push(Running { name: m.name.clone(), child });
+        }
+        if running.is_empty() {
+            break;
+        }
+        let mut k = 0;
+        while k < running.len() {
+            if let Some(status) = running[k].child.try_wait()? {
+                let r = running.swap_remove(k);
+                let mdir = dir.join(&r.name);
+                let m = manifest.member(&dir, &r.name)?;
+                let rec = MemberRecord::load(&mdir);
+                let (n, _) = strikes_done(&mdir);
+                match status.code() {
+                    Some(0) if finished(&mdir, m) => reporter.line(&format!(
+                        "member {}: done, {n} strikes ({:.1} min over {} invocations)",
+                        r.name,
+                        rec.wall_time_s / 60.0,
+                        rec.invocations
+                    )),
+                    Some(0) => reporter.line(&format!("member {}: stopped at strike {n} (partial)", r.name)),
+                    Some(130) => reporter.line(&format!("member {}: interrupted at strike {n}", r.name)),
+                    code => {
+                        let reason = last_line(&mdir.join("member.log"));
+                        reporter.line(&format!("member {}: failed (exit {code:?}): {reason}", r.name));
+                        failed.push(r.name.clone());
+                    }
+                }
+                continue;
+            }
+            k += 1;
+        }
+        if last_poll.elapsed() > Duration::from_secs(2) {
+            last_poll = Instant::now();
+            let now = done_now(&dir);
+            reporter.set(now);
+            if now > first {
+                let per = t0.elapsed().as_secs_f64() / (now - first) as f64;
+                let left = asked.saturating_sub(now) as f64 * per / jobs.min(running.len().max(1)) as f64;
+                reporter.message(&format!("{now}/{asked} strikes, ETA {:.0} min", left / 60.0));
+            }
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    reporter.finish(&format!("campaign {}: {} of {asked} strikes done", manifest.name, done_now(&dir)));
+    if interrupted {
+        return Err(Interrupted { checkpoint: format!("{} (each member's interrupted.h5)", dir.display()) }.into());
+    }
+    if !failed.is_empty() {
+        return Err(SimError(format!("{} member(s) failed: {}", failed.len(), failed.join(", "))).into());
+    }
+    Ok(dir)
+}
+
+/// The last non-empty line of a log file.
+fn last_line(path: &Path) -> String {
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| t.lines().rev().find(|l| !l.trim().is_empty()).map(str::to_string))
+        .unwrap_or_default()
+}

@@ -24,6 +24,7 @@
 
 pub mod data;
 pub mod fit;
+pub mod mle;
 pub mod pbm;
 pub mod plot;
 
@@ -39,14 +40,29 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+/// The run folders of `dirs`: a campaign folder (with `campaign.json`) stands for its members
+/// that have begun (an `impacts.csv`), in the manifest's order.
+pub fn expand_campaigns(dirs: &[PathBuf]) -> Result<Vec<PathBuf>, InputError> {
+    let mut out = Vec::new();
+    for d in dirs {
+        if d.join(crate::campaign::MANIFEST).exists() {
+            let m = crate::campaign::Manifest::read(d)?;
+            out.extend(m.members.iter().map(|m| d.join(&m.name)).filter(|p| p.join("impacts.csv").exists()));
+        } else {
+            out.push(d.clone());
+        }
+    }
+    Ok(out)
+}
+
 /// `dembreak analyze DIR... --out OUT`.
 pub fn analyze(dirs: &[PathBuf], out: &Path) -> anyhow::Result<Report> {
     if dirs.is_empty() {
         return Err(InputError::new("analyze", "DIR", "give at least one run folder").into());
     }
     let mut runs = Vec::new();
-    for d in dirs {
-        runs.push(RunData::read(d)?);
+    for d in expand_campaigns(dirs)? {
+        runs.push(RunData::read(&d)?);
     }
     let mut report = Report::default();
     let mut usable = 0;

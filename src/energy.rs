@@ -48,6 +48,20 @@ pub fn contact_energy_parts(
     domain: &Domain,
     k: usize,
 ) -> (f64, f64) {
+    contact_energy_parts_except(p, pairs, ball, table, domain, k, &|_| false)
+}
+
+/// [`contact_energy_parts`] without the contacts with the particles `gone(j)` says are already
+/// removed: a commit that removes several touching particles books each shared contact once.
+pub fn contact_energy_parts_except(
+    p: &Particles,
+    pairs: &PairList,
+    ball: Option<Ball>,
+    table: &PairTable,
+    domain: &Domain,
+    k: usize,
+    gone: &dyn Fn(usize) -> bool,
+) -> (f64, f64) {
     let mut u = (0.0, 0.0);
     let mut add = |(n, t): (f64, f64)| {
         u.0 += n;
@@ -56,6 +70,9 @@ pub fn contact_energy_parts(
     for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
         let slot = (e >> 1) as usize;
         let j = if e & 1 == 0 { pairs.j[slot] } else { pairs.i[slot] } as usize;
+        if gone(j) {
+            continue;
+        }
         let sum = p.radius[k] + p.radius[j];
         let delta = sum - domain.separation(p.position[k], p.position[j]).length() - pairs.offset[slot];
         if pairs.touch[slot] != 0 {

@@ -68,10 +68,33 @@ impl fmt::Display for Interrupted {
 
 impl std::error::Error for Interrupted {}
 
+/// A campaign was interrupted (SIGINT or SIGTERM): every member wrote its `interrupted.h5`.
+/// Exit 130.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CampaignInterrupted {
+    /// The campaign file, to run again.
+    pub file: String,
+}
+
+impl fmt::Display for CampaignInterrupted {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "interrupted; every member wrote its checkpoint (continue with `dembreak campaign run {}`)",
+            self.file
+        )
+    }
+}
+
+impl std::error::Error for CampaignInterrupted {}
+
 /// Exit status for an error chain: 130 when interrupted, 2 when any cause is an
 /// [`InputError`], else 1.
 pub fn exit_status(err: &anyhow::Error) -> i32 {
-    if err.chain().any(|e| e.downcast_ref::<Interrupted>().is_some()) {
+    if err
+        .chain()
+        .any(|e| e.downcast_ref::<Interrupted>().is_some() || e.downcast_ref::<CampaignInterrupted>().is_some())
+    {
         130
     } else if err.chain().any(|e| e.downcast_ref::<InputError>().is_some()) {
         2

@@ -74,3 +74,46 @@ fn ledger_drift_against_the_step() {
         );
     }
 }
+
+/// Where in a strike the residual jumps: step by step from the checkpoint, the steps whose
+/// residual changes by more than 1e-3 J, with what happened in them.
+#[test]
+#[ignore]
+fn ledger_jumps_within_a_strike() {
+    let path = std::env::var("DEMBREAK_DRIFT_CHECKPOINT").expect("DEMBREAK_DRIFT_CHECKPOINT=FILE.h5");
+    let ck = checkpoint::read(std::path::Path::new(&path)).unwrap();
+    let mut sim = Simulation::from_checkpoint(ck, std::path::Path::new("drift"), 1).unwrap();
+    let period = sim.setup.scene.ball.as_ref().unwrap().period;
+    sim.in_pool(|sim| {
+        sim.start_cycle().unwrap();
+        let end = sim.state.cycle_start + period;
+        let mut last = sim.energy_residual();
+        let mut sum_jumps = 0.0;
+        let start = last;
+        while sim.state.time < end - 0.5 * sim.state.dt {
+            let (c0, f0, n0, commits0) =
+                (sim.state.stats.crushed, sim.state.stats.fines_placements, sim.state.particles.len(), sim.commits);
+            let ball0 = sim.state.ball.unwrap().active;
+            sim.step().unwrap();
+            let r = sim.energy_residual();
+            if (r - last).abs() > 1e-3 {
+                sum_jumps += r - last;
+                println!(
+                    "t = {:.5} s: Δresidual {:+.4e} J; crushed +{}, fines placements +{}, particles {} → {}, commits +{}, ball active {} → {}",
+                    sim.state.time - sim.state.cycle_start,
+                    r - last,
+                    sim.state.stats.crushed - c0,
+                    sim.state.stats.fines_placements - f0,
+                    n0,
+                    sim.state.particles.len(),
+                    sim.commits - commits0,
+                    ball0,
+                    sim.state.ball.unwrap().active
+                );
+            }
+            last = r;
+        }
+        sim.end_cycle().unwrap();
+        println!("strike: residual {start:e} → {:e} J; jumps above 1e-3 J sum to {sum_jumps:e} J", sim.energy_residual());
+    });
+}

@@ -3,7 +3,12 @@
 //! writes one table row to `target/stress/CASE.md`: outcome, strikes, particles, worst overlap
 //! ratio, most spheres engulfed at once, worst |energy residual| over the energy in play,
 //! injected energy, airborne share and largest speed at the end, placement skips, wall time.
-//! A case fails if anything went non-finite; a stop by another guard is an outcome, recorded.
+//! Every case asserts what it exists for ([`check`]): nothing non-finite; the ledger residual
+//! within 1e-3 of the energy in play at every strike's end (the guard stops at 1e-2); particles +
+//! fines equal to the feed mass to 1e-12; |`injected_energy`| of the breakages (SPEC §6.4) at most
+//! 1e-3 of E_c at the 99th percentile and never above 5 %; breakages against Σ S with |z| < 3
+//! where breakable spheres are struck; no placement skips. The step-factor bisection asserts
+//! that the stable bound is at least twice the default.
 //!
 //! Cases: strikes at 2× and 3× the study's fastest speed (the 3× case on 60 feed spheres, with
 //! the breakage count checked against the Vogel–Peukert draws, |z| < 3); a bed of the smallest
@@ -129,7 +134,47 @@ fn row(name: &str, what: &str, o: &Outcome, extra: &str) -> String {
     );
     std::fs::write(work().join(format!("{name}.md")), &text).unwrap();
     eprint!("{text}");
+    check(name, o);
     text
+}
+
+/// The assertions every strike case makes (see the module docs).
+fn check(name: &str, o: &Outcome) {
+    let rows = impacts(&o.dir);
+    assert!(!rows.is_empty(), "{name}: no strike completed: {}", o.stderr);
+    assert!(matches!(o.status, Some(0) | Some(130)), "{name}: stopped by a guard: {}", o.stderr);
+    let feed = rows[0]["total_mass"];
+    for r in &rows {
+        let in_play = r["e_ball_added"].max(1e-300);
+        assert!(
+            r["energy_residual"].abs() <= 1e-3 * in_play,
+            "{name}: strike {}: residual {} of {in_play} J",
+            r["impact"],
+            r["energy_residual"]
+        );
+        assert!(
+            (r["total_mass"] - feed).abs() <= 1e-12 * feed,
+            "{name}: strike {}: mass {}",
+            r["impact"],
+            r["total_mass"]
+        );
+        assert_eq!(r["placement_skips"], 0.0, "{name}: strike {}: placement skips", r["impact"]);
+    }
+    let mut ratios: Vec<f64> = csv(&o.dir.join("collisions.csv"))
+        .iter()
+        .filter(|e| e["broke"] == 1.0 && e["energy"] > 0.0)
+        .map(|e| e["injected_energy"].abs() / e["energy"])
+        .collect();
+    if !ratios.is_empty() {
+        ratios.sort_by(f64::total_cmp);
+        let p99 = ratios[((0.99 * ratios.len() as f64).ceil() as usize).clamp(1, ratios.len()) - 1];
+        assert!(p99 <= 1e-3, "{name}: injected energy at the 99th percentile {p99:e} of E_c");
+        assert!(ratios.iter().all(|r| *r <= 0.05), "{name}: a breakage injected {:e} of E_c", ratios.last().unwrap());
+    }
+    let (z, obs, exp) = breakage_z(&o.dir);
+    if exp > 0.0 {
+        assert!(z.abs() < 3.0, "{name}: breakages {obs} against Σ S = {exp:.1}: z = {z:.2}");
+    }
 }
 
 /// Breakages against the Vogel–Peukert draws of the strike events in collisions.csv:
@@ -179,9 +224,6 @@ fn strike_at_three_times_the_study_speed() {
         &o,
         &format!("breakages {obs} vs Σ S = {exp:.1}, z = {z:.2}"),
     );
-    let skips: f64 = impacts(&o.dir).iter().map(|r| r["placement_skips"]).sum();
-    assert_eq!(skips, 0.0);
-    assert!(z.abs() < 3.0, "z = {z}");
 }
 
 #[test]
@@ -227,6 +269,7 @@ fn largest_stable_step_factor() {
             }
         }
     }
+    assert!(lo >= 2.0 * 0.1, "the stable bound {lo} is not twice the default step factor 0.1");
     let (_, o) = trial(lo);
     row(
         "step",
@@ -293,4 +336,12 @@ fn fragments_inserted_into_the_packed_bed() {
     eprint!("{text}");
     assert_eq!(broken, 10);
     assert!(speed.is_finite());
+    assert!(worst_res <= 1e-3 * e_before.abs(), "residual {worst_res:e} of the bed's {e_before} J");
+    let total = sim.state.particles.total_mass() + sim.state.fines_mass;
+    assert!(
+        (total - sim.state.feed_mass).abs() <= 1e-12 * sim.state.feed_mass,
+        "mass {total} vs feed {}",
+        sim.state.feed_mass
+    );
+    assert_eq!(sim.state.stats.placement_skips, 0);
 }

@@ -42,6 +42,8 @@ pub struct StrikeRow {
     pub breakage_energy: f64,
     /// Strike energy E_c of the broken particles (J, `collision_energy`).
     pub collision_energy: f64,
+    /// Top-size spheres broken at strike events (`top_struck`; NaN in older runs).
+    pub top_struck: f64,
 }
 
 /// One strike event of `collisions.csv`.
@@ -210,13 +212,14 @@ impl RunData {
         let class_cols: Vec<Vec<f64>> =
             classes.columns().iter().map(|c| t.numbers(p, c, true)).collect::<Result<_, _>>()?;
         let opt = |n: &str| t.numbers(p, n, false);
-        let (air, speed, e_in, e_out, sink, ec) = (
+        let (air, speed, e_in, e_out, sink, ec, top_struck) = (
             opt("airborne")?,
             opt("max_speed")?,
             opt("ball_energy_in")?,
             opt("ball_energy_out")?,
             opt("breakage_energy")?,
             opt("collision_energy")?,
+            opt("top_struck")?,
         );
         let strikes = (0..t.rows.len())
             .map(|k| StrikeRow {
@@ -233,6 +236,7 @@ impl RunData {
                 ball_energy_out: e_out[k],
                 breakage_energy: sink[k],
                 collision_energy: ec[k],
+                top_struck: top_struck[k],
             })
             .collect();
 
@@ -319,6 +323,34 @@ impl RunData {
         (pts, dropped)
     }
 
+    /// The top size in whole spheres, for the likelihood fits: spheres present before each
+    /// strike, spheres that left in it (all channels), and of those the ones broken at strike
+    /// events (`None` for runs without `top_struck`). `None` without a `[bed]` (the feed sphere's
+    /// mass is the feed mass over `bed.count`).
+    pub fn top_counts(&self) -> Option<TopCounts> {
+        let n0 = self.scene.bed.as_ref()?.count as f64;
+        let m0 = self.feed_mass();
+        if n0 <= 0.0 || m0 <= 0.0 {
+            return None;
+        }
+        let sphere = m0 / n0;
+        let mut before = Vec::new();
+        let mut left = Vec::new();
+        let mut prev = n0;
+        for r in &self.strikes {
+            let n = (r.top_mass / sphere).round();
+            before.push(prev);
+            left.push(prev - n);
+            prev = n;
+        }
+        let struck = self
+            .strikes
+            .iter()
+            .all(|r| r.top_struck.is_finite())
+            .then(|| self.strikes.iter().map(|r| r.top_struck).collect::<Vec<f64>>());
+        Some((before, left, struck))
+    }
+
     /// Why this run cannot be fitted, if it cannot.
     pub fn degenerate(&self) -> Option<String> {
         let (pts, _) = self.top_points();
@@ -347,6 +379,10 @@ impl RunData {
     }
 }
 
+/// A run's top size in whole spheres ([`RunData::top_counts`]): present before each strike,
+/// left in it by any channel, and left at strike events (when recorded).
+pub type TopCounts = (Vec<f64>, Vec<f64>, Option<Vec<f64>>);
+
 /// Fits of one run or one ensemble; `None` fields are empty in the outputs.
 #[derive(Debug, Clone, Default)]
 pub struct Kinetics {
@@ -362,6 +398,14 @@ pub struct Kinetics {
     pub points: usize,
     /// Points dropped (top-size mass 0).
     pub dropped: usize,
+    /// Likelihood fit of S₁init and λ on the top size's counts, all loss channels (primary).
+    pub mle: Option<super::mle::MleFit>,
+    /// Likelihood first-order S₁ (λ = 0), all loss channels.
+    pub mle_first_order: Option<super::mle::MleFit>,
+    /// The same two fits from strike events alone (other channels censored).
+    pub mle_struck: Option<super::mle::MleFit>,
+    /// First-order S₁ from strike events alone.
+    pub mle_first_order_struck: Option<super::mle::MleFit>,
 }
 
 /// Pooled fits over the given runs (one run: its own fits).
@@ -380,7 +424,27 @@ pub(super) fn kinetics(runs: &[&RunData], bootstrap_seed: u64) -> Kinetics {
         ),
         _ => (None, None),
     };
+    let (mut all_c, mut struck_c, mut have_struck) =
+        (super::mle::Counts::new(runs[0].period), super::mle::Counts::new(runs[0].period), true);
+    let mut have_counts = true;
+    for r in runs {
+        match r.top_counts() {
+            Some((before, left, struck)) => {
+                all_c.add(&before, &left);
+                match struck {
+                    Some(s) => struck_c.add(&before, &s),
+                    None => have_struck = false,
+                }
+            }
+            None => have_counts = false,
+        }
+    }
+    let (all_c, struck_c) = (have_counts.then_some(all_c), (have_counts && have_struck).then_some(struck_c));
     Kinetics {
+        mle: all_c.as_ref().and_then(super::mle::bilgili),
+        mle_first_order: all_c.as_ref().and_then(super::mle::first_order),
+        mle_struck: struck_c.as_ref().and_then(super::mle::bilgili),
+        mle_first_order_struck: struck_c.as_ref().and_then(super::mle::first_order),
         first_order: fit::first_order(&early(&every)),
         bilgili,
         s1_init_ci,

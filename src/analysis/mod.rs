@@ -126,13 +126,23 @@ fn put(path: PathBuf, text: &str, report: &mut Report) -> anyhow::Result<()> {
 fn write_kinetics(ens: &[Ensemble], out: &Path, report: &mut Report) -> anyhow::Result<()> {
     let mut csv = String::from(
         "# rates s1, s1_init, lambda and their se/lo/hi in 1/s (×60 for 1/min: the *_per_min columns); \
-         strike_energy = impact_speed²/2 in J/kg; lo/hi: 95 % bootstrap interval over seeds\n\
+         strike_energy = impact_speed²/2 in J/kg; mle_*: the primary fit, maximum likelihood on the top \
+         size's whole-sphere counts (all loss channels; *_struck: strike events alone, other channels \
+         censored), lo/hi its 95 % profile-likelihood interval; the unprefixed s1, s1_init, lambda: the \
+         study's least-squares fit of ln m1 (biased on 50 spheres: docs/study), lo/hi a 95 % bootstrap \
+         interval over seeds\n\
          run,impact_speed,strike_energy,seeds,points,dropped_points,s1,s1_init,s1_init_se,s1_init_lo,s1_init_hi,\
-         lambda,lambda_se,lambda_lo,lambda_hi,r2,s1_per_min,s1_init_per_min,lambda_per_min\n",
+         lambda,lambda_se,lambda_lo,lambda_hi,r2,s1_per_min,s1_init_per_min,lambda_per_min,\
+         mle_s1,mle_s1_lo,mle_s1_hi,mle_s1_init,mle_s1_init_lo,mle_s1_init_hi,mle_lambda,mle_lambda_lo,mle_lambda_hi,\
+         mle_s1_struck,mle_s1_struck_lo,mle_s1_struck_hi,mle_s1_init_struck,mle_s1_init_struck_lo,mle_s1_init_struck_hi,\
+         mle_lambda_struck,mle_lambda_struck_lo,mle_lambda_struck_hi,top_exposures,top_losses,top_struck\n",
     );
     let mut md = String::from(
-        "| run | V (m/s) | E (J/kg) | seeds × strikes | S₁ first order (s⁻¹) | S₁init (s⁻¹) [95 %] | λ (s⁻¹) [95 %] | R² | S₁init (min⁻¹) | study's S₁init (printed min⁻¹) |\n\
-         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+        "Primary fit: maximum likelihood on the top size's whole-sphere counts (all loss channels, and \
+         strike events alone), 95 % profile intervals. Beside it the study's least-squares fit of ln m₁, \
+         which on a 50-sphere top size turns depletion into deceleration (docs/study).\n\n\
+         | run | V (m/s) | E (J/kg) | seeds × strikes | S₁ likelihood (s⁻¹) [95 %] | S₁init likelihood (s⁻¹) [95 %] | λ likelihood (s⁻¹) [95 %] | λ strike events only (s⁻¹) [95 %] | S₁ least squares (s⁻¹) | S₁init least squares (s⁻¹) [95 %] | λ least squares (s⁻¹) [95 %] | R² | S₁init likelihood (min⁻¹) | study's S₁init (printed min⁻¹) |\n\
+         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for e in ens {
         let k = &e.kinetics;
@@ -141,9 +151,9 @@ fn write_kinetics(ens: &[Ensemble], out: &Path, report: &mut Report) -> anyhow::
         let (sl, sh) = ci(k.s1_init_ci);
         let (ll, lh) = ci(k.lambda_ci);
         let s1 = k.first_order.map(|f| f.s);
-        writeln!(
+        write!(
             csv,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},",
             e.name,
             e.impact_speed(),
             e.strike_energy(),
@@ -164,23 +174,52 @@ fn write_kinetics(ens: &[Ensemble], out: &Path, report: &mut Report) -> anyhow::
             opt(b.map(|b| 60.0 * b.s_init)),
             opt(b.map(|b| 60.0 * b.lambda)),
         )?;
+        let triple = |v: Option<f64>, ci: Option<(f64, f64)>| {
+            format!("{},{},{}", opt(v), opt(ci.map(|c| c.0)), opt(ci.map(|c| c.1)))
+        };
+        let fits = |first: Option<mle::MleFit>, full: Option<mle::MleFit>| {
+            [
+                triple(first.map(|f| f.s_init), first.map(|f| f.s_init_ci)),
+                triple(full.map(|f| f.s_init), full.map(|f| f.s_init_ci)),
+                triple(full.map(|f| f.lambda), full.map(|f| f.lambda_ci)),
+            ]
+            .join(",")
+        };
+        writeln!(
+            csv,
+            "{},{},{},{},{}",
+            fits(k.mle_first_order, k.mle),
+            fits(k.mle_first_order_struck, k.mle_struck),
+            opt(k.mle_first_order.map(|f| f.exposures)),
+            opt(k.mle_first_order.map(|f| f.events)),
+            opt(k.mle_first_order_struck.map(|f| f.events)),
+        )?;
         let bracket = |v: Option<f64>, lo: Option<f64>, hi: Option<f64>| match (lo, hi) {
             (Some(l), Some(h)) => format!("{} [{}, {}]", short(v, 3), short(Some(l), 3), short(Some(h), 3)),
             _ => short(v, 3),
         };
+        let mle_b = |f: Option<mle::MleFit>, lambda: bool| match f {
+            Some(f) if lambda => bracket(Some(f.lambda), Some(f.lambda_ci.0), Some(f.lambda_ci.1)),
+            Some(f) => bracket(Some(f.s_init), Some(f.s_init_ci.0), Some(f.s_init_ci.1)),
+            None => "–".into(),
+        };
         writeln!(
             md,
-            "| {} | {} | {:.1} | {} × {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {:.1} | {} × {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             e.name,
             e.impact_speed(),
             e.strike_energy(),
             e.runs.len(),
             e.strikes(),
+            mle_b(k.mle_first_order, false),
+            mle_b(k.mle, false),
+            mle_b(k.mle, true),
+            mle_b(k.mle_struck, true),
             short(s1, 3),
             bracket(b.map(|b| b.s_init), sl, sh),
             bracket(b.map(|b| b.lambda), ll, lh),
             short(b.map(|b| b.r2), 3),
-            short(b.map(|b| 60.0 * b.s_init), 1),
+            short(k.mle.map(|f| 60.0 * f.s_init), 1),
             short(study_s1_init(e.impact_speed()), 2),
         )?;
     }

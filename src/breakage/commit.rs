@@ -102,11 +102,12 @@ pub struct Applied {
     pub stale: (f64, f64),
 }
 
-/// Elastic energy (normal, tangential) of particle k's contacts; see
+/// Elastic energy (normal, tangential) of particle k's contacts with the particles still
+/// kept in this commit (a contact with one removed before was booked with it); see
 /// [`crate::energy::contact_energy_parts`].
-fn contact_energy_parts(sim: &Ctx, k: usize) -> (f64, f64) {
+fn contact_energy_parts(sim: &Ctx, k: usize, keep: &[bool]) -> (f64, f64) {
     let (p, e) = (&sim.state.particles, &sim.setup);
-    crate::energy::contact_energy_parts(p, sim.pairs, sim.state.ball, e.table, &e.domain, k)
+    crate::energy::contact_energy_parts_except(p, sim.pairs, sim.state.ball, e.table, &e.domain, k, &|j| !keep[j])
 }
 
 /// A breakage candidate: particle index, its W_m (J/kg), and its strike-event record.
@@ -308,7 +309,7 @@ pub fn apply(sim: &mut Ctx, law: &BreakageLaw, candidates: &mut [Candidate]) -> 
             let (a, b) = stale_kick_work(sim, k, &keep);
             stale.0 += a;
             stale.1 += b;
-            let (n, t) = contact_energy_parts(sim, k);
+            let (n, t) = contact_energy_parts(sim, k, &keep);
             sim.state.losses.book(law.class_of(d), Channel::Crushed, p.mass[k]);
             book_to_fines(sim.state, k, (n, t), sim.setup.domain.gravity);
             sim.state.stats.crushed += 1;
@@ -428,7 +429,7 @@ pub fn apply(sim: &mut Ctx, law: &BreakageLaw, candidates: &mut [Candidate]) -> 
         offset_pairs.extend(relatives);
         offset_pairs.sort_unstable();
         book_classes(&mut sim.state.losses, law, &parent, cand, &frag.classes, &siblings);
-        let (parent_normal, parent_spring) = contact_energy_parts(sim, k);
+        let (parent_normal, parent_spring) = contact_energy_parts(sim, k, &keep);
         let parent_elastic = parent_normal + parent_spring;
         // Rigid motion of the cluster about its centre of mass c (see the module docs).
         let mass_of = |r: f64| parent.mass * (2.0 * r / d).powi(3);

@@ -4,7 +4,7 @@
 //! `interrupted.h5`), and the campaign exits 130; the next `campaign run` continues them.
 
 use super::{finished, strikes_done, Manifest, MemberRecord};
-use crate::error::{Interrupted, SimError};
+use crate::error::{CampaignInterrupted, SimError};
 use crate::progress::Reporter;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -142,7 +142,7 @@ pub fn run_campaign(file: &Path, opts: &CampaignRunOptions, stop: &dyn Fn() -> b
     }
     reporter.finish(&format!("campaign {}: {} of {asked} strikes done", manifest.name, done_now(&dir)));
     if interrupted {
-        return Err(Interrupted { checkpoint: format!("{} (each member's interrupted.h5)", dir.display()) }.into());
+        return Err(CampaignInterrupted { file: file.display().to_string() }.into());
     }
     if !failed.is_empty() {
         return Err(SimError(format!("{} member(s) failed: {}", failed.len(), failed.join(", "))).into());

@@ -119,7 +119,16 @@ impl Simulation {
             let (n, t) = {
                 let s = &self.setup;
                 let p = &self.state.particles;
-                crate::energy::contact_energy_parts(p, &self.pairs, self.state.ball, &s.table, &s.domain, k)
+                let gone = |j: usize| !keep[j];
+                crate::energy::contact_energy_parts_except(
+                    p,
+                    &self.pairs,
+                    self.state.ball,
+                    &s.table,
+                    &s.domain,
+                    k,
+                    &gone,
+                )
             };
             let d = 2.0 * self.state.particles.radius[k];
             let class = crate::breakage::size_class(&self.setup.classes.sieves, self.setup.classes.feed_diameter, d);

@@ -89,6 +89,10 @@ pub struct RunData {
     pub strikes: Vec<StrikeRow>,
     /// `collisions.csv`, one row per strike event.
     pub events: Vec<EventRow>,
+    /// From `losses.csv` (absent in older runs): per strike, the mass each size class lost by
+    /// breaking at strike events, crushing or being dropped (kg; fragments that found no place
+    /// are part of the breakage function, not a loss).
+    pub class_losses: Option<Vec<(u64, Vec<f64>)>>,
     /// Wall time (s) and outcome, from `study.txt` (scripts/study.sh) or `run.json`.
     pub wall_s: Option<f64>,
     /// How the run ended (`finished`, or the reason it stopped).
@@ -102,8 +106,19 @@ struct Table {
 }
 
 impl Table {
+    /// Read a CSV file; a `.gz` file is read through gzip.
     fn read(path: &Path) -> Result<Table, InputError> {
-        let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path, "", format!("cannot read: {e}")))?;
+        let cannot = |e: std::io::Error| InputError::new(path, "", format!("cannot read: {e}"));
+        let text = if path.extension().is_some_and(|e| e == "gz") {
+            use std::io::Read;
+            let mut s = String::new();
+            flate2::read::GzDecoder::new(std::fs::File::open(path).map_err(cannot)?)
+                .read_to_string(&mut s)
+                .map_err(cannot)?;
+            s
+        } else {
+            std::fs::read_to_string(path).map_err(cannot)?
+        };
         let mut lines = text.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty());
         let header: Vec<String> =
             lines.next().ok_or_else(|| InputError::new(path, "", "empty file"))?.split(',').map(String::from).collect();
@@ -240,7 +255,11 @@ impl RunData {
             })
             .collect();
 
-        let cpath = dir.join("collisions.csv");
+        // Committed results keep collisions.csv gzipped (collisions.csv.gz): read either.
+        let mut cpath = dir.join("collisions.csv");
+        if !cpath.exists() {
+            cpath = dir.join("collisions.csv.gz");
+        }
         let events = if cpath.exists() {
             let c = Table::read(&cpath)?;
             let (imp, dia, wm, en, broke) = (
@@ -269,6 +288,30 @@ impl RunData {
             Vec::new()
         };
 
+        let lpath = dir.join("losses.csv");
+        let class_losses = if lpath.exists() {
+            let l = Table::read(&lpath)?;
+            let (imp, count) = (l.numbers(&lpath, "impact", true)?, l.numbers(&lpath, "count", true)?);
+            let mass = l.numbers(&lpath, "mass", true)?;
+            let (ci, hi) = (l.col("class"), l.col("channel"));
+            let names = classes.columns();
+            let mut out: Vec<(u64, Vec<f64>)> = Vec::new();
+            for (k, row) in l.rows.iter().enumerate() {
+                let (Some(ci), Some(hi)) = (ci, hi) else { break };
+                let Some(class) = names.iter().position(|n| n.trim_start_matches("mass_") == row[ci]) else { continue };
+                if !["struck", "crushed", "lost"].contains(&row[hi].as_str()) || count[k] == 0.0 {
+                    continue;
+                }
+                let impact = imp[k] as u64;
+                if out.last().is_none_or(|(i, _)| *i != impact) {
+                    out.push((impact, vec![0.0; names.len()]));
+                }
+                out.last_mut().expect("a row").1[class] += mass[k];
+            }
+            Some(out)
+        } else {
+            None
+        };
         let (mut wall_s, mut outcome) = (None, String::from("complete"));
         if let Ok(s) = std::fs::read_to_string(dir.join("study.txt")) {
             for part in s.trim().splitn(3, ' ') {
@@ -298,6 +341,7 @@ impl RunData {
             classes,
             strikes,
             events,
+            class_losses,
             wall_s,
             outcome,
         })
@@ -658,10 +702,18 @@ pub fn pbm_check(e: &Ensemble) -> Option<PbmCheck> {
                 exposed[j] += start[j];
             }
         }
+        if let Some(losses) = &r.class_losses {
+            // Every loss channel, as the DEM's classes lose mass (like for like).
+            for (_, m) in losses.iter().filter(|(i, _)| *i <= window) {
+                for (b, lost) in broken.iter_mut().zip(m) {
+                    *b += lost;
+                }
+            }
+        }
         for x in r.events.iter().filter(|x| x.broke && x.specific_energy > 0.0) {
             let j = c.class_of(x.diameter);
             let m_p = x.energy / x.specific_energy;
-            if x.impact <= window {
+            if x.impact <= window && r.class_losses.is_none() {
                 broken[j] += m_p;
             }
             parent[j] += m_p;

@@ -14,8 +14,10 @@
 //! * collision-energy densities per strike (log bins), cumulative size distributions per
 //!   strike, and across ensembles λ against the strike energy `E = ½V²` with an exponential fit;
 //! * the batch-grinding PBM ([`pbm`]) with selection rates from the first strikes' observed
-//!   breakage and the breakage matrix from the observed fragments, integrated forward and set
-//!   against the DEM's class masses strike by strike.
+//!   losses by every channel the DEM's classes lose mass through (`losses.csv`: struck, crushed,
+//!   lost; runs without it: strike events only) and the breakage matrix from the observed
+//!   fragments of strike-event breakages, integrated forward and set against the DEM's class
+//!   masses strike by strike.
 //!
 //! Outputs in OUT: `kinetics.csv`, `kinetics.md`, `runs.csv`, `study.md`, `energy_pdf.csv`,
 //! `psd.csv`, `pbm.csv`, `lambda_energy.csv` and PNG plots. A run too degenerate to fit (top size

@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Stage the small results of the λ campaign's finished members for a commit: for each member of
+# data/study that `campaign status` calls done, gzip collisions.csv to collisions.csv.gz and
+# `git add` impacts.csv, losses.csv, collisions.csv.gz, scene.toml, run.json and member.json
+# (HDF5 snapshots and the raw collisions.csv stay out of git: .gitignore).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+dir="${1:-data/study}"
+engine="${ENGINE:-target/release/dembreak}"
+git add -f "$dir/campaign.json"
+"$engine" campaign status "$dir" | awk '$NF == "done" {print $1}' | while read -r m; do
+  d="$dir/$m"
+  [ -f "$d/collisions.csv" ] && gzip -9 -n -c "$d/collisions.csv" > "$d/collisions.csv.gz"
+  git add -f "$d/impacts.csv" "$d/losses.csv" "$d/collisions.csv.gz" "$d/scene.toml" "$d/run.json" "$d/member.json"
+  echo "staged $m"
+done

@@ -132,6 +132,7 @@ pub fn run_member(dir: &Path, name: &str, opts: &MemberOptions) -> anyhow::Resul
     rec.engine = ENGINE.to_string();
     rec.invocations += 1;
     rec.state = "running".into();
+    rec.pid = std::process::id();
     rec.reason.clear();
     rec.save(&mdir)?;
     let started = Instant::now();

@@ -237,6 +237,9 @@ pub struct MemberRecord {
     /// Why it failed, for `failed`.
     #[serde(default)]
     pub reason: String,
+    /// Process id of the invocation that set `running`.
+    #[serde(default)]
+    pub pid: u32,
 }
 
 impl MemberRecord {
@@ -310,6 +313,8 @@ pub fn status(dir: &Path) -> Result<Vec<StatusLine>, InputError> {
                 format!("failed: {}", rec.reason)
             } else if rec.invocations == 0 && done == 0 {
                 "not started".to_string()
+            } else if rec.state == "running" && Path::new(&format!("/proc/{}", rec.pid)).exists() {
+                "running".to_string()
             } else if rec.state == "interrupted" || rec.state == "running" {
                 "interrupted".to_string()
             } else {

@@ -1,6 +1,6 @@
 //! Error kinds and their exit statuses.
 //!
-//! The public contract (SPEC §9): exit status 2 for bad input (scene, checkpoint, arguments)
+//! The public contract (README, "Commands"): exit status 2 for bad input (scene, checkpoint, arguments)
 //! with a one-line reason naming the file and key; 1 for any other failure; 130 when
 //! interrupted after writing a checkpoint.
 

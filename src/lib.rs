@@ -1,6 +1,6 @@
 //! # dembreak
 //!
-//! A discrete-element engine that breaks particles during the simulation (SPEC: the
+//! A discrete-element engine that breaks particles during the simulation (the
 //! reference study of a steel ball striking a bed of limestone spheres every 0.5 s).
 //!
 //! ## Map of the modules, from the foundations up

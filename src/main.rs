@@ -1,4 +1,4 @@
-//! `dembreak`: the command line (SPEC §9). Exit status 0 done, 2 bad input, 1 other failure,
+//! `dembreak`: the command line (README, "Commands"). Exit status 0 done, 2 bad input, 1 other failure,
 //! 130 interrupted (after writing a checkpoint).
 
 use clap::{Parser, Subcommand};

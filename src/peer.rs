@@ -53,7 +53,7 @@ struct Sphere {
     w: DVec3,
 }
 
-/// The materials and pairs of the study (SPEC §2), as scene text.
+/// The materials and pairs of the study (docs/physics.md, "Materials and pairs"), as scene text.
 const MATERIALS: &str = "[materials.steel]\ndensity = 7800.0\nyoungs_modulus = 1.0e7\npoisson_ratio = 0.4\nbreakable = false\n\
 [materials.limestone]\ndensity = 2580.0\nyoungs_modulus = 1.0e7\npoisson_ratio = 0.4\n\
 [[pairs]]\nmaterials = [\"limestone\", \"limestone\"]\nfriction = 0.75\nrolling_friction = 0.02\nnormal_damping = 3.0e-5\n\

@@ -1,4 +1,4 @@
-//! The ball and its strike cycle (SPEC §5).
+//! The ball and its strike cycle (docs/physics.md, "The bed and the strike speed").
 //!
 //! At each cycle's start the ball is placed at the centre or a random x, y, with its lowest
 //! point [`GAP`] above the first bed sphere on its vertical path ([`crate::bed`]: the spheres

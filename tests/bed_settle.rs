@@ -7,7 +7,7 @@
 //! of the bed and its damping forces). It also reports the deepest overlap: the static Hertz
 //! overlap of one sphere weight on the floor is 0.31 % of a radius for these soft (Y = 10 MPa)
 //! spheres, and force chains put up to about 6 weights on a floor contact, about 1.0–1.25 %
-//! of a radius depending on the bed's seed. The test asserts the bound of SPEC §2: the deepest
+//! of a radius depending on the bed's seed. The test asserts the bound of docs/physics.md, "Materials and pairs": the deepest
 //! overlap is at most 1.5 % of a radius (6 weights on one floor contact: 0.31 % × 6^{2/3} =
 //! 1.03 %, with margin for the polydisperse force chains of a random bed).
 

@@ -1,4 +1,4 @@
-//! The energy a breakage injects, measured by following the fragments (SPEC §6.4).
+//! The energy a breakage injects, measured by following the fragments (docs/physics.md, "Breakage").
 //!
 //! Physics. A broken sphere is replaced by fragments that nearly fill it, so siblings overlap.
 //! The engine gives each overlapping sibling pair its start overlap as a contact offset: the
@@ -19,7 +19,7 @@
 //! energy of Hertz contacts to O(dt²); the gas test (tests/energy_conservation.rs) bounds it at
 //! 2e-5 for grazing contacts at the default step. Here fragments are driven into the floor and into
 //! their siblings at 2 m/s, so contacts are deeper; 1e-4 relative is the same order and 500× below
-//! the 5 % target of SPEC §6.4.
+//! the 5 % target of docs/physics.md, "Breakage".
 
 mod common;
 

@@ -1,4 +1,4 @@
-//! Breakage by replacement inside a run (SPEC §6), on a small bed struck at 10.8 m/s.
+//! Breakage by replacement inside a run (docs/physics.md, "Breakage"), on a small bed struck at 10.8 m/s.
 //!
 //! Every commit checks its own invariants and fails the run if one breaks (mass of particles
 //! + fines equals the feed within 1e-12, momentum with the fines' share unchanged to rounding,

@@ -1,4 +1,4 @@
-//! Crushing (SPEC §6.7): at Y = 10 MPa a 2.54 mm fragment carries at most ~13 N at an overlap
+//! Crushing (docs/physics.md, "Breakage"): at Y = 10 MPa a 2.54 mm fragment carries at most ~13 N at an overlap
 //! equal to its radius, less than the 1.8 kg ball's weight (17.7 N), so alone under the resting
 //! ball on the floor it is engulfed. With `breakage.crush = true` it is crushed the step its
 //! force-bearing overlap exceeds its radius: a sphere of the smallest class becomes fines (mass,

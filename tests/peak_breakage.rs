@@ -1,4 +1,4 @@
-//! Breakage at peak compression (SPEC §6.5): a struck sphere that the draw breaks is *doomed* at
+//! Breakage at peak compression (docs/physics.md, "Breakage"): a struck sphere that the draw breaks is *doomed* at
 //! its strike event and stays whole, taking the ball's load, until the end of the first step in
 //! which its geometric ball overlap does not grow (or the contact closes). Then it is replaced,
 //! and the elastic energy of its contacts, Hertz normal plus tangential spring, leaves with it:

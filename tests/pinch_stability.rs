@@ -14,7 +14,7 @@
 //! show as an energy gain. (2) The squeeze goes on until the fragment lies entirely below the
 //! floor (its top under z = 0, about 2 radii into the floor), and there the engine's guard
 //! stops the run with a message naming the particle and the step (a scene that breaks
-//! particles crushes such a fragment before: SPEC §6.7). Before the guards existed, the
+//! particles crushes such a fragment before: docs/physics.md, "Breakage"). Before the guards existed, the
 //! fragment was squeezed out at 169 m/s, converged in dt; that state is no longer reached.
 
 mod common;

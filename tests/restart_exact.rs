@@ -1,4 +1,4 @@
-//! Exact restart (SPEC §9): a run of 2N strikes and a run of N strikes extended by N give
+//! Exact restart (README, "Commands"): a run of 2N strikes and a run of N strikes extended by N give
 //! bit-identical particle datasets and identical `impacts.csv` / `collisions.csv` rows, with
 //! breakage on (N = 3); and a run interrupted by SIGINT mid-strike, extended to the same end,
 //! is bit-identical to the uninterrupted one.

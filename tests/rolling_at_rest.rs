@@ -1,4 +1,4 @@
-//! Rolling resistance at rest (SPEC §3): the constant rolling torque `μ_r R F_n` is limited so
+//! Rolling resistance at rest (docs/physics.md, "The physics"): the constant rolling torque `μ_r R F_n` is limited so
 //! that within one step it can bring a spin to rest but never reverse it, so at rest it acts as
 //! static rolling resistance. A settled bed must then stay put: run the settled 50-sphere study
 //! bed for 1 s more and check that no sphere creeps (moves more than 1e-6 m) and that no

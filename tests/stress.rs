@@ -5,7 +5,7 @@
 //! injected energy, airborne share and largest speed at the end, placement skips, wall time.
 //! Every case asserts what it exists for ([`check`]): nothing non-finite; the ledger residual
 //! within 1e-3 of the energy in play at every strike's end (the guard stops at 1e-2); particles +
-//! fines equal to the feed mass to 1e-12; |`injected_energy`| of the breakages (SPEC §6.4) at most
+//! fines equal to the feed mass to 1e-12; |`injected_energy`| of the breakages (docs/physics.md, "Breakage") at most
 //! 1e-3 of E_c at the 99th percentile and never above 5 %; breakages against Σ S with |z| < 3
 //! where breakable spheres are struck; no placement skips. The step-factor bisection asserts
 //! that the stable bound is at least twice the default.

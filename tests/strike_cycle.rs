@@ -1,4 +1,4 @@
-//! The strike cycle (SPEC §5): the ball arrives at the bed top with the requested speed,
+//! The strike cycle (docs/physics.md, "The bed and the strike speed"): the ball arrives at the bed top with the requested speed,
 //! strikes only while descending, and never strikes twice in a cycle; outputs are
 //! byte-identical for one and two threads, with breakage on.
 //!

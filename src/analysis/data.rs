@@ -531,7 +531,7 @@ impl Ensemble<'_> {
     }
 }
 
-/// The study's reported S₁init for a strike speed (SPEC §8, printed as min⁻¹), for the table.
+/// The study's reported S₁init for a strike speed (docs/study/README.md, printed as min⁻¹), for the table.
 pub(super) fn study_s1_init(speed: f64) -> Option<f64> {
     [(10.8, 1.1), (7.7, 0.47), (4.7, 0.26), (3.5, 0.17)].iter().find(|(v, _)| (v - speed).abs() < 1e-9).map(|p| p.1)
 }

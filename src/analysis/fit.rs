@@ -1,4 +1,4 @@
-//! Breakage-kinetics fits (SPEC §7) on the top-size series `y(t) = ln(m₁(t)/m₁(0))`.
+//! Breakage-kinetics fits (README, "Analysis") on the top-size series `y(t) = ln(m₁(t)/m₁(0))`.
 //!
 //! * First order: `y = −S₁ t`, least squares through the origin over the early part.
 //! * Bilgili–Scarlett (time-dependent): `m₁(t) = m₁(0) exp[−S₁init t (1 + λt/2)]`, i.e.

@@ -3,7 +3,7 @@
 //!
 //! Folders whose scenes are equal apart from their seeds (`bed.seed`, `run.seed`) and run
 //! lengths (`run.impacts`, `run.checkpoint_every`) form an *ensemble*; one call may hold several
-//! (the study's four runs). Per ensemble (SPEC §7):
+//! (the study's four runs). Per ensemble (README, "Analysis"):
 //!
 //! * the top-size series `y = ln(m₁/m₁(0))` against grinding time `t = strikes × period`,
 //!   where `m₁(0)` is the feed mass (the feed is top size); points with `m₁ = 0` are dropped

@@ -1,4 +1,4 @@
-//! The serial commit phase of breakage (SPEC §6.4–6.5), run at the end of a step.
+//! The serial commit phase of breakage (docs/physics.md, "Breakage"), run at the end of a step.
 //!
 //! Candidates (strike events found during the step) are taken in particle-id order. Each draws
 //! u from the run's RNG when its probability S is positive and breaks if u < S. A broken
@@ -123,7 +123,7 @@ pub struct Candidate {
     pub event: Option<usize>,
     /// Already decided to break (a doomed particle at peak compression): no draw.
     pub decided: bool,
-    /// Crushed (SPEC §6.7): breaks with S = 1 (`decided`), or becomes fines if it is of the
+    /// Crushed (docs/physics.md, "Breakage"): breaks with S = 1 (`decided`), or becomes fines if it is of the
     /// smallest class; its contacts' energy goes to the crush energy, not the fracture sink.
     pub crush: bool,
 }

@@ -1,4 +1,4 @@
-//! Breakage by replacement (SPEC §6): the Vogel–Peukert breakage probability and the fitted
+//! Breakage by replacement (docs/physics.md, "Breakage"): the Vogel–Peukert breakage probability and the fitted
 //! breakage function that sizes the fragments.
 //!
 //! The pure laws are here; [`commit`] applies them in the serial commit phase at the end of a
@@ -98,7 +98,7 @@ impl BreakageLaw {
         !self.sieves_below(d).is_empty()
     }
 
-    /// Fragment counts for a parent of diameter `d` struck with `w_m` (SPEC §6.3). With
+    /// Fragment counts for a parent of diameter `d` struck with `w_m` (docs/physics.md, "Breakage"). With
     /// `B(x) = (x/d)^α`, the mass fraction retained on the largest sub-sieve is `1 − B(x_1)`,
     /// on the next `B(x_{k−1}) − B(x_k)`; a sphere of sieve size x_k has mass fraction
     /// `(x_k/d)³`. Counts go largest first, `n_k = ⌊(M_k + carry)/m_k⌋`, the remainder carrying

@@ -1,4 +1,4 @@
-//! The damping slot: viscous normal damping proportional to the Hertz stiffness (SPEC §3).
+//! The damping slot: viscous normal damping proportional to the Hertz stiffness (docs/physics.md, "The physics").
 
 use super::PairParams;
 

@@ -1,4 +1,4 @@
-//! Shared contact geometry (SPEC §3), computed once per contact and read by every slot.
+//! Shared contact geometry (docs/physics.md, "The physics"), computed once per contact and read by every slot.
 
 use glam::DVec3;
 

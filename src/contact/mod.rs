@@ -1,4 +1,4 @@
-//! The contact law of SPEC §3, as slots evaluated in a fixed order on shared geometry:
+//! The contact law of docs/physics.md, "The physics", as slots evaluated in a fixed order on shared geometry:
 //! normal (Hertz with viscoelastic damping), tangential (Mindlin spring with Coulomb cap),
 //! rolling (constant torque, summed per sphere and limited there; see `forces`).
 //!

@@ -1,4 +1,4 @@
-//! The normal slot: Hertz elasticity (SPEC §3).
+//! The normal slot: Hertz elasticity (docs/physics.md, "The physics").
 
 use super::PairParams;
 

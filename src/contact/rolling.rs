@@ -1,4 +1,4 @@
-//! The rolling slot: rolling resistance (SPEC §3), a torque of up to μ_r R F_n per contact.
+//! The rolling slot: rolling resistance (docs/physics.md, "The physics"), a torque of up to μ_r R F_n per contact.
 
 use super::PairParams;
 use glam::DVec3;

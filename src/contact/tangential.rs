@@ -1,4 +1,4 @@
-//! The tangential slot: a Mindlin spring with history and Coulomb's cap (SPEC §3).
+//! The tangential slot: a Mindlin spring with history and Coulomb's cap (docs/physics.md, "The physics").
 
 use super::{Geometry, PairParams};
 use glam::DVec3;

@@ -7,7 +7,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
-/// Size classes by sieve (SPEC §7): class k holds `s_k d_feed < d ≤ s_{k−1} d_feed`
+/// Size classes by sieve (README, "Analysis"): class k holds `s_k d_feed < d ≤ s_{k−1} d_feed`
 /// (s_0 = ∞); a last class holds `d ≤ s_last d_feed` (the smallest fragments).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SizeClasses {

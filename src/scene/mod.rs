@@ -1,4 +1,4 @@
-//! The scene file: TOML, SI units, keys fixed by SPEC §9 (documented in `schemas/scene.md`).
+//! The scene file: TOML, SI units, keys fixed by README, "Commands" (documented in `schemas/scene.md`).
 //!
 //! Parsing is its own layer: [`Scene::from_toml`] turns text into typed sections with serde
 //! (unknown keys rejected), then [`validate`](Scene::validate) checks the physics-level rules,
@@ -199,10 +199,10 @@ pub struct BreakageCfg {
     /// `breakage.events`: `ball` or `all`.
     #[serde(default)]
     pub events: BreakageEvents,
-    /// When a particle the draw breaks is replaced (SPEC §6.5).
+    /// When a particle the draw breaks is replaced (docs/physics.md, "Breakage").
     #[serde(default)]
     pub replace_at: ReplaceAt,
-    /// Crush spheres pressed deeper than their own radius (SPEC §6.7).
+    /// Crush spheres pressed deeper than their own radius (docs/physics.md, "Breakage").
     #[serde(default = "default_true")]
     pub crush: bool,
 }
@@ -211,7 +211,7 @@ fn default_true() -> bool {
     true
 }
 
-/// When a struck particle that the draw breaks is replaced by its fragments (SPEC §6.5).
+/// When a struck particle that the draw breaks is replaced by its fragments (docs/physics.md, "Breakage").
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum ReplaceAt {

@@ -10,7 +10,7 @@ pub const MIN_PERIOD_STEPS: f64 = 100.0;
 type Check = Result<(), InputError>;
 
 impl Scene {
-    /// Check every rule of SPEC §9 that serde cannot express.
+    /// Check every rule of README, "Commands" that serde cannot express.
     pub fn validate(&self, file: &Path) -> Check {
         let err = |key: &str, reason: String| Err(InputError::new(file, key, reason));
         if self.name.trim().is_empty() {
@@ -233,7 +233,7 @@ impl Scene {
     }
 
     /// The step the scene starts with: `time.step`, or `step_factor` × the smallest Rayleigh
-    /// time among the bed and explicit particles (SPEC §4).
+    /// time among the bed and explicit particles (docs/physics.md, "The physics").
     pub fn initial_dt(&self) -> f64 {
         if let Some(s) = self.time.step {
             return s;

@@ -100,7 +100,7 @@ impl Setup {
         }
     }
 
-    /// dt for the particles present (SPEC §4).
+    /// dt for the particles present (docs/physics.md, "The physics").
     pub fn dt_for(&self, radius: &[f64], material: &[u32]) -> f64 {
         match self.step_rule {
             StepRule::Fixed(dt) => dt,

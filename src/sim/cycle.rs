@@ -7,7 +7,7 @@ use crate::strike;
 use glam::DVec3;
 
 impl Simulation {
-    /// Spheres pressed deeper than their own radius this step (SPEC §6.7), found by a serial
+    /// Spheres pressed deeper than their own radius this step (docs/physics.md, "Breakage"), found by a serial
     /// scan of the contacts (only in steps whose deepest overlap ratio exceeds 1). Counts the
     /// engulfed spheres; with `breakage.crush`, makes the breakable ones crush candidates: a
     /// doomed one is replaced as its strike event decided, a larger one breaks with S = 1 and

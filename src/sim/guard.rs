@@ -1,11 +1,11 @@
-//! The guards (SPEC): stop a run whose step went wrong, with the reason.
+//! The guards (docs/physics.md, "Guards"): stop a run whose step went wrong, with the reason.
 
 use super::{Simulation, RESIDUAL_EVERY, RESIDUAL_LIMIT};
 use crate::error::SimError;
 use crate::scene::LostPolicy;
 
 impl Simulation {
-    /// Stop the run when the step went wrong (SPEC's guards): a non-finite value, a sphere
+    /// Stop the run when the step went wrong (docs/physics.md, "Guards"): a non-finite value, a sphere
     /// entirely below the floor, a speed above [`super::SPEED_LIMIT_FACTOR`] × the impact speed (or
     /// [`super::SPEED_LIMIT`] without a ball), or an energy residual above [`RESIDUAL_LIMIT`] of the
     /// energy in play (checked every [`RESIDUAL_EVERY`] steps). The reason is kept in

@@ -62,7 +62,7 @@ pub struct Stats {
     pub ball_left: bool,
     /// Height the ball was raised at placement to clear spheres in flight (m).
     pub ball_raised: f64,
-    /// Spheres crushed (SPEC §6.7): broken with S = 1, or turned to fines.
+    /// Spheres crushed (docs/physics.md, "Breakage"): broken with S = 1, or turned to fines.
     pub crushed: u64,
     /// Elastic energy of the crushed spheres' contacts (J).
     pub crush_energy: f64,
@@ -143,7 +143,7 @@ impl Losses {
 }
 
 /// A particle that the breakage draw has broken at its strike event, still whole until its
-/// ball contact stops loading (SPEC §6.5).
+/// ball contact stops loading (docs/physics.md, "Breakage").
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Doomed {
     /// Stable id of the particle.

@@ -28,7 +28,7 @@ pub fn particle(mat: &str, d: f64, x: [f64; 3], v: [f64; 3], w: [f64; 3]) -> Str
     )
 }
 
-/// The study's `[breakage]` block (SPEC §2), with `events` = "ball" or "all".
+/// The study's `[breakage]` block (docs/physics.md, "Materials and pairs"), with `events` = "ball" or "all".
 pub fn study_breakage(events: &str) -> String {
     format!(
         "[breakage]\nf_mat = 9.24\nd_w_min = 0.0214\nalpha = [-0.353, 1.93]\nfeed_diameter = 0.0254\nevents = \"{events}\"\n"
@@ -52,7 +52,7 @@ pub fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
 }
 
-/// The normal law for a reference integration: `F_n(δ, δ̇)` of SPEC §3, clamped ≥ 0.
+/// The normal law for a reference integration: `F_n(δ, δ̇)` of docs/physics.md, "The physics", clamped ≥ 0.
 pub fn normal_force(e_star: f64, r_eff: f64, gamma: f64, delta: f64, delta_dot: f64) -> f64 {
     if delta <= 0.0 {
         return 0.0;
@@ -126,7 +126,7 @@ impl ContactClock {
     }
 }
 
-/// The study's limestone and steel (SPEC §2) with the study's pair values: limestone pairs use
+/// The study's limestone and steel (docs/physics.md, "Materials and pairs") with the study's pair values: limestone pairs use
 /// the limestone column, steel–limestone and steel–steel the steel column.
 pub fn study_materials() -> String {
     let mut s = material("limestone", 2580.0, 1e7, 0.4);

@@ -1,5 +1,5 @@
 //! `--threads 1` and `--threads 2` give bit-identical `final.h5` particle datasets; and a bed
-//! of 8,000 polydisperse spheres (several parallel chunks of 1,024 particles and 2,048 pairs)
+//! of 8,000 polydisperse spheres (many parallel chunks of 256 particles and 512 pairs: `PARTICLE_CHUNK`, `PAIR_CHUNK`)
 //! through a breakage commit is bit-identical on 1, 2 and 3 threads.
 //!
 //! Every floating-point sum in the engine has a fixed order (per-contact results, then
@@ -64,7 +64,7 @@ fn eight_thousand_spheres_through_a_commit_on_one_two_and_three_threads() {
         for _ in 0..60 {
             sim.step().unwrap();
         }
-        assert!(sim.pairs().len() > 3 * 2048, "several pair chunks");
+        assert!(sim.pairs().len() > 3 * dembreak::forces::PAIR_CHUNK, "several pair chunks");
         results.push((
             format!("{:?}", sim.state.particles),
             sim.contact_history(),

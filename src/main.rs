@@ -268,7 +268,7 @@ fn main() {
             for w in &r.warnings {
                 eprintln!("{w}");
             }
-            println!("analyze: {} runs; wrote {} files into {}", dirs.len(), r.files.len(), out.display());
+            println!("analyze: {} runs; wrote {} files into {}", r.runs, r.files.len(), out.display());
         }),
     };
     if let Err(e) = result {

@@ -568,6 +568,8 @@ pub(super) fn short(v: Option<f64>, digits: usize) -> String {
 /// What `analyze` did: warnings and the files written.
 #[derive(Debug, Default)]
 pub struct Report {
+    /// Run folders read.
+    pub runs: usize,
     /// Warnings (one line each).
     pub warnings: Vec<String>,
     /// Files written.

@@ -42,14 +42,22 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// The run folders of `dirs`: a campaign folder (with `campaign.json`) stands for its members
-/// that have begun (an `impacts.csv`), in the manifest's order.
-pub fn expand_campaigns(dirs: &[PathBuf]) -> Result<Vec<PathBuf>, InputError> {
+/// The run folders of `dirs`: a campaign folder (with `campaign.json`) stands for its finished
+/// members, in the manifest's order (a member still running would weigh its early strikes
+/// only); the unfinished ones are named in `skipped`.
+pub fn expand_campaigns(dirs: &[PathBuf], skipped: &mut Vec<String>) -> Result<Vec<PathBuf>, InputError> {
     let mut out = Vec::new();
     for d in dirs {
         if d.join(crate::campaign::MANIFEST).exists() {
-            let m = crate::campaign::Manifest::read(d)?;
-            out.extend(m.members.iter().map(|m| d.join(&m.name)).filter(|p| p.join("impacts.csv").exists()));
+            let manifest = crate::campaign::Manifest::read(d)?;
+            for m in &manifest.members {
+                let mdir = d.join(&m.name);
+                if crate::campaign::finished(&mdir, m) {
+                    out.push(mdir);
+                } else {
+                    skipped.push(m.name.clone());
+                }
+            }
         } else {
             out.push(d.clone());
         }
@@ -63,10 +71,22 @@ pub fn analyze(dirs: &[PathBuf], out: &Path) -> anyhow::Result<Report> {
         return Err(InputError::new("analyze", "DIR", "give at least one run folder").into());
     }
     let mut runs = Vec::new();
-    for d in expand_campaigns(dirs)? {
+    let mut skipped = Vec::new();
+    for d in expand_campaigns(dirs, &mut skipped)? {
         runs.push(RunData::read(&d)?);
     }
     let mut report = Report::default();
+    if !skipped.is_empty() {
+        report.warnings.push(format!(
+            "note: {} unfinished campaign member(s) left out: {}",
+            skipped.len(),
+            skipped.join(", ")
+        ));
+    }
+    if runs.is_empty() {
+        return Err(InputError::new(&dirs[0], "", "no finished run to analyse").into());
+    }
+    report.runs = runs.len();
     let mut usable = 0;
     for r in &runs {
         match r.degenerate() {

@@ -14,3 +14,13 @@ git add -f "$dir/campaign.json"
   git add -f "$d/impacts.csv" "$d/losses.csv" "$d/collisions.csv.gz" "$d/scene.toml" "$d/run.json" "$d/member.json"
   echo "staged $m"
 done
+
+# Analyse the finished members into docs/study (the write-up's tables and figures), and record
+# which members it used: tests/study_reproduces.rs re-runs exactly this and compares kinetics.csv.
+members=$(git ls-files "$dir" | grep '/impacts.csv$' | xargs -n1 dirname | sort)
+if [ -n "$members" ]; then
+  echo "$members" > docs/study/members.txt
+  # shellcheck disable=SC2086
+  "$engine" analyze $members --out docs/study
+  git add docs/study
+fi

@@ -1,0 +1,26 @@
+//! The committed λ-experiment analysis reproduces: `dembreak analyze` on the members listed in
+//! `docs/study/members.txt` (the finished, committed members of `data/study`, written by
+//! `scripts/study-results.sh`) gives `docs/study/kinetics.csv` byte for byte.
+
+use std::path::Path;
+use std::process::Command;
+
+#[test]
+fn analyze_reproduces_the_committed_kinetics() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let list = std::fs::read_to_string(root.join("docs/study/members.txt")).expect("docs/study/members.txt");
+    let members: Vec<_> = list.lines().filter(|l| !l.trim().is_empty()).map(|l| root.join(l)).collect();
+    assert!(!members.is_empty(), "no member listed");
+    let out = tempfile::tempdir().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_dembreak"))
+        .arg("analyze")
+        .args(&members)
+        .arg("--out")
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let fresh = std::fs::read(out.path().join("kinetics.csv")).unwrap();
+    let committed = std::fs::read(root.join("docs/study/kinetics.csv")).unwrap();
+    assert!(fresh == committed, "analyze no longer reproduces docs/study/kinetics.csv");
+}

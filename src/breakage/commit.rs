@@ -485,9 +485,14 @@ pub fn apply(sim: &mut Ctx, law: &BreakageLaw, candidates: &mut [Candidate]) -> 
             |m: f64, r: f64, v: DVec3, w: DVec3| 0.5 * m * v.length_squared() + 0.2 * m * r * r * w.length_squared();
         let ke_parent = ke(parent.mass, parent.radius, parent.velocity, parent.angular_velocity);
         let mut ke_after: f64 = records.iter().map(|r| ke(r.mass, r.radius, r.velocity, r.angular_velocity)).sum();
-        if fines_mass > 0.0 {
-            ke_after += 0.5 * fines_momentum.length_squared() / fines_mass;
-        }
+        // The fines' kinetic energy: their momentum's, and, when no fragment found a place (the
+        // whole parent to fines), the parent's spin energy too, which no fragment carries on
+        // (placed fragments keep it by their cluster's spin). Booked with the fines, it is not
+        // energy the commit removes.
+        let fines_spin = if records.is_empty() { 0.2 * parent.mass * big_r * big_r * w.length_squared() } else { 0.0 };
+        let fines_ke =
+            if fines_mass > 0.0 { 0.5 * fines_momentum.length_squared() / fines_mass + fines_spin } else { 0.0 };
+        ke_after += fines_ke;
         // Offset overlaps (relatives, and the ball or floor when they are relatives) bear no
         // force at the start and hold no energy.
         let mut elastic = 0.0;
@@ -528,7 +533,6 @@ pub fn apply(sim: &mut Ctx, law: &BreakageLaw, candidates: &mut [Candidate]) -> 
         stale.0 += a;
         stale.1 += b;
         let fines_pe = -domain.gravity.dot(parent.mass * parent.position - frag_moment);
-        let fines_ke = if fines_mass > 0.0 { 0.5 * fines_momentum.length_squared() / fines_mass } else { 0.0 };
         let l = &mut sim.state.ledger;
         l.injected += injected;
         l.fines += fines_ke + fines_pe;

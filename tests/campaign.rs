@@ -77,10 +77,30 @@ fn members_equal_lone_runs_straight_and_after_sigterm() {
         .spawn()
         .unwrap();
     let t0 = Instant::now();
-    while !MEMBERS.iter().any(|m| camp.join(m).join("impacts.csv").metadata().is_ok_and(|md| md.len() > 800)) {
+    // Status reads and checkpoint reads from other processes, interleaved with member starts and
+    // their checkpoint writes: no file of one is locked by another.
+    let mut inspected = 0;
+    let rows = |m: &str| std::fs::read_to_string(camp.join(m).join("impacts.csv")).map_or(0, |t| t.lines().count());
+    while !MEMBERS.iter().any(|m| rows(m) >= 3) {
         assert!(t0.elapsed() < Duration::from_secs(120), "no strike finished");
+        if camp.join("campaign.json").exists() {
+            let st = run(&["campaign", "status", s(&camp)]);
+            assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+        }
+        for m in MEMBERS {
+            if let Ok(rd) = std::fs::read_dir(camp.join(m).join("checkpoints")) {
+                for f in rd.flatten().filter(|f| f.file_name().to_string_lossy().ends_with(".h5")) {
+                    let o = run(&["inspect", s(&f.path())]);
+                    let err = String::from_utf8_lossy(&o.stderr);
+                    // A checkpoint may be pruned between the listing and the read; never locked.
+                    assert!(o.status.success() || err.contains("no such file"), "{err}");
+                    inspected += 1;
+                }
+            }
+        }
         std::thread::sleep(Duration::from_millis(20));
     }
+    eprintln!("{inspected} checkpoint reads while the members ran");
     std::thread::sleep(Duration::from_millis(150));
     unsafe_kill(child.id(), 15);
     let status = child.wait().unwrap();

@@ -95,7 +95,15 @@ fn csv(path: &Path) -> Vec<HashMap<String, f64>> {
     let Some(h) = lines.next() else { return Vec::new() };
     let header: Vec<&str> = h.split(',').collect();
     lines
-        .map(|l| header.iter().zip(l.split(',')).map(|(k, v)| (k.to_string(), v.parse().unwrap_or(f64::NAN))).collect())
+        // An empty field (ball_speed_at_bed when the ball met no bed sphere) is left out.
+        .map(|l| {
+            header
+                .iter()
+                .zip(l.split(','))
+                .filter(|(_, v)| !v.is_empty())
+                .map(|(k, v)| (k.to_string(), v.parse().unwrap_or(f64::NAN)))
+                .collect()
+        })
         .collect()
 }
 

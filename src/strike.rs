@@ -106,9 +106,6 @@ pub struct Opening {
 /// Where and how the ball was placed for a cycle ([`place`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Placement {
-    /// Height of the ball's centre when it first touches a bed sphere (or the floor) on its
-    /// vertical path (m).
-    pub touch_z: f64,
     /// Height it was raised by beyond the gap to clear spheres in flight (m).
     pub raised: f64,
     /// It is held: free fall from its start could not give `impact_speed` at the bed.
@@ -198,7 +195,7 @@ pub fn place(
     ball.descending = true;
     ball.floor_xi = DVec3::ZERO;
     ball.floor_touch = 0;
-    Placement { touch_z, raised, held }
+    Placement { raised, held }
 }
 
 /// The ball's force and torque at the last evaluation, with its mass and inertia, for a kick.

@@ -218,6 +218,5 @@ fn continue_member(
 /// Mass of the top size class (kg).
 fn top_mass(sim: &Simulation) -> f64 {
     let p = &sim.state.particles;
-    let c = &sim.setup.classes;
-    (0..p.len()).filter(|&k| c.class_of(2.0 * p.radius[k]) == 0).map(|k| p.mass[k]).fold(0.0, |a, m| a + m)
+    sim.setup.classes.masses(p.radius.iter().map(|r| 2.0 * r), &p.mass)[0]
 }

@@ -200,18 +200,6 @@ impl Simulation {
         Ok(())
     }
 
-    /// Per particle: does it touch another particle (a touching pair)?
-    pub fn touching_particles(&self) -> Vec<bool> {
-        let mut touching = vec![false; self.state.particles.len()];
-        for s in 0..self.pairs.len() {
-            if self.pairs.touch[s] != 0 {
-                touching[self.pairs.i[s] as usize] = true;
-                touching[self.pairs.j[s] as usize] = true;
-            }
-        }
-        touching
-    }
-
     /// Particles outside the bed ([`crate::bed::members`]): in flight, or resting on the
     /// ball or on other fliers.
     pub fn airborne(&self) -> usize {

@@ -85,9 +85,7 @@ impl Simulation {
         let peak = self.setup.replace_at == ReplaceAt::Peak && self.setup.breakage.is_some();
         let mut candidates = Vec::with_capacity(self.new_contacts.len());
         let mut strikes = Vec::new();
-        if self.setup.scene.ball.is_some() {
-            self.note_bed_contacts();
-        }
+        self.note_bed_contacts();
         for op in &self.new_contacts {
             let (k, v_n) = (op.index, op.normal_speed);
             let p = &self.state.particles;

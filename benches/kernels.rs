@@ -11,7 +11,7 @@
 //! its own thread count).
 
 use criterion::{criterion_group, BatchSize, Criterion, Throughput};
-use dembreak::breakage::commit::Candidate;
+use dembreak::breakage::commit::{Candidate, Origin};
 use dembreak::fixtures::{polydisperse_bed, polydisperse_bed_with};
 use dembreak::sim::Simulation;
 use std::time::Duration;
@@ -54,7 +54,7 @@ fn commit(c: &mut Criterion) {
         order.sort_by(|&a, &b| p.radius[b].total_cmp(&p.radius[a]).then(p.id[a].cmp(&p.id[b])));
         let cands: Vec<Candidate> = order[..100]
             .iter()
-            .map(|&k| Candidate { index: k, id: p.id[k], w_m: 40.0, event: None, decided: true, crush: false })
+            .map(|&k| Candidate { index: k, id: p.id[k], w_m: 40.0, origin: Origin::Doomed(None) })
             .collect();
         group.bench_function(format!("100/threads={threads}"), |b| {
             b.iter_batched(

@@ -9,6 +9,7 @@
 //! down to the floor. Union by index (the smaller root wins) makes
 //! it deterministic; it is O(pairs) and runs once per strike cycle.
 
+use crate::contact::geometry::bearing_overlap;
 use crate::domain::Domain;
 use crate::neighbor::PairList;
 use crate::state::Particles;
@@ -43,8 +44,8 @@ pub fn members(p: &Particles, pairs: &PairList, domain: &Domain) -> Vec<bool> {
     }
     for s in 0..pairs.len() {
         let (a, b) = (pairs.i[s] as usize, pairs.j[s] as usize);
-        let delta = p.radius[a] + p.radius[b] - domain.separation(p.position[a], p.position[b]).length();
-        if delta - pairs.offset[s] > 0.0 {
+        let d = domain.separation(p.position[a], p.position[b]);
+        if bearing_overlap(p.radius[a], p.radius[b], d, pairs.offset[s]) > 0.0 {
             join(a as u32, b as u32);
         }
     }

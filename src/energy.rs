@@ -2,6 +2,7 @@
 //! Hertz + tangential-spring formula ([`spring_parts`]) applied to particle pairs, the floor
 //! and the ball.
 
+use crate::contact::geometry::bearing_overlap;
 use crate::contact::{hertz, PairParams, PairTable};
 use crate::domain::Domain;
 use crate::neighbor::PairList;
@@ -40,19 +41,9 @@ impl EnergyParts {
 /// overlap δ − offset > 0, the Hertz energy `(8/15) E* √R* δ^{5/2}` plus the tangential
 /// spring's `½ k_t |ξ|²` with `k_t = 8 G* √(R* δ)`; pairs, the floor and the ball. This is what
 /// the breakage releases (the fracture sink, `released_energy`). As (normal, tangential).
-pub fn contact_energy_parts(
-    p: &Particles,
-    pairs: &PairList,
-    ball: Option<Ball>,
-    table: &PairTable,
-    domain: &Domain,
-    k: usize,
-) -> (f64, f64) {
-    contact_energy_parts_except(p, pairs, ball, table, domain, k, &|_| false)
-}
-
-/// [`contact_energy_parts`] without the contacts with the particles `gone(j)` says are already
-/// removed: a commit that removes several touching particles books each shared contact once.
+///
+/// Contacts with the particles `gone(j)` says are already removed are left out: a commit that
+/// removes several touching particles books each shared contact once.
 pub fn contact_energy_parts_except(
     p: &Particles,
     pairs: &PairList,
@@ -74,7 +65,8 @@ pub fn contact_energy_parts_except(
             continue;
         }
         let sum = p.radius[k] + p.radius[j];
-        let delta = sum - domain.separation(p.position[k], p.position[j]).length() - pairs.offset[slot];
+        let d = domain.separation(p.position[k], p.position[j]);
+        let delta = bearing_overlap(p.radius[k], p.radius[j], d, pairs.offset[slot]);
         if pairs.touch[slot] != 0 {
             add(spring_parts(
                 table.get(p.material[k], p.material[j]),

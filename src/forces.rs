@@ -11,6 +11,7 @@
 //! Both passes allocate nothing.
 
 use crate::contact::geometry::Body;
+use crate::contact::history::{advance, History, Phase};
 use crate::contact::{evaluate, ContactOut, Features, Geometry, PairParams, PairTable};
 use crate::domain::Domain;
 use crate::integrate::{close_kick, KickParts, Load, Work, PARTICLE_CHUNK};
@@ -75,21 +76,7 @@ pub fn pair_pass(
     )
 }
 
-/// The force-bearing overlap of a contact with sibling offset `offset` at geometric overlap
-/// `delta` > 0, ratcheting the offset: `δ_eff = δ − offset`, and where that would be negative
-/// the offset falls to δ (δ_eff = 0). The offset never grows, so the contact is an ordinary
-/// conservative Hertz contact about a rest overlap that only moves where the force is zero:
-/// fragments that start overlapping their siblings feel no push from those overlaps (no
-/// energy is injected), and once they separate the contact ends like any other.
-#[inline(always)]
-pub fn sibling_overlap(delta: f64, offset: &mut f64) -> f64 {
-    if delta <= *offset {
-        *offset = delta;
-        0.0
-    } else {
-        delta - *offset
-    }
-}
+pub use crate::contact::history::sibling_overlap;
 
 fn pair_pass_impl<const T: bool, const R: bool, const OPEN: bool, const SIB: bool>(
     p: &Particles,
@@ -119,46 +106,30 @@ fn pair_pass_impl<const T: bool, const R: bool, const OPEN: bool, const SIB: boo
                 // radii alone, before the velocities are read.
                 let sum = p.radius[a] + p.radius[b];
                 let near = d.length_squared() < sum * sum;
-                match if near { Geometry::spheres(d, &body(p, a), &body(p, b)) } else { None } {
-                    Some(mut g) => {
-                        if OPEN {
-                            let v_n = if touch[s] == 0 { g.v_c.dot(g.n).abs() } else { 0.0 };
-                            // SAFETY: slot base + s belongs to this chunk only.
-                            unsafe { *opened.at(base + s) = v_n };
-                        }
-                        if touch[s] == 0 {
-                            touch[s] = 1;
-                            xi[s] = DVec3::ZERO;
-                        }
-                        if SIB && offset[s] > 0.0 {
-                            g.delta = sibling_overlap(g.delta, &mut offset[s]);
-                            if g.delta == 0.0 {
-                                // At or inside the rest overlap: no force, no spring.
-                                out[s] = ContactOut::default();
-                                xi[s] = DVec3::ZERO;
-                                continue;
-                            }
-                        }
+                let geometry = if near { Geometry::spheres(d, &body(p, a), &body(p, b)) } else { None };
+                if geometry.is_none() && touch[s] == 0 {
+                    // Apart and not touching before: the slot holds zeros already.
+                    if OPEN {
+                        // SAFETY: slot base + s belongs to this chunk only.
+                        unsafe { *opened.at(base + s) = 0.0 };
+                    }
+                    continue;
+                }
+                let history = History { xi: &mut xi[s], offset: &mut offset[s], touch: &mut touch[s] };
+                let (new, phase) = advance(history, geometry, SIB);
+                if OPEN {
+                    let v_n = if new { geometry.map_or(0.0, |g| g.v_c.dot(g.n).abs()) } else { 0.0 };
+                    // SAFETY: as above.
+                    unsafe { *opened.at(base + s) = v_n };
+                }
+                match phase {
+                    Phase::Bearing(g) => {
                         let params = table.get(p.material[a], p.material[b]);
                         out[s] = evaluate::<T, R>(params, &g, &mut xi[s], dt);
                         deepest = deepest.max(g.delta / p.radius[a].min(p.radius[b]));
                     }
-                    None => {
-                        if OPEN {
-                            // SAFETY: as above.
-                            unsafe { *opened.at(base + s) = 0.0 };
-                        }
-                        // A slot that does not touch holds zeros (result, spring, offset): only
-                        // a contact that just opened has anything to clear.
-                        if touch[s] != 0 {
-                            out[s] = ContactOut::default();
-                            touch[s] = 0;
-                            xi[s] = DVec3::ZERO;
-                            if SIB {
-                                offset[s] = 0.0;
-                            }
-                        }
-                    }
+                    // At or inside the rest overlap, or just opened: no force.
+                    Phase::Resting | Phase::Apart => out[s] = ContactOut::default(),
                 }
             }
             deepest
@@ -203,10 +174,8 @@ pub struct ExternalSum {
 pub struct PassSummary {
     /// Deepest force-bearing floor overlap over the radius.
     pub deepest: f64,
-    /// Largest |v|² after the closing kick (m²/s²) and its particle index.
+    /// Largest |v|² after the closing kick (m²/s²).
     pub max_v2: f64,
-    /// Index of the fastest particle.
-    pub fastest: usize,
     /// First particle (index) with a non-finite position, velocity or spin, or entirely below
     /// the floor (its top under z = 0).
     pub bad: Option<usize>,
@@ -217,15 +186,12 @@ pub struct PassSummary {
 
 impl PassSummary {
     /// Note particle k after its closing kick (new velocity `v`, spin `w`, position `x`): the
-    /// fastest so far, and the first that is non-finite or (`below()`, asked only then) entirely
+    /// largest |v|² so far, and the first that is non-finite or (`below()`, asked only then) entirely
     /// under the floor.
     #[inline(always)]
     fn watch(&mut self, k: usize, v: DVec3, w: DVec3, x: &DVec3, below: impl FnOnce() -> bool) {
         let v2 = v.length_squared();
-        if v2 > self.max_v2 {
-            self.max_v2 = v2;
-            self.fastest = k;
-        }
+        self.max_v2 = self.max_v2.max(v2);
         if self.bad.is_none() && (!(v2.is_finite() && x.is_finite() && w.is_finite()) || below()) {
             self.bad = Some(k);
         }
@@ -233,10 +199,7 @@ impl PassSummary {
 
     fn combine(mut self, o: &PassSummary) -> PassSummary {
         self.deepest = self.deepest.max(o.deepest);
-        if o.max_v2 > self.max_v2 {
-            self.max_v2 = o.max_v2;
-            self.fastest = o.fastest;
-        }
+        self.max_v2 = self.max_v2.max(o.max_v2);
         self.bad = self.bad.or(o.bad);
         self.work += o.work;
         self
@@ -270,6 +233,53 @@ pub fn particle_pass(
     }
 }
 
+/// Particle k's sums over its touching pair slots, in slot order (a slot that does not touch
+/// holds exact zeros, see the pair pass, and is skipped): force, torque, rolling resistance,
+/// the damping and tangential parts, and whether any slot touches. The force starts from
+/// `gravity` (the particle's weight), as the sum always has.
+struct Sums {
+    f: DVec3,
+    t: DVec3,
+    roll: f64,
+    f_damp: DVec3,
+    f_tang: DVec3,
+    touched: bool,
+}
+
+#[inline(always)]
+fn slot_sums<const T: bool, const R: bool>(pairs: &PairList, k: usize, r: f64, gravity: DVec3) -> Sums {
+    let mut u =
+        Sums { f: gravity, t: DVec3::ZERO, roll: 0.0, f_damp: DVec3::ZERO, f_tang: DVec3::ZERO, touched: false };
+    for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
+        let slot = (e >> 1) as usize;
+        if pairs.touch[slot] == 0 {
+            continue;
+        }
+        u.touched = true;
+        let o = &pairs.out[slot];
+        if e & 1 == 0 {
+            u.f += o.force;
+            u.f_damp += o.damping;
+            if T {
+                u.f_tang += o.tangential;
+            }
+        } else {
+            u.f -= o.force;
+            u.f_damp -= o.damping;
+            if T {
+                u.f_tang -= o.tangential;
+            }
+        }
+        if T {
+            u.t += r * o.n_cross_ft;
+        }
+        if R {
+            u.roll += r * o.rolling;
+        }
+    }
+    u
+}
+
 fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
     p: &mut Particles,
     pairs: &PairList,
@@ -299,41 +309,9 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                 let (fk, tk, vk, wk) = unsafe { (force.at(k), torque.at(k), vel.at(k), omega.at(k)) };
                 let r = radius[k];
                 let m = mass[k];
-                let entries = &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize];
-                // The sums of the touching slots, in slot order. A slot that does not touch
-                // holds exact zeros (see the pair pass) and is skipped.
-                let mut f = m * gravity;
-                let mut t = DVec3::ZERO;
-                let mut roll = 0.0;
-                let (mut f_damp, mut f_tang) = (DVec3::ZERO, DVec3::ZERO);
-                let mut touched = false;
-                for &e in entries {
-                    let slot = (e >> 1) as usize;
-                    if pairs.touch[slot] == 0 {
-                        continue;
-                    }
-                    touched = true;
-                    let o = &pairs.out[slot];
-                    if e & 1 == 0 {
-                        f += o.force;
-                        f_damp += o.damping;
-                        if T {
-                            f_tang += o.tangential;
-                        }
-                    } else {
-                        f -= o.force;
-                        f_damp -= o.damping;
-                        if T {
-                            f_tang -= o.tangential;
-                        }
-                    }
-                    if T {
-                        t += r * o.n_cross_ft;
-                    }
-                    if R {
-                        roll += r * o.rolling;
-                    }
-                }
+                // The sums of the touching slots, in slot order.
+                let Sums { mut f, mut t, mut roll, mut f_damp, mut f_tang, touched } =
+                    slot_sums::<T, R>(pairs, k, r, m * gravity);
                 // In flight (touching no sphere, off the floor, no ball sum): gravity alone, on a
                 // path of its own that gives the same bits as the general one below with every
                 // contact term zero (see `close_kick_free`).
@@ -345,13 +323,10 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                     if FLOOR {
                         // Off the floor: its contact state is cleared, as the general path does.
                         // SAFETY: as above.
-                        unsafe {
-                            *floor_touch.at(k) = 0;
-                            *floor_xi.at(k) = DVec3::ZERO;
-                            if offsets {
-                                *floor_offset.at(k) = 0.0;
-                            }
-                        }
+                        let h = unsafe {
+                            History { xi: floor_xi.at(k), offset: floor_offset.at(k), touch: floor_touch.at(k) }
+                        };
+                        advance(h, None, offsets);
                     }
                     *fk = f;
                     *tk = DVec3::ZERO;
@@ -366,44 +341,22 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                 }
                 if FLOOR {
                     let b = Body { radius: r, velocity: *vk, angular_velocity: *wk };
-                    let (xi, touch) = unsafe { (floor_xi.at(k), floor_touch.at(k)) };
-                    match Geometry::floor(position[k].z, &b) {
-                        Some(mut g) => {
-                            if *touch == 0 {
-                                *touch = 1;
-                                *xi = DVec3::ZERO;
-                            }
-                            // SAFETY: as above.
-                            let off = unsafe { floor_offset.at(k) };
-                            if offsets && *off > 0.0 {
-                                g.delta = sibling_overlap(g.delta, off);
-                            }
-                            if g.delta == 0.0 {
-                                // At or inside a fragment's rest overlap: no force, no spring.
-                                *xi = DVec3::ZERO;
-                            } else {
-                                let params: &PairParams = ctx.table.get(material[k], floor_mat);
-                                let o = evaluate::<T, R>(params, &g, xi, ctx.dt);
-                                f += o.force;
-                                f_damp += o.damping;
-                                if T {
-                                    f_tang += o.tangential;
-                                    t += r * o.n_cross_ft;
-                                }
-                                if R {
-                                    roll += r * o.rolling;
-                                }
-                                sum.deepest = sum.deepest.max(g.delta / r);
-                            }
+                    // SAFETY: as above.
+                    let (xi, off, touch) = unsafe { (floor_xi.at(k), floor_offset.at(k), floor_touch.at(k)) };
+                    let h = History { xi: &mut *xi, offset: off, touch };
+                    if let (_, Phase::Bearing(g)) = advance(h, Geometry::floor(position[k].z, &b), offsets) {
+                        let params: &PairParams = ctx.table.get(material[k], floor_mat);
+                        let o = evaluate::<T, R>(params, &g, xi, ctx.dt);
+                        f += o.force;
+                        f_damp += o.damping;
+                        if T {
+                            f_tang += o.tangential;
+                            t += r * o.n_cross_ft;
                         }
-                        None => {
-                            *touch = 0;
-                            *xi = DVec3::ZERO;
-                            if offsets {
-                                // SAFETY: as above.
-                                unsafe { *floor_offset.at(k) = 0.0 };
-                            }
+                        if R {
+                            roll += r * o.rolling;
                         }
+                        sum.deepest = sum.deepest.max(g.delta / r);
                     }
                 }
                 if let Some(ext) = ctx.external {

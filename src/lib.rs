@@ -36,6 +36,7 @@
 //! Determinism: every floating-point sum has a fixed order (per-particle sums over the CSR
 //! index in slot order), so results are bit-identical for any thread count.
 
+#![warn(clippy::too_many_lines)]
 #![warn(missing_docs)]
 
 pub mod analysis;

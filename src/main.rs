@@ -1,5 +1,6 @@
 //! `dembreak`: the command line (README, "Commands"). Exit status 0 done, 2 bad input, 1 other failure,
 //! 130 interrupted (after writing a checkpoint).
+#![warn(clippy::too_many_lines)]
 
 use clap::{Parser, Subcommand};
 use dembreak::error::exit_status;

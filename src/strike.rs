@@ -17,10 +17,11 @@
 //! every particle.
 
 use crate::contact::geometry::Body;
+use crate::contact::history::{advance, History, Phase};
 use crate::contact::rolling;
 use crate::contact::{evaluate_with, Features, Geometry, PairTable};
 use crate::domain::Domain;
-use crate::forces::{sibling_overlap, ExternalSum};
+use crate::forces::ExternalSum;
 use crate::integrate::{close_kick, open_kick_drift, KickParts, Load, Work};
 use crate::neighbor::PairList;
 use crate::state::{Ball, Particles};
@@ -254,65 +255,45 @@ pub fn contacts(
         external[k] = ExternalSum::default();
         let d = domain.separation(p.position[k], ball.position);
         let bk = Body { radius: p.radius[k], velocity: p.velocity[k], angular_velocity: p.angular_velocity[k] };
-        match Geometry::spheres(d, &bk, &bb) {
-            Some(mut g) => {
-                if p.ball_touch[k] == 0 {
-                    p.ball_touch[k] = 1;
-                    p.ball_xi[k] = DVec3::ZERO;
-                    if ball.descending {
-                        events.push(Opening { index: k, normal_speed: g.v_c.dot(g.n).abs(), delta: g.delta });
-                    }
-                }
-                touching += 1;
-                touched.push(k as u32);
-                if p.ball_offset[k] > 0.0 {
-                    g.delta = sibling_overlap(g.delta, &mut p.ball_offset[k]);
-                    if g.delta == 0.0 {
-                        // Inside a fragment's rest overlap with the ball: no force, no spring.
-                        p.ball_xi[k] = DVec3::ZERO;
-                        continue;
-                    }
-                }
-                let o = evaluate_with(features, table.get(p.material[k], ball.material), &g, &mut p.ball_xi[k], dt);
-                external[k] = ExternalSum {
-                    force: o.force,
-                    torque: p.radius[k] * o.n_cross_ft,
-                    rolling: p.radius[k] * o.rolling,
-                    damping: o.damping,
-                    tangential: o.tangential,
-                };
-                force -= o.force;
-                parts.damping -= o.damping;
-                parts.tangential -= o.tangential;
-                torque += ball.radius * o.n_cross_ft;
-                roll += ball.radius * o.rolling;
-                deepest = deepest.max(g.delta / p.radius[k].min(ball.radius));
+        let geometry = Geometry::spheres(d, &bk, &bb);
+        let h = History { xi: &mut p.ball_xi[k], offset: &mut p.ball_offset[k], touch: &mut p.ball_touch[k] };
+        let (opened, phase) = advance(h, geometry, true);
+        if let Some(g) = geometry {
+            if opened && ball.descending {
+                events.push(Opening { index: k, normal_speed: g.v_c.dot(g.n).abs(), delta: g.delta });
             }
-            None => {
-                p.ball_touch[k] = 0;
-                p.ball_xi[k] = DVec3::ZERO;
-                p.ball_offset[k] = 0.0;
-            }
+            touching += 1;
+            touched.push(k as u32);
+        }
+        // Resting: inside a fragment's rest overlap with the ball, no force and no spring.
+        if let Phase::Bearing(g) = phase {
+            let o = evaluate_with(features, table.get(p.material[k], ball.material), &g, &mut p.ball_xi[k], dt);
+            external[k] = ExternalSum {
+                force: o.force,
+                torque: p.radius[k] * o.n_cross_ft,
+                rolling: p.radius[k] * o.rolling,
+                damping: o.damping,
+                tangential: o.tangential,
+            };
+            force -= o.force;
+            parts.damping -= o.damping;
+            parts.tangential -= o.tangential;
+            torque += ball.radius * o.n_cross_ft;
+            roll += ball.radius * o.rolling;
+            deepest = deepest.max(g.delta / p.radius[k].min(ball.radius));
         }
     }
     if let Some(fm) = domain.floor {
-        match Geometry::floor(ball.position.z, &bb) {
-            Some(g) => {
-                if ball.floor_touch == 0 {
-                    ball.floor_touch = 1;
-                    ball.floor_xi = DVec3::ZERO;
-                }
-                let o = evaluate_with(features, table.get(ball.material, fm), &g, &mut ball.floor_xi, dt);
-                force += o.force;
-                parts.damping += o.damping;
-                parts.tangential += o.tangential;
-                torque += ball.radius * o.n_cross_ft;
-                roll += ball.radius * o.rolling;
-            }
-            None => {
-                ball.floor_touch = 0;
-                ball.floor_xi = DVec3::ZERO;
-            }
+        // The ball carries no sibling offset with the floor.
+        let mut no_offset = 0.0;
+        let h = History { xi: &mut ball.floor_xi, offset: &mut no_offset, touch: &mut ball.floor_touch };
+        if let (_, Phase::Bearing(g)) = advance(h, Geometry::floor(ball.position.z, &bb), false) {
+            let o = evaluate_with(features, table.get(ball.material, fm), &g, &mut ball.floor_xi, dt);
+            force += o.force;
+            parts.damping += o.damping;
+            parts.tangential += o.tangential;
+            torque += ball.radius * o.n_cross_ft;
+            roll += ball.radius * o.rolling;
         }
     }
     parts.t_tang = torque;

@@ -4,7 +4,7 @@
 
 mod common;
 use common::{particle, study_materials};
-use dembreak::breakage::commit::Candidate;
+use dembreak::breakage::commit::{Candidate, Origin};
 use dembreak::progress::Reporter;
 use dembreak::run::{run_strikes, simulation_from_toml};
 use std::collections::HashMap;
@@ -68,7 +68,7 @@ fn sibling_fragments_flying_above_are_not_bed() {
     let row = strike(&text, dir.path(), |sim| {
         let p = &sim.state.particles;
         let k = (0..p.len()).find(|&k| p.position[k].z > 0.2).unwrap();
-        let mut c = vec![Candidate { index: k, id: p.id[k], w_m: 58.32, event: None, decided: true, crush: false }];
+        let mut c = vec![Candidate { index: k, id: p.id[k], w_m: 58.32, origin: Origin::Doomed(None) }];
         assert_eq!(sim.commit(&mut c).unwrap(), 1);
         fragments = sim.state.particles.len() - 1;
         // The siblings touch (offset contacts) but bear no force.

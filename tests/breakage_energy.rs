@@ -23,7 +23,7 @@
 
 mod common;
 
-use dembreak::breakage::commit::Candidate;
+use dembreak::breakage::commit::{Candidate, Origin};
 use dembreak::sim::Simulation;
 
 /// One feed sphere (d = 25.4 mm) at `z` m with velocity `v` and spin `w`, no gravity,
@@ -48,7 +48,7 @@ fn energy(sim: &Simulation) -> f64 {
 /// Break particle 0 with W_m = 58 J/kg (a 10.8 m/s strike; S = 1 − 1.6e-6).
 fn break_it(sim: &mut Simulation) {
     let id = sim.state.particles.id[0];
-    let mut c = [Candidate { index: 0, id, w_m: 58.0, event: None, decided: false, crush: false }];
+    let mut c = [Candidate { index: 0, id, w_m: 58.0, origin: Origin::Contact }];
     assert_eq!(sim.commit(&mut c).unwrap(), 1, "the sphere broke");
 }
 
@@ -149,7 +149,7 @@ fn injected_energy_uses_each_neighbours_material() {
     assert!(common::rel(e_before, released) < 1e-12, "{e_before} vs {released}");
     let k = (0..sim.state.particles.len()).find(|&k| sim.state.particles.material[k] == 0).unwrap();
     let id = sim.state.particles.id[k];
-    let mut c = [Candidate { index: k, id, w_m: 58.0, event: None, decided: true, crush: false }];
+    let mut c = [Candidate { index: k, id, w_m: 58.0, origin: Origin::Doomed(None) }];
     assert_eq!(sim.commit(&mut c).unwrap(), 1, "the sphere broke");
     let injected = sim.state.ledger.injected;
     assert!(injected > 1e-3 * released, "fragments start pressed into the steel: injected {injected} J");

@@ -308,7 +308,7 @@ fn long_run_of_run_1() {
 #[test]
 #[ignore]
 fn fragments_inserted_into_the_packed_bed() {
-    use dembreak::breakage::commit::Candidate;
+    use dembreak::breakage::commit::{Candidate, Origin};
     let scene = root().join("data/scenes/paper-run1.toml");
     let t0 = Instant::now();
     let mut sim = dembreak::run::build_simulation(&scene, 1).unwrap();
@@ -329,7 +329,7 @@ fn fragments_inserted_into_the_packed_bed() {
     });
     let mut cands: Vec<Candidate> = order[..10]
         .iter()
-        .map(|&k| Candidate { index: k, id: p.id[k], w_m: 58.32, event: None, decided: true, crush: false })
+        .map(|&k| Candidate { index: k, id: p.id[k], w_m: 58.32, origin: Origin::Doomed(None) })
         .collect();
     let broken = sim.commit(&mut cands).unwrap();
     let injected = sim.state.ledger.injected;

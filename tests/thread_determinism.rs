@@ -43,7 +43,7 @@ fn one_and_two_threads_give_identical_snapshots() {
 /// compression: placement draws, offsets, a dt change and a rebuild), 60 steps more.
 #[test]
 fn eight_thousand_spheres_through_a_commit_on_one_two_and_three_threads() {
-    use dembreak::breakage::commit::Candidate;
+    use dembreak::breakage::commit::{Candidate, Origin};
     let breakage = "[breakage]\nf_mat = 9.24\nd_w_min = 0.0214\nalpha = [-0.353, 1.93]\nfeed_diameter = 0.0254\n";
     let mut results = Vec::new();
     for threads in [1, 2, 3] {
@@ -56,7 +56,7 @@ fn eight_thousand_spheres_through_a_commit_on_one_two_and_three_threads() {
         let mut cands: Vec<Candidate> = (0..p.len())
             .filter(|&k| p.radius[k] > 0.3 * 0.0254)
             .take(20)
-            .map(|k| Candidate { index: k, id: p.id[k], w_m: 40.0, event: None, decided: true, crush: false })
+            .map(|k| Candidate { index: k, id: p.id[k], w_m: 40.0, origin: Origin::Doomed(None) })
             .collect();
         let n_before = sim.state.particles.len();
         assert_eq!(sim.commit(&mut cands).unwrap(), 20);

@@ -192,6 +192,70 @@ fn key_without(table: &toml::Table, remove: &[(&str, &str)]) -> String {
     toml::to_string(&t).unwrap_or_default()
 }
 
+/// A run's strike events from `collisions.csv` (or `collisions.csv.gz`); none when absent.
+fn read_events(dir: &Path, classes: &crate::io::csv::SizeClasses) -> Result<Vec<EventRow>, InputError> {
+    // Committed results keep collisions.csv gzipped (collisions.csv.gz): read either.
+    let mut cpath = dir.join("collisions.csv");
+    if !cpath.exists() {
+        cpath = dir.join("collisions.csv.gz");
+    }
+    if !cpath.exists() {
+        return Ok(Vec::new());
+    }
+    let c = Table::read(&cpath)?;
+    let (imp, dia, wm, en, broke) = (
+        c.numbers(&cpath, "impact", true)?,
+        c.numbers(&cpath, "diameter", true)?,
+        c.numbers(&cpath, "specific_energy", true)?,
+        c.numbers(&cpath, "energy", true)?,
+        c.numbers(&cpath, "broke", true)?,
+    );
+    let frag_cols: Vec<Vec<f64>> =
+        classes.sieves.iter().map(|s| c.numbers(&cpath, &format!("fragments_{s}"), false)).collect::<Result<_, _>>()?;
+    Ok((0..c.rows.len())
+        .map(|k| EventRow {
+            impact: imp[k] as u64,
+            diameter: dia[k],
+            specific_energy: wm[k],
+            energy: en[k],
+            broke: broke[k] != 0.0,
+            fragments_by_sieve: frag_cols.iter().map(|f| f[k]).filter(|v| v.is_finite()).collect(),
+        })
+        .collect())
+}
+
+/// The mass each size class lost per strike (struck, crushed and lost channels of `losses.csv`);
+/// `None` for a run without one.
+#[allow(clippy::type_complexity)]
+fn read_class_losses(
+    dir: &Path,
+    classes: &crate::io::csv::SizeClasses,
+) -> Result<Option<Vec<(u64, Vec<f64>)>>, InputError> {
+    let lpath = dir.join("losses.csv");
+    if !lpath.exists() {
+        return Ok(None);
+    }
+    let l = Table::read(&lpath)?;
+    let (imp, count) = (l.numbers(&lpath, "impact", true)?, l.numbers(&lpath, "count", true)?);
+    let mass = l.numbers(&lpath, "mass", true)?;
+    let (ci, hi) = (l.col("class"), l.col("channel"));
+    let names = classes.columns();
+    let mut out: Vec<(u64, Vec<f64>)> = Vec::new();
+    for (k, row) in l.rows.iter().enumerate() {
+        let (Some(ci), Some(hi)) = (ci, hi) else { break };
+        let Some(class) = names.iter().position(|n| n.trim_start_matches("mass_") == row[ci]) else { continue };
+        if !["struck", "crushed", "lost"].contains(&row[hi].as_str()) || count[k] == 0.0 {
+            continue;
+        }
+        let impact = imp[k] as u64;
+        if out.last().is_none_or(|(i, _)| *i != impact) {
+            out.push((impact, vec![0.0; names.len()]));
+        }
+        out.last_mut().expect("a row").1[class] += mass[k];
+    }
+    Ok(Some(out))
+}
+
 impl RunData {
     /// Read a run folder. Not a run (no `impacts.csv`, no scene, no ball): bad input.
     pub fn read(dir: &Path) -> Result<RunData, InputError> {
@@ -255,63 +319,9 @@ impl RunData {
             })
             .collect();
 
-        // Committed results keep collisions.csv gzipped (collisions.csv.gz): read either.
-        let mut cpath = dir.join("collisions.csv");
-        if !cpath.exists() {
-            cpath = dir.join("collisions.csv.gz");
-        }
-        let events = if cpath.exists() {
-            let c = Table::read(&cpath)?;
-            let (imp, dia, wm, en, broke) = (
-                c.numbers(&cpath, "impact", true)?,
-                c.numbers(&cpath, "diameter", true)?,
-                c.numbers(&cpath, "specific_energy", true)?,
-                c.numbers(&cpath, "energy", true)?,
-                c.numbers(&cpath, "broke", true)?,
-            );
-            let frag_cols: Vec<Vec<f64>> = classes
-                .sieves
-                .iter()
-                .map(|s| c.numbers(&cpath, &format!("fragments_{s}"), false))
-                .collect::<Result<_, _>>()?;
-            (0..c.rows.len())
-                .map(|k| EventRow {
-                    impact: imp[k] as u64,
-                    diameter: dia[k],
-                    specific_energy: wm[k],
-                    energy: en[k],
-                    broke: broke[k] != 0.0,
-                    fragments_by_sieve: frag_cols.iter().map(|f| f[k]).filter(|v| v.is_finite()).collect(),
-                })
-                .collect()
-        } else {
-            Vec::new()
-        };
+        let events = read_events(dir, &classes)?;
 
-        let lpath = dir.join("losses.csv");
-        let class_losses = if lpath.exists() {
-            let l = Table::read(&lpath)?;
-            let (imp, count) = (l.numbers(&lpath, "impact", true)?, l.numbers(&lpath, "count", true)?);
-            let mass = l.numbers(&lpath, "mass", true)?;
-            let (ci, hi) = (l.col("class"), l.col("channel"));
-            let names = classes.columns();
-            let mut out: Vec<(u64, Vec<f64>)> = Vec::new();
-            for (k, row) in l.rows.iter().enumerate() {
-                let (Some(ci), Some(hi)) = (ci, hi) else { break };
-                let Some(class) = names.iter().position(|n| n.trim_start_matches("mass_") == row[ci]) else { continue };
-                if !["struck", "crushed", "lost"].contains(&row[hi].as_str()) || count[k] == 0.0 {
-                    continue;
-                }
-                let impact = imp[k] as u64;
-                if out.last().is_none_or(|(i, _)| *i != impact) {
-                    out.push((impact, vec![0.0; names.len()]));
-                }
-                out.last_mut().expect("a row").1[class] += mass[k];
-            }
-            Some(out)
-        } else {
-            None
-        };
+        let class_losses = read_class_losses(dir, &classes)?;
         let (mut wall_s, mut outcome) = (None, String::from("complete"));
         if let Ok(s) = std::fs::read_to_string(dir.join("study.txt")) {
             for part in s.trim().splitn(3, ' ') {

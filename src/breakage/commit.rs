@@ -44,14 +44,13 @@
 //!   relieved when it breaks); it is reported apart because it is removed, not added.
 
 use super::BreakageLaw;
-use crate::contact::hertz;
 use crate::contact::{MaterialProps, PairTable};
 use crate::domain::Domain;
 use crate::error::SimError;
 use crate::forces::ExternalSum;
 use crate::neighbor::PairList;
 use crate::state::Channel;
-use crate::state::{ParticleRecord, State};
+use crate::state::{ParticleRecord, Particles, State};
 use glam::DVec3;
 
 /// Placement draws per fragment before the breakage is given up as having no room.
@@ -104,13 +103,32 @@ pub struct Applied {
 
 /// Elastic energy (normal, tangential) of particle k's contacts with the particles still
 /// kept in this commit (a contact with one removed before was booked with it); see
-/// [`crate::energy::contact_energy_parts`].
+/// [`crate::energy::contact_energy_parts_except`].
 fn contact_energy_parts(sim: &Ctx, k: usize, keep: &[bool]) -> (f64, f64) {
     let (p, e) = (&sim.state.particles, &sim.setup);
     crate::energy::contact_energy_parts_except(p, sim.pairs, sim.state.ball, e.table, &e.domain, k, &|j| !keep[j])
 }
 
-/// A breakage candidate: particle index, its W_m (J/kg), and its strike-event record.
+/// Where a breakage candidate came from, which decides how it is drawn and booked.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Origin {
+    /// A strike event (a ball contact opening), with its index in the cycle's event list:
+    /// breaks if a draw u < S.
+    Strike(usize),
+    /// A particle–particle contact opening: breaks if a draw u < S; counted in
+    /// `Stats::contact_breakages`.
+    Contact,
+    /// Decided before (doomed at its strike event, `Some`), or forced by a caller (`None`,
+    /// booked as a contact breakage): breaks without a draw.
+    Doomed(Option<usize>),
+    /// Crushed (docs/physics.md, "Breakage"): breaks with S = 1, or becomes fines if it is of
+    /// the smallest class. With the strike event it was also a candidate of this step
+    /// (`Some`) it is booked as struck; otherwise as crushed, and its contacts' energy goes to
+    /// the crush energy, not the fracture sink.
+    Crushed(Option<usize>),
+}
+
+/// A breakage candidate: particle index and id, its W_m (J/kg), and where it came from.
 #[derive(Debug, Clone, Copy)]
 pub struct Candidate {
     /// Particle index.
@@ -119,13 +137,34 @@ pub struct Candidate {
     pub id: u64,
     /// W_m (J/kg): the draw's energy, which also sizes the fragments.
     pub w_m: f64,
-    /// Its strike event in the cycle's list, if it came from one.
-    pub event: Option<usize>,
-    /// Already decided to break (a doomed particle at peak compression): no draw.
-    pub decided: bool,
-    /// Crushed (docs/physics.md, "Breakage"): breaks with S = 1 (`decided`), or becomes fines if it is of the
-    /// smallest class; its contacts' energy goes to the crush energy, not the fracture sink.
-    pub crush: bool,
+    /// Its origin.
+    pub origin: Origin,
+}
+
+impl Candidate {
+    /// Its strike event in the cycle's list, if it has one.
+    pub fn event(&self) -> Option<usize> {
+        match self.origin {
+            Origin::Strike(e) => Some(e),
+            Origin::Contact => None,
+            Origin::Doomed(e) | Origin::Crushed(e) => e,
+        }
+    }
+
+    /// Breaks without a draw (doomed or crushed).
+    pub fn decided(&self) -> bool {
+        matches!(self.origin, Origin::Doomed(_) | Origin::Crushed(_))
+    }
+
+    /// Crushed, whatever its event.
+    pub fn crushed(&self) -> bool {
+        matches!(self.origin, Origin::Crushed(_))
+    }
+
+    /// Crushed with no strike event: booked in the crushed channel and the crush energy.
+    fn crushed_only(&self) -> bool {
+        self.origin == Origin::Crushed(None)
+    }
 }
 
 struct Placed {
@@ -258,7 +297,7 @@ fn book_classes(
     asked: &[(f64, u32)],
     siblings: &[Placed],
 ) {
-    let channel = if cand.crush && cand.event.is_none() { Channel::Crushed } else { Channel::Struck };
+    let channel = if cand.crushed_only() { Channel::Crushed } else { Channel::Struck };
     losses.book(law.class_of(2.0 * parent.radius), channel, parent.mass);
     let d = 2.0 * parent.radius;
     for &(x, count) in asked {
@@ -278,299 +317,103 @@ fn has_pair(list: &[(u64, u64)], a: u64, b: u64) -> bool {
     list.binary_search(&(a.min(b), a.max(b))).is_ok()
 }
 
-/// Apply the step's breakage candidates: decide, place the fragments, remove the parents and
-/// append the fragments, and rename the pair list's indices. The caller then renews dt
-/// ([`rebook_dt`]), brings the particles to a canonical point and calls [`finish`]; with
-/// nothing broken (`broken == 0`) nothing has changed and none of that is needed.
+/// What the commit has done so far, candidate by candidate.
+struct Books {
+    /// Particles still present (not removed by this commit).
+    keep: Vec<bool>,
+    /// Fragments made so far, in order, with their ids.
+    fresh: Vec<ParticleRecord>,
+    /// Id pairs of broken parents and the neighbours they touched through an offset (sorted).
+    offset_pairs: Vec<(u64, u64)>,
+    /// Particles broken (or crushed to fines).
+    broken: usize,
+    /// The stale elastic kicks' work as (a, b) of `W = h a + h² b`.
+    stale: (f64, f64),
+}
+
+/// Stage 1, decide: what becomes of one candidate.
+enum Decision {
+    /// It stays whole (not breakable, too small, the draw said no, or removed already).
+    Stays,
+    /// A crushed sphere of the smallest class: it becomes fines.
+    ToFines,
+    /// It breaks into these fragments.
+    Breaks(super::Fragments),
+}
+
+/// Decide one candidate: the draw u < S (one RNG draw) for a strike or contact event, none
+/// for a doomed or crushed one.
+fn decide(sim: &mut Ctx, law: &BreakageLaw, cand: &Candidate, keep: &[bool]) -> Decision {
+    let k = cand.index;
+    let p = &sim.state.particles;
+    let d = 2.0 * p.radius[k];
+    if !keep[k] || !sim.setup.materials[p.material[k] as usize].breakable {
+        return Decision::Stays;
+    }
+    if cand.crushed() && !law.can_break(d) {
+        return Decision::ToFines;
+    }
+    if !law.can_break(d) {
+        return Decision::Stays;
+    }
+    if !cand.decided() {
+        let s = law.probability(d, cand.w_m);
+        if s <= 0.0 || sim.state.rng.uniform() >= s {
+            return Decision::Stays;
+        }
+    }
+    Decision::Breaks(law.fragments(d, cand.w_m))
+}
+
+/// Apply the step's breakage candidates, in particle-id order, stage by stage: decide, place
+/// the fragments, set them in motion, account for mass, momentum, energy and events; then
+/// apply the topology once (remove the parents, append the fragments, rename the pair list's
+/// indices). The caller then renews dt ([`rebook_dt`]), brings the particles to a canonical
+/// point and calls [`finish`]; with nothing broken (`broken == 0`) nothing has changed and
+/// none of that is needed.
 pub fn apply(sim: &mut Ctx, law: &BreakageLaw, candidates: &mut [Candidate]) -> Result<Applied, SimError> {
     candidates.sort_by_key(|c| c.id);
-    let n_old = sim.state.particles.len();
     let first_fresh = sim.state.next_id;
     let momentum_before = sim.state.particles.momentum() + sim.state.fines_momentum;
-    // Id pairs of broken parents and the neighbours they touched through an offset.
-    let mut offset_pairs: Vec<(u64, u64)> = Vec::new();
-    let mut keep = vec![true; n_old];
-    let mut fresh: Vec<ParticleRecord> = Vec::new();
-    let mut broken = 0;
-    let mut stale = (0.0, 0.0);
+    let n_old = sim.state.particles.len();
+    let mut books =
+        Books { keep: vec![true; n_old], fresh: Vec::new(), offset_pairs: Vec::new(), broken: 0, stale: (0.0, 0.0) };
     for cand in candidates.iter() {
-        let k = cand.index;
-        if !keep[k] {
-            continue;
-        }
-        let p = &sim.state.particles;
-        let mat = p.material[k] as usize;
-        let d = 2.0 * p.radius[k];
-        if !sim.setup.materials[mat].breakable {
-            continue;
-        }
-        if cand.crush && !law.can_break(d) {
-            // A crushed sphere of the smallest class becomes fines.
-            let (a, b) = stale_kick_work(sim, k, &keep);
-            stale.0 += a;
-            stale.1 += b;
-            let (n, t) = contact_energy_parts(sim, k, &keep);
-            sim.state.losses.book(law.class_of(d), Channel::Crushed, p.mass[k]);
-            book_to_fines(sim.state, k, (n, t), sim.setup.domain.gravity);
-            sim.state.stats.crushed += 1;
-            sim.state.stats.crush_energy += n + t;
-            keep[k] = false;
-            broken += 1;
-            continue;
-        }
-        if !law.can_break(d) {
-            continue;
-        }
-        if !cand.decided {
-            let s = law.probability(d, cand.w_m);
-            if s <= 0.0 || sim.state.rng.uniform() >= s {
-                continue;
-            }
-        }
-        let frag = law.fragments(d, cand.w_m);
-        if frag.clamped {
-            sim.state.stats.alpha_clamps += 1;
-        }
-        let parent = p.get(k);
-        // Non-siblings near the parent: its pair-list partners still present, and fragments
-        // made earlier in this commit.
-        let mut others: Vec<Placed> = Vec::new();
-        let mut relatives: Vec<(u64, u64)> = Vec::new();
-        for &e in &sim.pairs.entries[sim.pairs.start[k] as usize..sim.pairs.start[k + 1] as usize] {
-            let slot = (e >> 1) as usize;
-            let j = if e & 1 == 0 { sim.pairs.j[slot] } else { sim.pairs.i[slot] } as usize;
-            let relative = sim.pairs.offset[slot] > 0.0;
-            if relative {
-                relatives.push((p.id[k].min(p.id[j]), p.id[k].max(p.id[j])));
-            }
-            if keep[j] {
-                others.push(Placed {
-                    pos: p.position[j],
-                    radius: p.radius[j],
-                    material: p.material[j],
-                    relative,
-                    key: p.id[j],
-                });
-            }
-        }
-        let parent_id_k = p.id[k];
-        others.extend(fresh.iter().map(|f| Placed {
-            pos: f.position,
-            radius: f.radius,
-            material: f.material,
-            relative: has_pair(&offset_pairs, f.parent, parent_id_k),
-            key: f.parent,
-        }));
-        let ball = sim.state.ball.filter(|b| b.active);
-        let domain = sim.setup.domain;
-        // The ball and the floor are relatives of a parent that touches them through an
-        // offset (it was itself born overlapping them); see the module docs.
-        let (mut ball_rel, mut floor_rel) = (parent.ball_offset > 0.0, parent.floor_offset > 0.0);
-        // With the ball or floor as relatives, a fragment may overlap them (the overlap
-        // starts as an offset) but not be born engulfed: its centre stays outside the ball
-        // and above the floor.
-        let admissible = |pos: DVec3, r: f64, others: &[Placed], ball_rel: bool, floor_rel: bool| {
-            let limit = MAX_START_OVERLAP * r;
-            let floor_ok = domain.floor.is_none() || if floor_rel { pos.z >= 0.0 } else { r - pos.z <= limit };
-            let ball_ok = ball.is_none_or(|b| {
-                let gap = domain.separation(pos, b.position).length() - b.radius;
-                if ball_rel {
-                    gap >= 0.0
-                } else {
-                    r - gap <= limit
+        match decide(sim, law, cand, &books.keep) {
+            Decision::Stays => {}
+            Decision::ToFines => crush_to_fines(sim, law, cand.index, &mut books),
+            Decision::Breaks(frag) => {
+                if frag.clamped {
+                    sim.state.stats.alpha_clamps += 1;
                 }
-            });
-            floor_ok
-                && ball_ok
-                && others.iter().all(|o| o.relative || o.radius + r - domain.separation(pos, o.pos).length() <= limit)
-        };
-        let big_r = parent.radius;
-        let mut placed = place(&frag.classes, parent.position, big_r, &mut sim.state.rng, false, |pos, r| {
-            admissible(pos, r, &others, ball_rel, floor_rel)
-        });
-        if placed.is_none() {
-            // Fallback for a parent crushed into its neighbours: every particle overlapping it
-            // becomes a relative (see the module docs).
-            for o in others.iter_mut().filter(|o| !o.relative) {
-                if o.radius + big_r - domain.separation(parent.position, o.pos).length() > 0.0 {
-                    o.relative = true;
-                    relatives.push((parent_id_k.min(o.key), parent_id_k.max(o.key)));
-                }
-            }
-            placed = place(&frag.classes, parent.position, big_r, &mut sim.state.rng, false, |pos, r| {
-                admissible(pos, r, &others, ball_rel, floor_rel)
-            });
-            sim.state.stats.crushed_placements += placed.is_some() as u64;
-        }
-        if placed.is_none() {
-            // Last fallback, for a parent pressed into the ball or the floor (at peak
-            // compression): they become relatives too, so the fragments' overlaps with them
-            // start as offsets. Every draw is then admissible (a fragment lies inside its
-            // parent, so it overlaps only what the parent overlaps, and no deeper).
-            ball_rel |= ball.is_some();
-            floor_rel |= domain.floor.is_some();
-            placed = place(&frag.classes, parent.position, big_r, &mut sim.state.rng, false, |pos, r| {
-                admissible(pos, r, &others, ball_rel, floor_rel)
-            });
-            sim.state.stats.offset_placements += placed.is_some() as u64;
-        }
-        if placed.is_none() {
-            // Lastly, fewer fragments: those with no place outside the ball and above the
-            // floor within the parent join the fines (a parent engulfed at peak compression).
-            placed = place(&frag.classes, parent.position, big_r, &mut sim.state.rng, true, |pos, r| {
-                admissible(pos, r, &others, ball_rel, floor_rel)
-            });
-            sim.state.stats.fines_placements += 1;
-        }
-        let Some(siblings) = placed else {
-            sim.state.stats.placement_skips += 1;
-            continue;
-        };
-        offset_pairs.extend(relatives);
-        offset_pairs.sort_unstable();
-        book_classes(&mut sim.state.losses, law, &parent, cand, &frag.classes, &siblings);
-        let (parent_normal, parent_spring) = contact_energy_parts(sim, k, &keep);
-        let parent_elastic = parent_normal + parent_spring;
-        // Rigid motion of the cluster about its centre of mass c (see the module docs).
-        let mass_of = |r: f64| parent.mass * (2.0 * r / d).powi(3);
-        let frag_mass: f64 = siblings.iter().map(|s| mass_of(s.radius)).sum();
-        let c = siblings.iter().map(|s| mass_of(s.radius) * (s.pos - parent.position)).sum::<DVec3>() / frag_mass;
-        let w = parent.angular_velocity;
-        let spin = if w == DVec3::ZERO {
-            DVec3::ZERO
-        } else {
-            let axis = w.normalize();
-            let j_axis: f64 = siblings
-                .iter()
-                .map(|s| {
-                    let m = mass_of(s.radius);
-                    let arm = s.pos - parent.position - c;
-                    m * (arm.length_squared() - arm.dot(axis).powi(2)) + 0.4 * m * s.radius * s.radius
-                })
-                .sum();
-            w * (0.4 * parent.mass * big_r * big_r / j_axis).sqrt()
-        };
-        let ball_overlap =
-            |s: &Placed| ball.map_or(0.0, |b| b.radius + s.radius - domain.separation(s.pos, b.position).length());
-        let records: Vec<ParticleRecord> = siblings
-            .iter()
-            .map(|s| {
-                let mass = mass_of(s.radius);
-                ParticleRecord {
-                    id: 0,
-                    parent: parent.id,
-                    material: parent.material,
-                    radius: s.radius,
-                    mass,
-                    position: domain.wrap(s.pos),
-                    velocity: parent.velocity + spin.cross(s.pos - parent.position - c),
-                    angular_velocity: spin,
-                    force: mass * domain.gravity,
-                    ball_touch: (ball_overlap(s) > 0.0) as u8,
-                    ball_offset: if ball_rel { ball_overlap(s).max(0.0) } else { 0.0 },
-                    floor_touch: (domain.floor.is_some() && s.pos.z < s.radius) as u8,
-                    floor_offset: if floor_rel && domain.floor.is_some() { (s.radius - s.pos.z).max(0.0) } else { 0.0 },
-                    ..Default::default()
-                }
-            })
-            .collect();
-        // Ledgers: fines take exactly what the fragments do not.
-        let frag_momentum: DVec3 = records.iter().map(|r| r.mass * r.velocity).sum();
-        let fines_mass = parent.mass - frag_mass;
-        let fines_momentum = parent.mass * parent.velocity - frag_momentum;
-        sim.state.fines_mass += fines_mass;
-        sim.state.fines_momentum += fines_momentum;
-        // Energy injected at the commit: kinetic change and initial elastic energy.
-        let ke =
-            |m: f64, r: f64, v: DVec3, w: DVec3| 0.5 * m * v.length_squared() + 0.2 * m * r * r * w.length_squared();
-        let ke_parent = ke(parent.mass, parent.radius, parent.velocity, parent.angular_velocity);
-        let mut ke_after: f64 = records.iter().map(|r| ke(r.mass, r.radius, r.velocity, r.angular_velocity)).sum();
-        // The fines' kinetic energy: their momentum's, and, when no fragment found a place (the
-        // whole parent to fines), the parent's spin energy too, which no fragment carries on
-        // (placed fragments keep it by their cluster's spin). Booked with the fines, it is not
-        // energy the commit removes.
-        let fines_spin = if records.is_empty() { 0.2 * parent.mass * big_r * big_r * w.length_squared() } else { 0.0 };
-        let fines_ke =
-            if fines_mass > 0.0 { 0.5 * fines_momentum.length_squared() / fines_mass + fines_spin } else { 0.0 };
-        ke_after += fines_ke;
-        // Offset overlaps (relatives, and the ball or floor when they are relatives) bear no
-        // force at the start and hold no energy.
-        let mut elastic = 0.0;
-        for (rec, s) in records.iter().zip(&siblings) {
-            for o in others.iter().filter(|o| !o.relative) {
-                let delta = o.radius + rec.radius - domain.separation(s.pos, o.pos).length();
-                if delta > 0.0 {
-                    let e_star = sim.setup.table.get(rec.material, o.material).e_star;
-                    elastic += hertz::energy(o.radius * rec.radius / (o.radius + rec.radius), e_star, delta);
-                }
-            }
-            if let Some(b) = ball.filter(|_| !ball_rel) {
-                let delta = ball_overlap(s);
-                if delta > 0.0 {
-                    let e_star = sim.setup.table.get(rec.material, b.material).e_star;
-                    elastic += hertz::energy(b.radius * rec.radius / (b.radius + rec.radius), e_star, delta);
-                }
-            }
-            if let Some(fm) = domain.floor.filter(|_| !floor_rel) {
-                let delta = rec.radius - s.pos.z;
-                if delta > 0.0 {
-                    elastic += hertz::energy(rec.radius, sim.setup.table.get(rec.material, fm).e_star, delta);
-                }
+                let hood = neighbourhood(sim, cand.index, &books);
+                let Some(placed) = place_with_fallbacks(sim, cand.index, &frag.classes, hood) else {
+                    sim.state.stats.placement_skips += 1;
+                    continue;
+                };
+                let cluster = fragment(sim, cand.index, &placed);
+                account(sim, law, cand, &frag.classes, placed, cluster, &mut books);
             }
         }
-        let frag_moment: DVec3 = records.iter().zip(&siblings).map(|(r, s)| r.mass * s.pos).sum();
-        let count = records.len() as u32;
-        for mut rec in records {
-            rec.id = sim.state.next_id;
-            sim.state.next_id += 1;
-            fresh.push(rec);
-        }
-        // The energy ledger: what the commit added, what left with the parent's contacts, the
-        // fines' kinetic and potential energy (their mass sits where it balances the fragments'
-        // centre of mass against the parent's), and the parent's booked opening kick.
-        let injected = (ke_after - ke_parent) + elastic;
-        let (a, b) = stale_kick_work(sim, k, &keep);
-        stale.0 += a;
-        stale.1 += b;
-        let fines_pe = -domain.gravity.dot(parent.mass * parent.position - frag_moment);
-        let l = &mut sim.state.ledger;
-        l.injected += injected;
-        l.fines += fines_ke + fines_pe;
-        l.spring_released += parent_spring;
-        unbook(l, parent.open_work);
-        if cand.crush && cand.event.is_none() {
-            l.crush += parent_elastic;
-            sim.state.stats.crushed += 1;
-            sim.state.stats.crush_energy += parent_elastic;
-        } else {
-            l.sink += parent_elastic;
-        }
-        match cand.event {
-            Some(e) => {
-                let ev = &mut sim.state.events[e];
-                ev.broke = true;
-                ev.fragments = count;
-                ev.injected_energy = injected;
-                ev.released_energy = parent_elastic;
-                // Count the placed fragments per sieve (a fragment has a sieve's diameter).
-                for s in &siblings {
-                    let size = 2.0 * s.radius / law.feed_diameter;
-                    if let Some(k) = law.sieves.iter().position(|&x| (x - size).abs() <= 1e-9 * x) {
-                        ev.fragments_by_sieve[k] += 1;
-                    }
-                }
-            }
-            None if cand.crush => {}
-            None => sim.state.stats.contact_breakages += 1,
-        }
-        keep[k] = false;
-        broken += 1;
     }
-    if broken == 0 {
+    if books.broken == 0 {
         return Ok(Applied::default());
     }
-    // Remove parents, append fragments, rename pair indices, rebuild at a canonical point.
-    let mut new_index = vec![u32::MAX; n_old];
+    replace_particles(&mut sim.state.particles, sim.pairs, &books.keep, books.fresh);
+    Ok(Applied {
+        broken: books.broken,
+        first_fresh,
+        momentum_before,
+        offset_pairs: books.offset_pairs,
+        stale: books.stale,
+    })
+}
+
+/// Stage 5, the topology: remove the particles `keep` leaves out, append `fresh`, and rename
+/// the pair list's indices (its histories follow; rebuild it next). Shared by the breakage
+/// commit and the guards' removal of lost spheres.
+pub fn replace_particles(p: &mut Particles, pairs: &mut PairList, keep: &[bool], fresh: Vec<ParticleRecord>) {
+    let mut new_index = vec![u32::MAX; keep.len()];
     let mut next = 0u32;
     for (k, &kept) in keep.iter().enumerate() {
         if kept {
@@ -578,14 +421,347 @@ pub fn apply(sim: &mut Ctx, law: &BreakageLaw, candidates: &mut [Candidate]) -> 
             next += 1;
         }
     }
-    let p = &mut sim.state.particles;
-    p.retain(&keep);
+    p.retain(keep);
     p.reserve(fresh.len());
     for rec in fresh {
         p.push(rec);
     }
-    sim.pairs.remap(&new_index);
-    Ok(Applied { broken, first_fresh, momentum_before, offset_pairs, stale })
+    pairs.remap(&new_index);
+}
+
+/// A crushed sphere of the smallest class becomes fines: booked in the crushed channel, its
+/// contacts' energy to the crush energy, its stale kicks noted.
+fn crush_to_fines(sim: &mut Ctx, law: &BreakageLaw, k: usize, books: &mut Books) {
+    let (a, b) = stale_kick_work(sim, k, &books.keep);
+    books.stale.0 += a;
+    books.stale.1 += b;
+    let (n, t) = contact_energy_parts(sim, k, &books.keep);
+    let (d, m) = (2.0 * sim.state.particles.radius[k], sim.state.particles.mass[k]);
+    sim.state.losses.book(law.class_of(d), Channel::Crushed, m);
+    book_to_fines(sim.state, k, (n, t), sim.setup.domain.gravity);
+    sim.state.stats.crushed += 1;
+    sim.state.stats.crush_energy += n + t;
+    books.keep[k] = false;
+    books.broken += 1;
+}
+
+/// What the fragments of one parent must fit among: its non-sibling neighbours (pair-list
+/// partners still present and fragments made earlier in this commit), and the id pairs of
+/// the relatives among them.
+struct Neighbourhood {
+    others: Vec<Placed>,
+    relatives: Vec<(u64, u64)>,
+}
+
+fn neighbourhood(sim: &Ctx, k: usize, books: &Books) -> Neighbourhood {
+    let (p, pairs) = (&sim.state.particles, &*sim.pairs);
+    let mut others: Vec<Placed> = Vec::new();
+    let mut relatives: Vec<(u64, u64)> = Vec::new();
+    for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
+        let slot = (e >> 1) as usize;
+        let j = if e & 1 == 0 { pairs.j[slot] } else { pairs.i[slot] } as usize;
+        let relative = pairs.offset[slot] > 0.0;
+        if relative {
+            relatives.push((p.id[k].min(p.id[j]), p.id[k].max(p.id[j])));
+        }
+        if books.keep[j] {
+            others.push(Placed {
+                pos: p.position[j],
+                radius: p.radius[j],
+                material: p.material[j],
+                relative,
+                key: p.id[j],
+            });
+        }
+    }
+    let parent_id = p.id[k];
+    others.extend(books.fresh.iter().map(|f| Placed {
+        pos: f.position,
+        radius: f.radius,
+        material: f.material,
+        relative: has_pair(&books.offset_pairs, f.parent, parent_id),
+        key: f.parent,
+    }));
+    Neighbourhood { others, relatives }
+}
+
+/// The placement strategies, tried in turn until one places the fragments (see the module
+/// docs, "Placement").
+#[derive(Clone, Copy, PartialEq)]
+enum Strategy {
+    /// Non-relatives overlapped by at most [`MAX_START_OVERLAP`].
+    AsIs,
+    /// A parent crushed into its neighbours: every particle overlapping it becomes a relative
+    /// (`Stats::crushed_placements`).
+    NeighboursRelative,
+    /// A parent pressed into the ball or the floor (at peak compression): they become
+    /// relatives too, so the fragments' overlaps with them start as offsets. Every draw is
+    /// then admissible (a fragment lies inside its parent, so it overlaps only what the parent
+    /// overlaps, and no deeper) (`Stats::offset_placements`).
+    WallsRelative,
+    /// Fewer fragments: those with no place outside the ball and above the floor within the
+    /// parent join the fines (a parent engulfed at peak compression;
+    /// `Stats::fines_placements`).
+    Fewer,
+}
+
+const STRATEGIES: [Strategy; 4] =
+    [Strategy::AsIs, Strategy::NeighboursRelative, Strategy::WallsRelative, Strategy::Fewer];
+
+/// Stage 2's result: the placed fragments, the neighbourhood they were placed in, and whether
+/// the ball and the floor are relatives.
+struct Placement {
+    siblings: Vec<Placed>,
+    hood: Neighbourhood,
+    ball_rel: bool,
+    floor_rel: bool,
+}
+
+/// Stage 2, place: the strategies in turn (see [`Strategy`]); `None` when none places them.
+fn place_with_fallbacks(sim: &mut Ctx, k: usize, classes: &[(f64, u32)], hood: Neighbourhood) -> Option<Placement> {
+    let mut hood = hood;
+    let parent = sim.state.particles.get(k);
+    let ball = sim.state.ball.filter(|b| b.active);
+    let domain = sim.setup.domain;
+    // The ball and the floor are relatives of a parent that touches them through an
+    // offset (it was itself born overlapping them); see the module docs.
+    let (mut ball_rel, mut floor_rel) = (parent.ball_offset > 0.0, parent.floor_offset > 0.0);
+    // With the ball or floor as relatives, a fragment may overlap them (the overlap starts as
+    // an offset) but not be born engulfed: its centre stays outside the ball and above the floor.
+    let admissible = |pos: DVec3, r: f64, others: &[Placed], ball_rel: bool, floor_rel: bool| {
+        let limit = MAX_START_OVERLAP * r;
+        let floor_ok = domain.floor.is_none() || if floor_rel { pos.z >= 0.0 } else { r - pos.z <= limit };
+        let ball_ok = ball.is_none_or(|b| {
+            let gap = domain.separation(pos, b.position).length() - b.radius;
+            if ball_rel {
+                gap >= 0.0
+            } else {
+                r - gap <= limit
+            }
+        });
+        floor_ok
+            && ball_ok
+            && others.iter().all(|o| o.relative || o.radius + r - domain.separation(pos, o.pos).length() <= limit)
+    };
+    let big_r = parent.radius;
+    let stats = &mut sim.state.stats;
+    for strategy in STRATEGIES {
+        match strategy {
+            Strategy::AsIs | Strategy::Fewer => {}
+            Strategy::NeighboursRelative => {
+                for o in hood.others.iter_mut().filter(|o| !o.relative) {
+                    if o.radius + big_r - domain.separation(parent.position, o.pos).length() > 0.0 {
+                        o.relative = true;
+                        hood.relatives.push((parent.id.min(o.key), parent.id.max(o.key)));
+                    }
+                }
+            }
+            Strategy::WallsRelative => {
+                ball_rel |= ball.is_some();
+                floor_rel |= domain.floor.is_some();
+            }
+        }
+        let drop = strategy == Strategy::Fewer;
+        let others = &hood.others;
+        let placed = place(classes, parent.position, big_r, &mut sim.state.rng, drop, |pos, r| {
+            admissible(pos, r, others, ball_rel, floor_rel)
+        });
+        match strategy {
+            Strategy::AsIs => {}
+            Strategy::NeighboursRelative => stats.crushed_placements += placed.is_some() as u64,
+            Strategy::WallsRelative => stats.offset_placements += placed.is_some() as u64,
+            Strategy::Fewer => stats.fines_placements += 1,
+        }
+        if let Some(siblings) = placed {
+            return Some(Placement { siblings, hood, ball_rel, floor_rel });
+        }
+    }
+    None
+}
+
+/// Stage 3's result: the fragments as particle records (ids not yet given), moving as one
+/// rigid body with the parent.
+struct Cluster {
+    records: Vec<ParticleRecord>,
+    /// Their total mass (kg).
+    mass: f64,
+}
+
+/// Stage 3, fragment: the placed fragments as records moving rigidly with the parent's velocity
+/// at their centre of mass c and a spin ω' along its ω with the parent's rotational energy
+/// (see the module docs, "Motion").
+fn fragment(sim: &Ctx, k: usize, placed: &Placement) -> Cluster {
+    let parent = sim.state.particles.get(k);
+    let (d, big_r) = (2.0 * parent.radius, parent.radius);
+    let ball = sim.state.ball.filter(|b| b.active);
+    let domain = sim.setup.domain;
+    let siblings = &placed.siblings;
+    let mass_of = |r: f64| parent.mass * (2.0 * r / d).powi(3);
+    let frag_mass: f64 = siblings.iter().map(|s| mass_of(s.radius)).sum();
+    let c = siblings.iter().map(|s| mass_of(s.radius) * (s.pos - parent.position)).sum::<DVec3>() / frag_mass;
+    let w = parent.angular_velocity;
+    let spin = if w == DVec3::ZERO {
+        DVec3::ZERO
+    } else {
+        let axis = w.normalize();
+        let j_axis: f64 = siblings
+            .iter()
+            .map(|s| {
+                let m = mass_of(s.radius);
+                let arm = s.pos - parent.position - c;
+                m * (arm.length_squared() - arm.dot(axis).powi(2)) + 0.4 * m * s.radius * s.radius
+            })
+            .sum();
+        w * (0.4 * parent.mass * big_r * big_r / j_axis).sqrt()
+    };
+    let (ball_rel, floor_rel) = (placed.ball_rel, placed.floor_rel);
+    let records = siblings
+        .iter()
+        .map(|s| {
+            let mass = mass_of(s.radius);
+            let on_ball = ball_overlap(ball, &domain, s);
+            ParticleRecord {
+                id: 0,
+                parent: parent.id,
+                material: parent.material,
+                radius: s.radius,
+                mass,
+                position: domain.wrap(s.pos),
+                velocity: parent.velocity + spin.cross(s.pos - parent.position - c),
+                angular_velocity: spin,
+                force: mass * domain.gravity,
+                ball_touch: (on_ball > 0.0) as u8,
+                ball_offset: if ball_rel { on_ball.max(0.0) } else { 0.0 },
+                floor_touch: (domain.floor.is_some() && s.pos.z < s.radius) as u8,
+                floor_offset: if floor_rel && domain.floor.is_some() { (s.radius - s.pos.z).max(0.0) } else { 0.0 },
+                ..Default::default()
+            }
+        })
+        .collect();
+    Cluster { records, mass: frag_mass }
+}
+
+/// A placed fragment's geometric overlap with the ball in play (m; 0 without one).
+fn ball_overlap(ball: Option<crate::state::Ball>, domain: &Domain, s: &Placed) -> f64 {
+    ball.map_or(0.0, |b| b.radius + s.radius - domain.separation(s.pos, b.position).length())
+}
+
+/// Kinetic energy of a sphere, translation + rotation (J).
+fn sphere_ke(m: f64, r: f64, v: DVec3, w: DVec3) -> f64 {
+    0.5 * m * v.length_squared() + 0.2 * m * r * r * w.length_squared()
+}
+
+/// The elastic energy (J) of the fragments' force-bearing start overlaps with non-relatives,
+/// the ball and the floor (offset overlaps, with relatives, bear no force and hold none).
+fn start_elastic(sim: &Ctx, placed: &Placement, records: &[ParticleRecord]) -> f64 {
+    let ball = sim.state.ball.filter(|b| b.active);
+    let (domain, table) = (sim.setup.domain, sim.setup.table);
+    let normal = |a: u32, b: u32, r_eff: f64, delta: f64| {
+        crate::energy::spring_parts(table.get(a, b), r_eff, delta, DVec3::ZERO).0
+    };
+    let mut elastic = 0.0;
+    for (rec, s) in records.iter().zip(&placed.siblings) {
+        for o in placed.hood.others.iter().filter(|o| !o.relative) {
+            let delta = o.radius + rec.radius - domain.separation(s.pos, o.pos).length();
+            elastic += normal(rec.material, o.material, o.radius * rec.radius / (o.radius + rec.radius), delta);
+        }
+        if let Some(b) = ball.filter(|_| !placed.ball_rel) {
+            let delta = ball_overlap(ball, &domain, s);
+            elastic += normal(rec.material, b.material, b.radius * rec.radius / (b.radius + rec.radius), delta);
+        }
+        if let Some(fm) = domain.floor.filter(|_| !placed.floor_rel) {
+            elastic += normal(rec.material, fm, rec.radius, rec.radius - s.pos.z);
+        }
+    }
+    elastic
+}
+
+/// Stage 4, account: mass and momentum to the fines, the energy ledger (injected, fines,
+/// released, sink or crush), the loss channels, the strike event and its sieve counts; the
+/// fragments get their ids and join `books.fresh`.
+fn account(
+    sim: &mut Ctx,
+    law: &BreakageLaw,
+    cand: &Candidate,
+    asked: &[(f64, u32)],
+    placed: Placement,
+    cluster: Cluster,
+    books: &mut Books,
+) {
+    let k = cand.index;
+    let parent = sim.state.particles.get(k);
+    let domain = sim.setup.domain;
+    books.offset_pairs.extend(placed.hood.relatives.iter().copied());
+    books.offset_pairs.sort_unstable();
+    book_classes(&mut sim.state.losses, law, &parent, cand, asked, &placed.siblings);
+    let (parent_normal, parent_spring) = contact_energy_parts(sim, k, &books.keep);
+    let parent_elastic = parent_normal + parent_spring;
+    let records = cluster.records;
+    // Ledgers: fines take exactly what the fragments do not.
+    let frag_momentum: DVec3 = records.iter().map(|r| r.mass * r.velocity).sum();
+    let fines_mass = parent.mass - cluster.mass;
+    let fines_momentum = parent.mass * parent.velocity - frag_momentum;
+    sim.state.fines_mass += fines_mass;
+    sim.state.fines_momentum += fines_momentum;
+    // Energy injected at the commit: kinetic change and initial elastic energy.
+    let ke_parent = sphere_ke(parent.mass, parent.radius, parent.velocity, parent.angular_velocity);
+    let mut ke_after: f64 = records.iter().map(|r| sphere_ke(r.mass, r.radius, r.velocity, r.angular_velocity)).sum();
+    // The fines' kinetic energy: their momentum's, and, when no fragment found a place (the
+    // whole parent to fines), the parent's spin energy too, which no fragment carries on
+    // (placed fragments keep it by their cluster's spin). Booked with the fines, it is not
+    // energy the commit removes.
+    let w2 = parent.angular_velocity.length_squared();
+    let fines_spin = if records.is_empty() { 0.2 * parent.mass * parent.radius * parent.radius * w2 } else { 0.0 };
+    let fines_ke = if fines_mass > 0.0 { 0.5 * fines_momentum.length_squared() / fines_mass + fines_spin } else { 0.0 };
+    ke_after += fines_ke;
+    let elastic = start_elastic(sim, &placed, &records);
+    let frag_moment: DVec3 = records.iter().zip(&placed.siblings).map(|(r, s)| r.mass * s.pos).sum();
+    let count = records.len() as u32;
+    for mut rec in records {
+        rec.id = sim.state.next_id;
+        sim.state.next_id += 1;
+        books.fresh.push(rec);
+    }
+    // The energy ledger: what the commit added, what left with the parent's contacts, the
+    // fines' kinetic and potential energy (their mass sits where it balances the fragments'
+    // centre of mass against the parent's), and the parent's booked opening kick.
+    let injected = (ke_after - ke_parent) + elastic;
+    let (a, b) = stale_kick_work(sim, k, &books.keep);
+    books.stale.0 += a;
+    books.stale.1 += b;
+    let fines_pe = -domain.gravity.dot(parent.mass * parent.position - frag_moment);
+    let l = &mut sim.state.ledger;
+    l.injected += injected;
+    l.fines += fines_ke + fines_pe;
+    l.spring_released += parent_spring;
+    unbook(l, parent.open_work);
+    if cand.crushed_only() {
+        l.crush += parent_elastic;
+        sim.state.stats.crushed += 1;
+        sim.state.stats.crush_energy += parent_elastic;
+    } else {
+        l.sink += parent_elastic;
+    }
+    match cand.event() {
+        Some(e) => {
+            let ev = &mut sim.state.events[e];
+            ev.broke = true;
+            ev.fragments = count;
+            ev.injected_energy = injected;
+            ev.released_energy = parent_elastic;
+            // Count the placed fragments per sieve (a fragment has a sieve's diameter).
+            for s in &placed.siblings {
+                let size = 2.0 * s.radius / law.feed_diameter;
+                if let Some(k) = law.sieves.iter().position(|&x| (x - size).abs() <= 1e-9 * x) {
+                    ev.fragments_by_sieve[k] += 1;
+                }
+            }
+        }
+        None if cand.crushed() => {}
+        None => sim.state.stats.contact_breakages += 1,
+    }
+    books.keep[k] = false;
+    books.broken += 1;
 }
 
 /// The ledger after a commit changed dt from `old_dt` to `state.dt`: the neighbours' stale

@@ -55,3 +55,13 @@ impl Geometry {
         Some(Geometry { n, delta, r_eff: i.radius, v_c })
     }
 }
+
+/// The force-bearing overlap of two spheres of radii `ra`, `rb` at minimum-image separation `d`
+/// whose contact carries the sibling offset `offset`: `(R_a + R_b − |d|) − offset` (m), the
+/// pair pass's `δ − offset` (negative when the spheres are apart or inside their rest overlap).
+/// Every reader of a contact's overlap outside the force loop (ledger, crush scan, bed, commit)
+/// uses this one formula, so all agree with the force path to the bit.
+#[inline]
+pub fn bearing_overlap(ra: f64, rb: f64, d: DVec3, offset: f64) -> f64 {
+    ra + rb - d.length() - offset
+}

@@ -8,6 +8,7 @@
 
 pub mod damping;
 pub mod geometry;
+pub mod history;
 pub mod normal;
 pub mod rolling;
 pub mod tangential;

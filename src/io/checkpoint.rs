@@ -272,6 +272,39 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     let words =
         file.dataset("rng/state").and_then(|d| d.read_raw::<u64>()).map_err(|e| bad("/rng/state", e.to_string()))?;
     let words: [u64; 4] = words.try_into().map_err(|_| bad("/rng/state", "expected 4 words".into()))?;
+    let flag = |n: &str| -> Result<bool, InputError> {
+        h5::read_attr::<u8>(&file, n).map(|v| v != 0).map_err(|e| bad(&format!("/ {n}"), e.to_string()))
+    };
+    let history = read_contacts(path, &file)?;
+    let (stats, bed, losses, doomed) = read_run(path, &file)?;
+    let events = read_events(path, &file)?;
+    let ball = read_ball(path, &file)?;
+    let ledger = read_ledger(path, &file)?;
+    if doomed.iter().any(|d: &Doomed| d.event >= events.len() as u64) {
+        return Err(bad("/run/doomed/event", "names a strike event the file does not hold".into()));
+    }
+    let mut state = State::new(particles, 0.0, 0);
+    for (n, v) in state_f64_mut(&mut state) {
+        *v = ra(n)?;
+    }
+    for (n, v) in state_u64_mut(&mut state) {
+        *v = ru(n)?;
+    }
+    for (n, v) in state_flags_mut(&mut state) {
+        *v = flag(n)?;
+    }
+    state.rng = RunRng::from_words(words);
+    state.fines_mass = fines_mass;
+    state.fines_momentum = fines_momentum.first().copied().unwrap_or_default();
+    (state.ledger, state.doomed, state.ball, state.events, state.stats) = (ledger, doomed, ball, events, stats);
+    state.bed = bed;
+    state.losses = losses;
+    Ok(Checkpoint { scene_toml, state, history, size_class: Vec::new() })
+}
+
+/// `/contacts`: the touching pairs' histories, keyed by id.
+fn read_contacts(path: &Path, file: &hdf5::File) -> Result<Vec<HistoryEntry>, InputError> {
+    let bad = |key: &str, reason: String| InputError::new(path, key, reason);
     let cg = file.group("contacts").map_err(|e| bad("/contacts", e.to_string()))?;
     let ids_ds = cg.dataset("ids").map_err(|e| bad("/contacts/ids", e.to_string()))?;
     let ids: Vec<u64> = if ids_ds.size() == 0 {
@@ -292,12 +325,21 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     if offset.iter().any(|o| !o.is_finite() || *o < 0.0) {
         return Err(bad("/contacts/offset", "offsets must be finite and non-negative".into()));
     }
-    let history = xi
+    let history: Vec<HistoryEntry> = xi
         .iter()
         .zip(&offset)
         .enumerate()
         .map(|(k, (&xi, &offset))| HistoryEntry { id_i: ids[2 * k], id_j: ids[2 * k + 1], xi, offset })
         .collect();
+    Ok(history)
+}
+
+/// `/run`: the cycle's stats, the bed's ids, the loss channels and the doomed spheres.
+fn read_run(
+    path: &Path,
+    file: &hdf5::File,
+) -> Result<(Stats, Vec<u64>, crate::state::Losses, Vec<Doomed>), InputError> {
+    let bad = |key: &str, reason: String| InputError::new(path, key, reason);
     let run = file.group("run").map_err(|e| bad("/run", e.to_string()))?;
     let run_bad = |n: &str, e: hdf5::Error| bad(&format!("/run {n}"), e.to_string());
     let mut stats = Stats::default();
@@ -346,6 +388,13 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     } else {
         Vec::new()
     };
+    Ok((stats, bed, crate::state::Losses { count: losses_count, mass: losses_mass }, doomed))
+}
+
+/// `/run/strike_events`: the cycle's strike events.
+fn read_events(path: &Path, file: &hdf5::File) -> Result<Vec<StrikeEvent>, InputError> {
+    let bad = |key: &str, reason: String| InputError::new(path, key, reason);
+    let run = file.group("run").map_err(|e| bad("/run", e.to_string()))?;
     let eg = run.group("strike_events").map_err(|e| bad("/run/strike_events", e.to_string()))?;
     let ev_bad = |n: &str, e: hdf5::Error| bad(&format!("/run/strike_events/{n}"), e.to_string());
     let u64_cols = event_u64(&StrikeEvent::default()).map(|(n, _)| u64::read(&eg, n).map_err(|e| ev_bad(n, e)));
@@ -386,9 +435,12 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
             e
         })
         .collect();
-    let flag = |n: &str| -> Result<bool, InputError> {
-        h5::read_attr::<u8>(&file, n).map(|v| v != 0).map_err(|e| bad(&format!("/ {n}"), e.to_string()))
-    };
+    Ok(events)
+}
+
+/// `/ball`, when the run has a ball.
+fn read_ball(path: &Path, file: &hdf5::File) -> Result<Option<Ball>, InputError> {
+    let bad = |key: &str, reason: String| InputError::new(path, key, reason);
     let ball = if file.link_exists("ball") {
         let bg = file.group("ball").map_err(|e| bad("/ball", e.to_string()))?;
         let f = |n: &str| -> Result<f64, InputError> {
@@ -429,6 +481,12 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     } else {
         None
     };
+    Ok(ball)
+}
+
+/// `/ledger`: the energy ledger (a file older than the ledger restarts without one).
+fn read_ledger(path: &Path, file: &hdf5::File) -> Result<Ledger, InputError> {
+    let bad = |key: &str, reason: String| InputError::new(path, key, reason);
     // The ledger was added to version 1 later: an older file restarts without one.
     let mut ledger = Ledger::default();
     if let Ok(lg) = file.group("ledger") {
@@ -437,26 +495,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
             *value = h5::read_attr::<f64>(&lg, n).map_err(|e| bad(&format!("/ledger {n}"), e.to_string()))?;
         }
     }
-    if doomed.iter().any(|d: &Doomed| d.event >= events.len() as u64) {
-        return Err(bad("/run/doomed/event", "names a strike event the file does not hold".into()));
-    }
-    let mut state = State::new(particles, 0.0, 0);
-    for (n, v) in state_f64_mut(&mut state) {
-        *v = ra(n)?;
-    }
-    for (n, v) in state_u64_mut(&mut state) {
-        *v = ru(n)?;
-    }
-    for (n, v) in state_flags_mut(&mut state) {
-        *v = flag(n)?;
-    }
-    state.rng = RunRng::from_words(words);
-    state.fines_mass = fines_mass;
-    state.fines_momentum = fines_momentum.first().copied().unwrap_or_default();
-    (state.ledger, state.doomed, state.ball, state.events, state.stats) = (ledger, doomed, ball, events, stats);
-    state.bed = bed;
-    state.losses = crate::state::Losses { count: losses_count, mass: losses_mass };
-    Ok(Checkpoint { scene_toml, state, history, size_class: Vec::new() })
+    Ok(ledger)
 }
 
 /// Named scalar fields of a struct, as (attribute or dataset name, value) pairs: the one list

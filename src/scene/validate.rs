@@ -27,13 +27,27 @@ impl Scene {
                 return err(&k("poisson_ratio"), format!("must lie in (-1, 0.5), got {}", m.poisson_ratio));
             }
         }
-        let known = |key: &str, name: &str| -> Check {
-            if self.materials.contains_key(name) {
-                Ok(())
-            } else {
-                err(key, format!("unknown material \"{name}\""))
-            }
-        };
+        self.check_domain_and_pairs(file)?;
+        self.check_bed_and_ball(file)?;
+        self.check_breakage(file)?;
+        self.check_particles(file)?;
+        self.check_table_time_run(file)?;
+        self.check_box_and_period(file)?;
+        Ok(())
+    }
+
+    /// `key` names a material of the scene.
+    fn known(&self, file: &Path, key: &str, name: &str) -> Check {
+        if self.materials.contains_key(name) {
+            Ok(())
+        } else {
+            Err(InputError::new(file, key, format!("unknown material \"{name}\"")))
+        }
+    }
+
+    /// `validate`'s rules for domain, pairs.
+    fn check_domain_and_pairs(&self, file: &Path) -> Check {
+        let err = |key: &str, reason: String| Err(InputError::new(file, key, reason));
         // Domain.
         if let Some(size) = self.domain.size {
             for (axis, v) in ["x", "y"].iter().zip(size) {
@@ -41,7 +55,7 @@ impl Scene {
             }
         }
         if let Some(f) = &self.domain.floor {
-            known("domain.floor", f)?;
+            self.known(file, "domain.floor", f)?;
         }
         if self.domain.gravity.iter().any(|g| !g.is_finite()) {
             return err("domain.gravity", "must be finite".into());
@@ -49,8 +63,8 @@ impl Scene {
         // Pairs.
         for (i, p) in self.pairs.iter().enumerate() {
             let k = |f: &str| format!("pairs[{i}].{f}");
-            known(&k("materials"), &p.materials[0])?;
-            known(&k("materials"), &p.materials[1])?;
+            self.known(file, &k("materials"), &p.materials[0])?;
+            self.known(file, &k("materials"), &p.materials[1])?;
             non_negative(file, &k("friction"), p.friction)?;
             non_negative(file, &k("rolling_friction"), p.rolling_friction)?;
             non_negative(file, &k("normal_damping"), p.normal_damping)?;
@@ -58,9 +72,15 @@ impl Scene {
                 return err(&k("materials"), format!("duplicate pair {:?}", p.materials));
             }
         }
+        Ok(())
+    }
+
+    /// `validate`'s rules for bed, ball.
+    fn check_bed_and_ball(&self, file: &Path) -> Check {
+        let err = |key: &str, reason: String| Err(InputError::new(file, key, reason));
         // Bed.
         if let Some(b) = &self.bed {
-            known("bed.material", &b.material)?;
+            self.known(file, "bed.material", &b.material)?;
             if b.count == 0 {
                 return err("bed.count", "must be at least 1".into());
             }
@@ -79,7 +99,7 @@ impl Scene {
         }
         // Ball.
         if let Some(b) = &self.ball {
-            known("ball.material", &b.material)?;
+            self.known(file, "ball.material", &b.material)?;
             positive(file, "ball.diameter", b.diameter)?;
             positive(file, "ball.impact_speed", b.impact_speed)?;
             positive(file, "ball.period", b.period)?;
@@ -90,6 +110,12 @@ impl Scene {
                 return err("domain.gravity", "the ball falls under gravity along -z".into());
             }
         }
+        Ok(())
+    }
+
+    /// `validate`'s rules for breakage.
+    fn check_breakage(&self, file: &Path) -> Check {
+        let err = |key: &str, reason: String| Err(InputError::new(file, key, reason));
         // Breakage.
         if let Some(b) = &self.breakage {
             positive(file, "breakage.f_mat", b.f_mat)?;
@@ -117,10 +143,16 @@ impl Scene {
                 (None, None) => return err("breakage.feed_diameter", "required when there is no [bed]".into()),
             }
         }
+        Ok(())
+    }
+
+    /// `validate`'s rules for particles.
+    fn check_particles(&self, file: &Path) -> Check {
+        let err = |key: &str, reason: String| Err(InputError::new(file, key, reason));
         // Explicit particles.
         for (i, p) in self.particles.iter().enumerate() {
             let k = |f: &str| format!("particles[{i}].{f}");
-            known(&k("material"), &p.material)?;
+            self.known(file, &k("material"), &p.material)?;
             positive(file, &k("diameter"), p.diameter)?;
             for (name, v) in
                 [("position", p.position), ("velocity", p.velocity), ("angular_velocity", p.angular_velocity)]
@@ -149,6 +181,12 @@ impl Scene {
                 format!("overlaps particles[{i}] by more than half the smaller radius"),
             );
         }
+        Ok(())
+    }
+
+    /// `validate`'s rules for table, time, run.
+    fn check_table_time_run(&self, file: &Path) -> Check {
+        let err = |key: &str, reason: String| Err(InputError::new(file, key, reason));
         // Pair table completeness: every two body materials, and each body with the floor.
         let bodies = self.body_materials();
         let mut needed: Vec<(&str, &str)> = Vec::new();
@@ -182,6 +220,12 @@ impl Scene {
         if let Some(f) = self.output.as_ref().and_then(|o| o.frame_interval) {
             positive(file, "output.frame_interval", f)?;
         }
+        Ok(())
+    }
+
+    /// `validate`'s rules for image.
+    fn check_box_and_period(&self, file: &Path) -> Check {
+        let err = |key: &str, reason: String| Err(InputError::new(file, key, reason));
         // Minimum image: no sphere may touch two images of another.
         if let Some(size) = self.domain.size {
             let mut radii = self.radii_present();
@@ -281,6 +325,21 @@ fn non_negative(file: &Path, key: &str, v: f64) -> Check {
     }
 }
 
+/// Do spheres a and b overlap by more than half the smaller radius (minimum image along the
+/// periodic sides)?
+fn overlaps_deeply(ps: &[ParticleCfg], size: Option<[f64; 2]>, a: usize, b: usize) -> bool {
+    let mut d2 = 0.0;
+    for ax in 0..3 {
+        let mut dx = ps[b].position[ax] - ps[a].position[ax];
+        if let (Some(s), true) = (size, ax < 2) {
+            dx -= s[ax] * (dx / s[ax]).round();
+        }
+        d2 += dx * dx;
+    }
+    let (ra, rb) = (0.5 * ps[a].diameter, 0.5 * ps[b].diameter);
+    ra + rb - f64::sqrt(d2) > 0.5 * ra.min(rb)
+}
+
 /// First pair (i, j), i < j, of explicit spheres overlapping by more than half the smaller
 /// radius (minimum image in a periodic box). The candidates (every overlapping pair) come from
 /// the neighbour grid, O(n); a sweep along z is the fallback when the grid refuses the spheres
@@ -289,18 +348,7 @@ fn deep_overlap(ps: &[ParticleCfg], size: Option<[f64; 2]>) -> Option<(usize, us
     use crate::domain::Domain;
     use crate::neighbor::grid::Grid;
     use glam::DVec3;
-    let deep = |a: usize, b: usize| {
-        let mut d2 = 0.0;
-        for ax in 0..3 {
-            let mut dx = ps[b].position[ax] - ps[a].position[ax];
-            if let (Some(s), true) = (size, ax < 2) {
-                dx -= s[ax] * (dx / s[ax]).round();
-            }
-            d2 += dx * dx;
-        }
-        let (ra, rb) = (0.5 * ps[a].diameter, 0.5 * ps[b].diameter);
-        ra + rb - f64::sqrt(d2) > 0.5 * ra.min(rb)
-    };
+    let deep = |a: usize, b: usize| overlaps_deeply(ps, size, a, b);
     let domain = Domain { size, floor: None, gravity: DVec3::ZERO };
     let pos: Vec<DVec3> = ps.iter().map(|p| domain.wrap(DVec3::from_array(p.position))).collect();
     let radius: Vec<f64> = ps.iter().map(|p| 0.5 * p.diameter).collect();
@@ -332,27 +380,18 @@ fn deep_overlap(ps: &[ParticleCfg], size: Option<[f64; 2]>) -> Option<(usize, us
 
 #[cfg(test)]
 mod tests {
-    use super::{deep_overlap, ParticleCfg};
+    use super::{deep_overlap, overlaps_deeply, ParticleCfg};
     use rand_xoshiro::rand_core::{Rng, SeedableRng};
 
     fn u(rng: &mut rand_xoshiro::Xoshiro256PlusPlus, a: f64, b: f64) -> f64 {
         a + (b - a) * ((rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
     }
 
-    /// Every pair, the definition itself.
+    /// Every pair in turn (the search under test is the grid's).
     fn brute(ps: &[ParticleCfg], size: Option<[f64; 2]>) -> Option<(usize, usize)> {
         for a in 0..ps.len() {
             for b in a + 1..ps.len() {
-                let mut d2 = 0.0;
-                for ax in 0..3 {
-                    let mut dx = ps[b].position[ax] - ps[a].position[ax];
-                    if let (Some(s), true) = (size, ax < 2) {
-                        dx -= s[ax] * (dx / s[ax]).round();
-                    }
-                    d2 += dx * dx;
-                }
-                let (ra, rb) = (0.5 * ps[a].diameter, 0.5 * ps[b].diameter);
-                if ra + rb - f64::sqrt(d2) > 0.5 * ra.min(rb) {
+                if overlaps_deeply(ps, size, a, b) {
                     return Some((a, b));
                 }
             }

@@ -2,6 +2,8 @@
 //! spheres, the cycle's end; and what the cycle reports (spheres in flight, speeds).
 
 use super::Simulation;
+use crate::breakage::commit::{Candidate, Origin};
+use crate::contact::geometry::bearing_overlap;
 use crate::error::SimError;
 use crate::strike;
 use glam::DVec3;
@@ -12,7 +14,7 @@ impl Simulation {
     /// engulfed spheres; with `breakage.crush`, makes the breakable ones crush candidates: a
     /// doomed one is replaced as its strike event decided, a larger one breaks with S = 1 and
     /// W_m = its contacts' elastic energy per kg, one of the smallest class becomes fines.
-    pub(super) fn crush_scan(&mut self, candidates: &mut Vec<crate::breakage::commit::Candidate>) {
+    pub(super) fn crush_scan(&mut self, candidates: &mut Vec<Candidate>) {
         let p = &self.state.particles;
         let domain = &self.setup.domain;
         let mut deep = vec![false; p.len()];
@@ -21,9 +23,8 @@ impl Simulation {
                 continue;
             }
             let (a, b) = (self.pairs.i[s] as usize, self.pairs.j[s] as usize);
-            let delta = p.radius[a] + p.radius[b]
-                - domain.separation(p.position[a], p.position[b]).length()
-                - self.pairs.offset[s];
+            let d = domain.separation(p.position[a], p.position[b]);
+            let delta = bearing_overlap(p.radius[a], p.radius[b], d, self.pairs.offset[s]);
             deep[a] |= delta > p.radius[a];
             deep[b] |= delta > p.radius[b];
         }
@@ -47,28 +48,26 @@ impl Simulation {
             if let Some(c) = candidates.iter_mut().find(|c| c.id == id) {
                 // Already to be replaced this step (doomed and at peak, or a contact event):
                 // an undecided one breaks for sure now.
-                if !c.decided {
-                    c.decided = true;
-                    c.crush = true;
+                if !c.decided() {
+                    c.origin = Origin::Crushed(c.event());
                     c.w_m = self.contact_energy(k) / p.mass[k];
                 }
                 continue;
             }
-            use crate::breakage::commit::Candidate;
             if let Some(n) = self.state.doomed.iter().position(|d| d.id == id) {
                 let d = self.state.doomed.remove(n);
-                let event = Some(d.event as usize);
-                candidates.push(Candidate { index: k, id, w_m: d.w_m, event, decided: true, crush: false });
+                let origin = Origin::Doomed(Some(d.event as usize));
+                candidates.push(Candidate { index: k, id, w_m: d.w_m, origin });
                 continue;
             }
             let w_m = if law.can_break(2.0 * p.radius[k]) { self.contact_energy(k) / p.mass[k] } else { 0.0 };
-            candidates.push(Candidate { index: k, id, w_m, event: None, decided: true, crush: true });
+            candidates.push(Candidate { index: k, id, w_m, origin: Origin::Crushed(None) });
         }
     }
 
     /// Decide the breakage of this step's strike events (one draw each, in particle-id
     /// order, as the commit would) and doom those that break (peak mode).
-    pub(super) fn doom(&mut self, mut strikes: Vec<(crate::breakage::commit::Candidate, f64)>) {
+    pub(super) fn doom(&mut self, mut strikes: Vec<(Candidate, f64)>) {
         let law = self.setup.breakage.as_ref().expect("peak mode has a breakage law");
         strikes.sort_by_key(|(c, _)| c.id);
         for (c, delta) in strikes {
@@ -79,7 +78,7 @@ impl Simulation {
             }
             let s = law.probability(d, c.w_m);
             if s > 0.0 && self.state.rng.uniform() < s {
-                let event = c.event.expect("a strike event") as u64;
+                let event = c.event().expect("a strike event") as u64;
                 self.state.doomed.push(crate::state::Doomed { id: c.id, w_m: c.w_m, event, delta });
             }
         }
@@ -88,7 +87,7 @@ impl Simulation {
     /// Doomed particles ready to be replaced become decided candidates: those whose ball
     /// contact closed (or the ball left play), or whose geometric ball overlap did not grow
     /// over this step (peak compression passed), or all of them with `all`.
-    pub(super) fn ready_doomed(&mut self, all: bool, candidates: &mut Vec<crate::breakage::commit::Candidate>) {
+    pub(super) fn ready_doomed(&mut self, all: bool, candidates: &mut Vec<Candidate>) {
         let p = &self.state.particles;
         let ball = self.state.ball.filter(|b| b.active);
         let domain = self.setup.domain;
@@ -114,14 +113,8 @@ impl Simulation {
                     stopped
                 });
             if ready {
-                candidates.push(crate::breakage::commit::Candidate {
-                    index: k,
-                    id: d.id,
-                    w_m: d.w_m,
-                    event: Some(d.event as usize),
-                    decided: true,
-                    crush: false,
-                });
+                let origin = Origin::Doomed(Some(d.event as usize));
+                candidates.push(Candidate { index: k, id: d.id, w_m: d.w_m, origin });
             }
             !ready
         });

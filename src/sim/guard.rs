@@ -138,16 +138,7 @@ impl Simulation {
             self.state.stats.lost += 1;
             keep[k] = false;
         }
-        let mut new_index = vec![u32::MAX; keep.len()];
-        let mut next = 0u32;
-        for (k, &kept) in keep.iter().enumerate() {
-            if kept {
-                new_index[k] = next;
-                next += 1;
-            }
-        }
-        self.state.particles.retain(&keep);
-        self.pairs.remap(&new_index);
+        crate::breakage::commit::replace_particles(&mut self.state.particles, &mut self.pairs, &keep, Vec::new());
         let p = &self.state.particles;
         let old_dt = self.state.dt;
         self.state.dt = Some(self.setup.dt_for(&p.radius, &p.material)).filter(|dt| dt.is_finite()).unwrap_or(old_dt);

@@ -2,6 +2,7 @@
 //! the residual (see [`crate::state::Ledger`]).
 
 use super::Simulation;
+use crate::contact::geometry::bearing_overlap;
 
 impl Simulation {
     /// Total mechanical energy of the particles and the ball in play (J): kinetic
@@ -38,7 +39,8 @@ impl Simulation {
         for s in 0..self.pairs.len() {
             let (a, b) = (self.pairs.i[s] as usize, self.pairs.j[s] as usize);
             let sum = p.radius[a] + p.radius[b];
-            let delta = sum - domain.separation(p.position[a], p.position[b]).length() - self.pairs.offset[s];
+            let d = domain.separation(p.position[a], p.position[b]);
+            let delta = bearing_overlap(p.radius[a], p.radius[b], d, self.pairs.offset[s]);
             let params = table.get(p.material[a], p.material[b]);
             add(spring_parts(params, p.radius[a] * p.radius[b] / sum, delta, self.pairs.xi[s]));
         }
@@ -50,11 +52,18 @@ impl Simulation {
         e
     }
 
-    /// Elastic energy of particle k's contacts (J); see [`crate::energy::contact_energy_parts`].
+    /// Elastic energy of particle k's contacts (J); see [`crate::energy::contact_energy_parts_except`].
     pub fn contact_energy(&self, k: usize) -> f64 {
         let (p, setup) = (&self.state.particles, &self.setup);
-        let (n, t) =
-            crate::energy::contact_energy_parts(p, &self.pairs, self.state.ball, &setup.table, &setup.domain, k);
+        let (n, t) = crate::energy::contact_energy_parts_except(
+            p,
+            &self.pairs,
+            self.state.ball,
+            &setup.table,
+            &setup.domain,
+            k,
+            &|_| false,
+        );
         n + t
     }
 

@@ -81,7 +81,7 @@ impl Simulation {
     /// The end of a step, stages 6 and 7: record the step's strike events; decide their breakage (doom them,
     /// in peak mode); replace doomed particles whose ball overlap stopped growing; commit.
     pub fn end_step(&mut self) -> Result<(), SimError> {
-        use crate::breakage::commit::Candidate;
+        use crate::breakage::commit::{Candidate, Origin};
         let peak = self.setup.replace_at == ReplaceAt::Peak && self.setup.breakage.is_some();
         let mut candidates = Vec::with_capacity(self.new_contacts.len());
         let mut strikes = Vec::new();
@@ -90,14 +90,7 @@ impl Simulation {
             let (k, v_n) = (op.index, op.normal_speed);
             let p = &self.state.particles;
             let w_m = 0.5 * v_n * v_n;
-            let cand = Candidate {
-                index: k,
-                id: p.id[k],
-                w_m,
-                event: Some(self.state.events.len()),
-                decided: false,
-                crush: false,
-            };
+            let cand = Candidate { index: k, id: p.id[k], w_m, origin: Origin::Strike(self.state.events.len()) };
             if peak {
                 strikes.push((cand, op.delta));
             } else {
@@ -126,14 +119,7 @@ impl Simulation {
                             continue; // already decided
                         }
                         let w_m = 0.5 * v_n * v_n;
-                        candidates.push(Candidate {
-                            index: k,
-                            id: p.id[k],
-                            w_m,
-                            event: None,
-                            decided: false,
-                            crush: false,
-                        });
+                        candidates.push(Candidate { index: k, id: p.id[k], w_m, origin: Origin::Contact });
                     }
                 }
             }

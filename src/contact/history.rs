@@ -1,0 +1,81 @@
+//! One contact lifecycle for every kind of contact (sphere pairs, the floor, the ball): open
+//! (reset the tangential spring), ratchet the sibling offset, evaluate, clear on close.
+//!
+//! A contact's history is its tangential spring ξ, its sibling offset and a touching flag.
+//! [`advance`] takes the contact's geometry this step (`None` when apart) and leaves the
+//! history as the force law needs it; the caller evaluates the law only on
+//! [`Phase::Bearing`].
+
+use super::Geometry;
+use glam::DVec3;
+
+/// One contact's history, borrowed from wherever it is stored (pair slots, particle fields).
+pub struct History<'a> {
+    /// Tangential spring ξ (m).
+    pub xi: &'a mut DVec3,
+    /// Sibling overlap offset (m); see [`sibling_overlap`].
+    pub offset: &'a mut f64,
+    /// 1 while the contact touches.
+    pub touch: &'a mut u8,
+}
+
+/// Where a contact stands after [`advance`].
+pub enum Phase {
+    /// Apart: the history is cleared (ξ = 0, touch = 0, and the offset when `offsets`).
+    Apart,
+    /// Touching, at or inside its rest overlap: no force; ξ is zero.
+    Resting,
+    /// Touching with a force-bearing overlap: evaluate the law with this geometry (its δ is
+    /// the force-bearing `δ − offset`).
+    Bearing(Geometry),
+}
+
+/// The force-bearing overlap of a contact with sibling offset `offset` at geometric overlap
+/// `delta` > 0, ratcheting the offset: `δ_eff = δ − offset`, and where that would be negative
+/// the offset falls to δ (δ_eff = 0). The offset never grows, so the contact is an ordinary
+/// conservative Hertz contact about a rest overlap that only moves where the force is zero:
+/// fragments that start overlapping their siblings feel no push from those overlaps (no
+/// energy is injected), and once they separate the contact ends like any other.
+#[inline(always)]
+pub fn sibling_overlap(delta: f64, offset: &mut f64) -> f64 {
+    if delta <= *offset {
+        *offset = delta;
+        0.0
+    } else {
+        delta - *offset
+    }
+}
+
+/// Advance one contact's history by a step. `geometry` is the contact's geometry now (`None`
+/// when apart); `offsets`: the scene breaks particles, so sibling offsets are honoured and
+/// cleared on close. Returns whether the contact opened this step (it was not touching) and its
+/// phase.
+#[inline(always)]
+pub fn advance(h: History, geometry: Option<Geometry>, offsets: bool) -> (bool, Phase) {
+    match geometry {
+        Some(mut g) => {
+            let opened = *h.touch == 0;
+            if opened {
+                *h.touch = 1;
+                *h.xi = DVec3::ZERO;
+            }
+            // (A geometric overlap is > 0: only an offset can leave none that bears force.)
+            if offsets && *h.offset > 0.0 {
+                g.delta = sibling_overlap(g.delta, h.offset);
+                if g.delta == 0.0 {
+                    *h.xi = DVec3::ZERO;
+                    return (opened, Phase::Resting);
+                }
+            }
+            (opened, Phase::Bearing(g))
+        }
+        None => {
+            *h.touch = 0;
+            *h.xi = DVec3::ZERO;
+            if offsets {
+                *h.offset = 0.0;
+            }
+            (false, Phase::Apart)
+        }
+    }
+}

@@ -180,7 +180,7 @@ fn strike(out: &Path, factors: &[f64]) -> Vec<(f64, f64)> {
         let fresh = simulation_from_toml(&strike_scene(f), Path::new("strike"), 1).expect("strike scene");
         let mut state = ck.state.clone();
         state.dt = fresh.setup.dt_for(&state.particles.radius, &state.particles.material);
-        let mut s = Simulation::restore(fresh.setup, state, &ck.history, 1).expect("restore");
+        let mut s = Simulation::restore(fresh.setup, state, 1).expect("restore");
         let wall = Instant::now();
         let steps0 = s.state.step;
         let cycle = |s: &mut Simulation| -> Result<(), dembreak::error::SimError> {

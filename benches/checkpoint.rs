@@ -22,7 +22,7 @@ fn checkpoint_io(c: &mut Criterion) {
     eprintln!(
         "file size: {:.1} MB, {} touching contacts",
         std::fs::metadata(&path).unwrap().len() as f64 / 1e6,
-        ck.history.len()
+        ck.history().len()
     );
     group.bench_function("read", |b| b.iter(|| checkpoint::read(&path).expect("read")));
     group.finish();

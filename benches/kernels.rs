@@ -58,7 +58,7 @@ fn commit(c: &mut Criterion) {
             .collect();
         group.bench_function(format!("100/threads={threads}"), |b| {
             b.iter_batched(
-                || Simulation::restore(setup.clone(), ck.state.clone(), &ck.history, threads).expect("restore"),
+                || Simulation::restore(setup.clone(), ck.state.clone(), threads).expect("restore"),
                 |mut s| {
                     let mut c = cands.clone();
                     s.commit(&mut c).expect("commit")

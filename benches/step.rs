@@ -60,7 +60,7 @@ fn strike(c: &mut Criterion) {
             );
             let ck = sim.checkpoint(Vec::new());
             let setup = sim.setup.clone();
-            let fresh = || Simulation::restore(setup.clone(), ck.state.clone(), &ck.history, threads).expect("restore");
+            let fresh = || Simulation::restore(setup.clone(), ck.state.clone(), threads).expect("restore");
             group.bench_function(format!("threads={threads}"), |b| {
                 b.iter_custom(|iters| {
                     let mut total = Duration::ZERO;

@@ -11,11 +11,11 @@
 
 use crate::contact::geometry::bearing_overlap;
 use crate::domain::Domain;
-use crate::neighbor::PairList;
+use crate::state::Contacts;
 use crate::state::Particles;
 
 /// Which spheres are in the bed (`true`), by index.
-pub fn members(p: &Particles, pairs: &PairList, domain: &Domain) -> Vec<bool> {
+pub fn members(p: &Particles, pairs: &Contacts, domain: &Domain) -> Vec<bool> {
     let n = p.len();
     if domain.floor.is_none() || n == 0 {
         return vec![false; n];

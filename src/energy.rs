@@ -3,11 +3,10 @@
 //! and the ball.
 
 use crate::contact::geometry::bearing_overlap;
-use crate::contact::{hertz, PairParams, PairTable};
+use crate::contact::PairTable;
 use crate::domain::Domain;
 use crate::neighbor::PairList;
-use crate::state::{Ball, Particles};
-use glam::DVec3;
+use crate::state::{Ball, Particles, State};
 
 /// Elastic energy (normal, tangential) of the ball's floor contact (J).
 pub fn ball_floor_parts(b: &Ball, table: &PairTable, domain: &Domain) -> (f64, f64) {
@@ -45,14 +44,14 @@ impl EnergyParts {
 /// Contacts with the particles `gone(j)` says are already removed are left out: a commit that
 /// removes several touching particles books each shared contact once.
 pub fn contact_energy_parts_except(
-    p: &Particles,
+    state: &State,
     pairs: &PairList,
-    ball: Option<Ball>,
     table: &PairTable,
     domain: &Domain,
     k: usize,
     gone: &dyn Fn(usize) -> bool,
 ) -> (f64, f64) {
+    let (p, c, ball) = (&state.particles, &state.contacts, state.ball);
     let mut u = (0.0, 0.0);
     let mut add = |(n, t): (f64, f64)| {
         u.0 += n;
@@ -60,19 +59,19 @@ pub fn contact_energy_parts_except(
     };
     for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
         let slot = (e >> 1) as usize;
-        let j = if e & 1 == 0 { pairs.j[slot] } else { pairs.i[slot] } as usize;
+        let j = if e & 1 == 0 { c.j[slot] } else { c.i[slot] } as usize;
         if gone(j) {
             continue;
         }
         let sum = p.radius[k] + p.radius[j];
         let d = domain.separation(p.position[k], p.position[j]);
-        let delta = bearing_overlap(p.radius[k], p.radius[j], d, pairs.offset[slot]);
-        if pairs.touch[slot] != 0 {
+        let delta = bearing_overlap(p.radius[k], p.radius[j], d, c.offset[slot]);
+        if c.touch[slot] != 0 {
             add(spring_parts(
                 table.get(p.material[k], p.material[j]),
                 p.radius[k] * p.radius[j] / sum,
                 delta,
-                pairs.xi[slot],
+                c.xi[slot],
             ));
         }
     }
@@ -104,12 +103,4 @@ pub fn ball_spring_parts(b: &Ball, p: &Particles, k: usize, table: &PairTable, d
     spring_parts(table.get(p.material[k], b.material), r_eff, delta, p.ball_xi[k])
 }
 
-/// Elastic energy of one contact (J), as (normal, tangential) parts, at force-bearing overlap
-/// `delta` with tangential spring `xi`: Hertz `(8/15) E* √R* δ^{5/2}` + `½ k_t |ξ|²`, `k_t = 8 G* √(R* δ)`; 0 when δ ≤ 0.
-pub fn spring_parts(params: &PairParams, r_eff: f64, delta: f64, xi: DVec3) -> (f64, f64) {
-    if delta <= 0.0 {
-        return (0.0, 0.0);
-    }
-    let k_t = 8.0 * params.g_star * (r_eff * delta).sqrt();
-    (hertz::energy(r_eff, params.e_star, delta), 0.5 * k_t * xi.length_squared())
-}
+pub use crate::contact::spring_parts;

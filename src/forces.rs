@@ -16,7 +16,7 @@ use crate::contact::{evaluate, ContactOut, Features, Geometry, PairParams, PairT
 use crate::domain::Domain;
 use crate::integrate::{close_kick, KickParts, Load, Work, PARTICLE_CHUNK};
 use crate::neighbor::PairList;
-use crate::state::{sphere_inertia, Particles};
+use crate::state::{sphere_inertia, Contacts, Particles};
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -53,6 +53,7 @@ fn body(p: &Particles, k: usize) -> Body {
 #[allow(clippy::too_many_arguments)]
 pub fn pair_pass(
     p: &Particles,
+    c: &mut Contacts,
     pairs: &mut PairList,
     table: &PairTable,
     domain: &Domain,
@@ -64,7 +65,7 @@ pub fn pair_pass(
     macro_rules! dispatch {
         ($($t:literal $r:literal $o:literal $s:literal),*) => {
             match (f.tangential, f.rolling, track_openings, offsets) {
-                $(($t, $r, $o, $s) => pair_pass_impl::<$t, $r, $o, $s>(p, pairs, table, domain, dt),)*
+                $(($t, $r, $o, $s) => pair_pass_impl::<$t, $r, $o, $s>(p, c, pairs, table, domain, dt),)*
             }
         };
     }
@@ -80,12 +81,14 @@ pub use crate::contact::history::sibling_overlap;
 
 fn pair_pass_impl<const T: bool, const R: bool, const OPEN: bool, const SIB: bool>(
     p: &Particles,
+    c: &mut Contacts,
     pairs: &mut PairList,
     table: &PairTable,
     domain: &Domain,
     dt: f64,
 ) -> f64 {
-    let PairList { i, j, xi, offset, touch, out, opened, .. } = pairs;
+    let Contacts { i, j, xi, offset, touch } = c;
+    let PairList { out, opened, .. } = pairs;
     let (i, j) = (&*i, &*j);
     if OPEN {
         opened.resize(out.len(), 0.0);
@@ -141,6 +144,8 @@ fn pair_pass_impl<const T: bool, const R: bool, const OPEN: bool, const SIB: boo
 pub struct ParticlePassCtx<'a> {
     /// Contact coefficients.
     pub table: &'a PairTable,
+    /// The pair contacts (their touching flags; the results are in the pair list's slots).
+    pub contacts: &'a Contacts,
     /// The box and floor.
     pub domain: &'a Domain,
     /// Contact slots in use.
@@ -247,12 +252,12 @@ struct Sums {
 }
 
 #[inline(always)]
-fn slot_sums<const T: bool, const R: bool>(pairs: &PairList, k: usize, r: f64, gravity: DVec3) -> Sums {
+fn slot_sums<const T: bool, const R: bool>(pairs: &PairList, c: &Contacts, k: usize, r: f64, gravity: DVec3) -> Sums {
     let mut u =
         Sums { f: gravity, t: DVec3::ZERO, roll: 0.0, f_damp: DVec3::ZERO, f_tang: DVec3::ZERO, touched: false };
     for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
         let slot = (e >> 1) as usize;
-        if pairs.touch[slot] == 0 {
+        if c.touch[slot] == 0 {
             continue;
         }
         u.touched = true;
@@ -311,7 +316,7 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                 let m = mass[k];
                 // The sums of the touching slots, in slot order.
                 let Sums { mut f, mut t, mut roll, mut f_damp, mut f_tang, touched } =
-                    slot_sums::<T, R>(pairs, k, r, m * gravity);
+                    slot_sums::<T, R>(pairs, ctx.contacts, k, r, m * gravity);
                 // In flight (touching no sphere, off the floor, no ball sum): gravity alone, on a
                 // path of its own that gives the same bits as the general one below with every
                 // contact term zero (see `close_kick_free`).

@@ -266,9 +266,6 @@ pub fn run_strikes_with(
             }
         }
         sim.end_cycle()?;
-        sim.check_residual()?;
-        sim.state.impact += 1;
-        sim.state.in_cycle = false;
         warn_lost(sim, reporter, &format!("strike {}", sim.state.impact));
         if sim.state.stats.engulfed > 0 {
             reporter.line(&format!(

@@ -72,7 +72,7 @@ fn sibling_fragments_flying_above_are_not_bed() {
         assert_eq!(sim.commit(&mut c).unwrap(), 1);
         fragments = sim.state.particles.len() - 1;
         // The siblings touch (offset contacts) but bear no force.
-        assert!(sim.pairs().touch.iter().any(|&t| t != 0), "siblings start in contact");
+        assert!(sim.state.contacts.touch.iter().any(|&t| t != 0), "siblings start in contact");
     });
     assert!(fragments >= 2);
     assert!((num(&row, "bed_top") - (2.0 * R - 1e-4)).abs() < 1e-12, "bed top {}", row["bed_top"]);

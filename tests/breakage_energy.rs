@@ -61,7 +61,7 @@ fn a_spinning_sphere_breaks_without_changing_its_energy_or_momentum() {
     break_it(&mut sim);
     let n = sim.state.particles.len();
     assert!(n > 20, "{n} fragments");
-    let offsets = sim.pairs().offset.iter().filter(|&&o| o > 0.0).count();
+    let offsets = sim.state.contacts.offset.iter().filter(|&&o| o > 0.0).count();
     assert!(offsets > 0, "siblings start overlapping");
     let e1 = energy(&sim);
     assert!((e1 - e0).abs() < 1e-12 * e0, "commit: {e1} J vs parent {e0} J");
@@ -71,7 +71,7 @@ fn a_spinning_sphere_breaks_without_changing_its_energy_or_momentum() {
     for _ in 0..20_000 {
         sim.step().unwrap();
     }
-    let open = sim.pairs().touch.iter().filter(|&&t| t != 0).count();
+    let open = sim.state.contacts.touch.iter().filter(|&&t| t != 0).count();
     assert_eq!(open, 0, "every sibling contact has ended");
     let e2 = energy(&sim);
     assert!((e2 - e0).abs() < 1e-12 * e0, "after relaxing: {e2} J vs parent {e0} J");
@@ -91,8 +91,12 @@ fn fragments_driven_into_the_floor_conserve_energy() {
     let (mut worst, mut loaded) = (0.0f64, false);
     for step in 0..40_000 {
         sim.step().unwrap();
-        loaded |=
-            sim.pairs().out.iter().zip(&sim.pairs().offset).any(|(o, &off)| off > 0.0 && o.force != glam::DVec3::ZERO);
+        loaded |= sim
+            .pairs()
+            .out
+            .iter()
+            .zip(&sim.state.contacts.offset)
+            .any(|(o, &off)| off > 0.0 && o.force != glam::DVec3::ZERO);
         if step % 20 == 0 {
             worst = worst.max((energy(&sim) - e0).abs() / e0);
         }

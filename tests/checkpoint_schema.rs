@@ -92,7 +92,7 @@ fn checkpoint_file_and_schema_agree_both_ways() {
     let path = dir.path().join("mid.h5");
     checkpoint::write(&path, &sim.checkpoint(vec![0; sim.state.particles.len()])).unwrap();
     let ck = checkpoint::read(&path).unwrap();
-    assert!(!ck.history.is_empty() && !ck.state.events.is_empty() && ck.state.ball.is_some());
+    assert!(!ck.history().is_empty() && !ck.state.events.is_empty() && ck.state.ball.is_some());
 
     let file = hdf5::File::open(&path).unwrap();
     let mut found = BTreeMap::new();

@@ -45,7 +45,7 @@ fn bouncing(step_factor: f64) -> (f64, f64) {
         sim.step().unwrap();
         let r = sim.energy_residual().abs();
         worst = worst.max(r);
-        let open = sim.pairs().touch.iter().filter(|&&t| t != 0).count()
+        let open = sim.state.contacts.touch.iter().filter(|&&t| t != 0).count()
             + sim.state.particles.floor_touch.iter().filter(|&&t| t != 0).count();
         contacts += open;
         if open == 0 {

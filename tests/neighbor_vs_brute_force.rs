@@ -7,7 +7,9 @@
 //! rebuilt, with contact history carried over.
 
 use dembreak::domain::Domain;
-use dembreak::neighbor::{brute_force_pairs, PairList};
+mod common;
+
+use common::{brute_force_pairs, List};
 use dembreak::state::RunRng;
 use glam::DVec3;
 
@@ -40,10 +42,10 @@ fn check(size: Option<[f64; 2]>, seed: u64) {
     let (r_min, ratio) = (0.001, 30.0);
     let (mut pos, rad) = random_box(&mut rng, 2000, size, r_min, ratio);
     let skin = 0.5 * r_min;
-    let mut list = PairList::default();
+    let mut list = List::default();
     for round in 0..3 {
         list.build(&pos, &rad, &domain, skin).unwrap();
-        let got: Vec<(u32, u32)> = list.i.iter().copied().zip(list.j.iter().copied()).collect();
+        let got: Vec<(u32, u32)> = list.c.i.iter().copied().zip(list.c.j.iter().copied()).collect();
         let want = brute_force_pairs(&pos, &rad, &domain, skin);
         assert!(!want.is_empty());
         assert_eq!(got.len(), want.len(), "round {round}: {} pairs vs {} brute force", got.len(), want.len());
@@ -54,7 +56,7 @@ fn check(size: Option<[f64; 2]>, seed: u64) {
             assert!(entries.windows(2).all(|w| w[0] >> 1 < w[1] >> 1));
             for &e in entries {
                 let s = (e >> 1) as usize;
-                let side = if e & 1 == 0 { list.i[s] } else { list.j[s] };
+                let side = if e & 1 == 0 { list.c.i[s] } else { list.c.j[s] };
                 assert_eq!(side as usize, k);
             }
         }
@@ -87,14 +89,14 @@ fn history_survives_a_rebuild() {
     let domain = Domain { size: Some([0.1, 0.1]), floor: None, gravity: DVec3::ZERO };
     let pos = vec![DVec3::new(0.001, 0.05, 0.0), DVec3::new(0.0995, 0.05, 0.0), DVec3::new(0.05, 0.05, 0.0)];
     let rad = vec![0.001, 0.001, 0.001];
-    let mut list = PairList::default();
+    let mut list = List::default();
     list.build(&pos, &rad, &domain, 0.0005).unwrap();
-    assert_eq!((list.i[0], list.j[0]), (0, 1), "the seam pair is found");
-    list.touch[0] = 1;
-    list.xi[0] = DVec3::new(0.0, 1e-6, 0.0);
+    assert_eq!((list.c.i[0], list.c.j[0]), (0, 1), "the seam pair is found");
+    list.c.touch[0] = 1;
+    list.c.xi[0] = DVec3::new(0.0, 1e-6, 0.0);
     list.build(&pos, &rad, &domain, 0.0005).unwrap();
-    assert_eq!(list.touch[0], 1);
-    assert_eq!(list.xi[0], DVec3::new(0.0, 1e-6, 0.0));
+    assert_eq!(list.c.touch[0], 1);
+    assert_eq!(list.c.xi[0], DVec3::new(0.0, 1e-6, 0.0));
 }
 
 #[test]
@@ -106,9 +108,9 @@ fn per_particle_margins_match_brute_force() {
     let domain = Domain { size, floor: None, gravity: DVec3::ZERO };
     let (pos, rad) = random_box(&mut rng, 2000, size, 0.001, 30.0);
     let margin: Vec<f64> = rad.iter().map(|r| 0.00025 * (1.0 + 99.0 * rng.uniform()).min(8.0 * r / 0.00025)).collect();
-    let mut list = PairList::default();
+    let mut list = List::default();
     list.build_with_margins(&pos, &rad, margin.clone(), &domain).unwrap();
-    let got: Vec<(u32, u32)> = list.i.iter().copied().zip(list.j.iter().copied()).collect();
+    let got: Vec<(u32, u32)> = list.c.i.iter().copied().zip(list.c.j.iter().copied()).collect();
     let mut want = Vec::new();
     for i in 0..pos.len() {
         for j in i + 1..pos.len() {
@@ -150,9 +152,9 @@ fn spheres_thrown_kilometres_up_are_still_found() {
         pos.push(domain.wrap(near));
     }
     let rad: Vec<f64> = rad.iter().copied().chain(std::iter::repeat(0.00127)).take(pos.len()).collect();
-    let mut list = PairList::default();
+    let mut list = List::default();
     list.build(&pos, &rad, &domain, 0.0005).unwrap();
-    let got: Vec<(u32, u32)> = list.i.iter().copied().zip(list.j.iter().copied()).collect();
+    let got: Vec<(u32, u32)> = list.c.i.iter().copied().zip(list.c.j.iter().copied()).collect();
     let want = brute_force_pairs(&pos, &rad, &domain, 0.0005);
     assert!(want.iter().any(|&(a, b)| pos[a as usize].z > 500.0 && pos[b as usize].z > 500.0));
     assert_eq!(got, want);
@@ -171,7 +173,7 @@ fn partial_updates_keep_every_touching_pair_listed() {
     let domain = Domain { size, floor: None, gravity: DVec3::ZERO };
     let (pos0, rad) = random_box(&mut rng, 2000, size, 0.001, 30.0);
     let margin0: Vec<f64> = rad.iter().map(|_| 0.0005).collect();
-    let mut list = PairList::default();
+    let mut list = List::default();
     list.build_with_margins(&pos0, &rad, margin0.clone(), &domain).unwrap();
     let mut refs = pos0.clone();
     let mut margin = margin0.clone();
@@ -187,12 +189,12 @@ fn partial_updates_keep_every_touching_pair_listed() {
             pos[k] = domain.wrap(pos[k] + DVec3::new(0.003, -0.002, 0.001));
         }
         // Mark the touching pairs' history so it can be checked afterwards.
-        let old: Vec<(u32, u32)> = list.i.iter().copied().zip(list.j.iter().copied()).collect();
-        for s in 0..list.len() {
-            let (a, b) = (list.i[s] as usize, list.j[s] as usize);
+        let old: Vec<(u32, u32)> = list.c.i.iter().copied().zip(list.c.j.iter().copied()).collect();
+        for s in 0..list.c.len() {
+            let (a, b) = (list.c.i[s] as usize, list.c.j[s] as usize);
             let touching = domain.separation(pos[a], pos[b]).length() < rad[a] + rad[b];
-            list.touch[s] = touching as u8;
-            list.xi[s] = DVec3::new(a as f64, b as f64, 0.0);
+            list.c.touch[s] = touching as u8;
+            list.c.xi[s] = DVec3::new(a as f64, b as f64, 0.0);
         }
         let mut fresh: Vec<f64> = rad.iter().map(|r| 0.0002 + 0.1 * r).collect();
         // One mover in fast flight gets a long margin (its search covers many cells).
@@ -214,7 +216,7 @@ fn partial_updates_keep_every_touching_pair_listed() {
                 }
             }
         }
-        let got: Vec<(u32, u32)> = list.i.iter().copied().zip(list.j.iter().copied()).collect();
+        let got: Vec<(u32, u32)> = list.c.i.iter().copied().zip(list.c.j.iter().copied()).collect();
         assert_eq!(got, want, "round {round}");
         let mut kept = 0;
         for i in 0..pos.len() {
@@ -222,7 +224,7 @@ fn partial_updates_keep_every_touching_pair_listed() {
                 if domain.separation(pos[i], pos[j]).length() < rad[i] + rad[j] {
                     let s = got.binary_search(&(i as u32, j as u32)).expect("a touching pair is listed");
                     if old.binary_search(&(i as u32, j as u32)).is_ok() {
-                        assert_eq!(list.xi[s], DVec3::new(i as f64, j as f64, 0.0), "history kept");
+                        assert_eq!(list.c.xi[s], DVec3::new(i as f64, j as f64, 0.0), "history kept");
                         kept += 1;
                     }
                 }
@@ -262,9 +264,9 @@ fn dense_lattice_rows_under_large_spheres_match_brute_force() {
         rad.push(big);
     }
     let skin = 0.3 * r;
-    let mut list = PairList::default();
+    let mut list = List::default();
     list.build(&pos, &rad, &domain, skin).unwrap();
-    let got: Vec<(u32, u32)> = list.i.iter().copied().zip(list.j.iter().copied()).collect();
+    let got: Vec<(u32, u32)> = list.c.i.iter().copied().zip(list.c.j.iter().copied()).collect();
     let want = brute_force_pairs(&pos, &rad, &domain, skin);
     assert!(want.iter().any(|&(i, j)| rad[i as usize] != rad[j as usize]), "large–small pairs present");
     assert_eq!(got, want);
@@ -289,7 +291,7 @@ fn spheres_listed_ahead_on_their_flight_paths_are_never_missed() {
         let (at, reach) = dembreak::neighbor::flight_reference(pos[k], vel[k], g, tau);
         (domain.wrap(at), reach.max(1e-5))
     };
-    let mut list = PairList::default();
+    let mut list = List::default();
     let (mut touching_seen, mut changes) = (0usize, 0u64);
     for step in 0..300 {
         {
@@ -298,7 +300,7 @@ fn spheres_listed_ahead_on_their_flight_paths_are_never_missed() {
         }
         changes = list.builds() + list.updates();
         let listed: std::collections::HashSet<(u32, u32)> =
-            list.i.iter().copied().zip(list.j.iter().copied()).collect();
+            list.c.i.iter().copied().zip(list.c.j.iter().copied()).collect();
         for i in 0..pos.len() {
             for j in i + 1..pos.len() {
                 if domain.separation(pos[i], pos[j]).length() < rad[i] + rad[j] {

@@ -132,7 +132,7 @@ fn strike(breaks: bool, ball_d: f64) -> Strike {
             (0..p.len()).filter(|&k| p.ball_touch[k] != 0).map(|k| p.id[k]).collect()
         };
         let events_before = sim.state.events.len();
-        sim.advance().unwrap();
+        let advanced = sim.advance().unwrap();
         if !replaced {
             let p = &sim.state.particles;
             let delta = ball_overlap(&sim, 0);
@@ -141,7 +141,7 @@ fn strike(breaks: bool, ball_d: f64) -> Strike {
             let computed = elastic_energy(&sim, 0);
             let (e_before, m_fines, p_fines) = (sim.total_energy(), sim.state.fines_mass, sim.state.fines_momentum);
             let parent_moment = sim.state.particles.mass[0] * sim.state.particles.position[0];
-            sim.end_step().unwrap();
+            sim.end_step(advanced).unwrap();
             if peak {
                 replaced = true;
                 out.computed = computed;
@@ -164,7 +164,7 @@ fn strike(breaks: bool, ball_d: f64) -> Strike {
                 prev = delta;
             }
         } else {
-            sim.end_step().unwrap();
+            sim.end_step(advanced).unwrap();
         }
         for e in &sim.state.events[events_before..] {
             assert!(!touching_before.contains(&e.particle_id), "particle {} was touching the ball", e.particle_id);
@@ -179,7 +179,7 @@ fn strike(breaks: bool, ball_d: f64) -> Strike {
         }
     }
     out.residual = sim.energy_residual();
-    out.offsets_open = sim.pairs().offset.iter().filter(|&&o| o > 0.0).count();
+    out.offsets_open = sim.state.contacts.offset.iter().filter(|&&o| o > 0.0).count();
     out
 }
 

@@ -44,7 +44,7 @@ fn assert_same_particles(a: &Path, b: &Path) {
     assert!(pa.len() > 8, "breakage happened");
     // Debug formatting of f64 is the shortest round-trip form: equal strings = equal bits.
     assert_eq!(format!("{pa:?}"), format!("{pb:?}"), "particle datasets differ");
-    assert_eq!(ca.history, cb.history);
+    assert_eq!(ca.history(), cb.history());
     assert_eq!(ca.state.rng, cb.state.rng);
     assert_eq!((ca.state.step, ca.state.impact, ca.state.next_id), (cb.state.step, cb.state.impact, cb.state.next_id));
     assert_eq!(ca.state.fines_mass.to_bits(), cb.state.fines_mass.to_bits());

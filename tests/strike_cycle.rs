@@ -69,7 +69,7 @@ fn ball_strikes_once_per_cycle_and_only_while_descending() {
             checked += 1;
         }
         assert!((first.specific_energy - 0.5 * first.normal_speed.powi(2)).abs() < 1e-12 * first.specific_energy);
-        sim.state.impact += 1;
+        sim.end_cycle().unwrap();
     }
     assert!(checked >= 1, "no cycle reached the bed without meeting a flier");
     assert!(left_cycles >= 1, "in no cycle did the ball rebound and leave the bed");

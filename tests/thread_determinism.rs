@@ -34,12 +34,12 @@ fn one_and_two_threads_give_identical_snapshots() {
     assert_eq!(a.len(), 300);
     // Debug formatting of f64 is the shortest round-trip form: equal strings = equal bits.
     assert_eq!(format!("{a:?}"), format!("{b:?}"));
-    assert_eq!(snaps[0].history, snaps[1].history);
+    assert_eq!(snaps[0].history(), snaps[1].history());
     assert_eq!(snaps[0].state.step, snaps[1].state.step);
 }
 
-/// 8,000 polydisperse spheres on the floor (diameters 2.54–25.4 mm; ~8 particle chunks and
-/// ~10 pair chunks): 40 steps, a breakage commit of twenty spheres (decided, as at peak
+/// 8,000 polydisperse spheres on the floor (diameters 2.54–25.4 mm; 32 particle chunks of 256
+/// and dozens of pair chunks of 512): 40 steps, a breakage commit of twenty spheres (decided, as at peak
 /// compression: placement draws, offsets, a dt change and a rebuild), 60 steps more.
 #[test]
 fn eight_thousand_spheres_through_a_commit_on_one_two_and_three_threads() {
@@ -64,7 +64,7 @@ fn eight_thousand_spheres_through_a_commit_on_one_two_and_three_threads() {
         for _ in 0..60 {
             sim.step().unwrap();
         }
-        assert!(sim.pairs().len() > 3 * dembreak::forces::PAIR_CHUNK, "several pair chunks");
+        assert!(sim.state.contacts.len() > 3 * dembreak::forces::PAIR_CHUNK, "several pair chunks");
         results.push((
             format!("{:?}", sim.state.particles),
             sim.contact_history(),

@@ -272,7 +272,7 @@ mod tests {
 
     #[test]
     fn exponential_fit_keeps_the_sign() {
-        let pts: Vec<(f64, f64)> = [10.0, 30.0, 60.0].iter().map(|&x| (x, -0.02 * (0.03 * x).exp())).collect();
+        let pts: Vec<(f64, f64)> = [10.0f64, 30.0, 60.0].iter().map(|&x| (x, -0.02 * (0.03 * x).exp())).collect();
         let (a, b, r2) = exponential(&pts).unwrap();
         assert!((a + 0.02).abs() < 1e-12 && (b - 0.03).abs() < 1e-12 && (r2 - 1.0).abs() < 1e-12);
         assert!(exponential(&[(1.0, 1.0), (2.0, -1.0)]).is_none());

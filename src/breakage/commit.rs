@@ -44,13 +44,14 @@
 //!   relieved when it breaks); it is reported apart because it is removed, not added.
 
 use super::BreakageLaw;
+use crate::contact::geometry::bearing_overlap;
 use crate::contact::{MaterialProps, PairTable};
 use crate::domain::Domain;
 use crate::error::SimError;
 use crate::forces::ExternalSum;
 use crate::neighbor::PairList;
 use crate::state::Channel;
-use crate::state::{ParticleRecord, Particles, State};
+use crate::state::{ParticleRecord, State};
 use glam::DVec3;
 
 /// Placement draws per fragment before the breakage is given up as having no room.
@@ -105,8 +106,8 @@ pub struct Applied {
 /// kept in this commit (a contact with one removed before was booked with it); see
 /// [`crate::energy::contact_energy_parts_except`].
 fn contact_energy_parts(sim: &Ctx, k: usize, keep: &[bool]) -> (f64, f64) {
-    let (p, e) = (&sim.state.particles, &sim.setup);
-    crate::energy::contact_energy_parts_except(p, sim.pairs, sim.state.ball, e.table, &e.domain, k, &|j| !keep[j])
+    let e = &sim.setup;
+    crate::energy::contact_energy_parts_except(sim.state, sim.pairs, e.table, &e.domain, k, &|j| !keep[j])
 }
 
 /// Where a breakage candidate came from, which decides how it is drawn and booked.
@@ -235,14 +236,14 @@ fn place(
 /// dissipation (see the particle pass); this elastic part is energy the commit injects.
 /// Neighbours removed in the same commit (not `keep`) do not kick again.
 fn stale_kick_work(sim: &Ctx, k: usize, keep: &[bool]) -> (f64, f64) {
-    let (p, pairs) = (&sim.state.particles, &*sim.pairs);
+    let (p, pairs, c) = (&sim.state.particles, &*sim.pairs, &sim.state.contacts);
     let mut w = (0.0, 0.0);
     for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
         let slot = (e >> 1) as usize;
         let o = &pairs.out[slot];
         // k is side i when e & 1 == 0; the force on its partner j is then −o.force.
-        let (j, sign) = if e & 1 == 0 { (pairs.j[slot] as usize, -1.0) } else { (pairs.i[slot] as usize, 1.0) };
-        if !keep[j] || pairs.touch[slot] == 0 {
+        let (j, sign) = if e & 1 == 0 { (c.j[slot] as usize, -1.0) } else { (c.i[slot] as usize, 1.0) };
+        if !keep[j] || c.touch[slot] == 0 {
             continue;
         }
         let f_el = sign * (o.force - o.damping - o.tangential);
@@ -399,7 +400,7 @@ pub fn apply(sim: &mut Ctx, law: &BreakageLaw, candidates: &mut [Candidate]) -> 
     if books.broken == 0 {
         return Ok(Applied::default());
     }
-    replace_particles(&mut sim.state.particles, sim.pairs, &books.keep, books.fresh);
+    replace_particles(sim.state, sim.pairs, &books.keep, books.fresh);
     Ok(Applied {
         broken: books.broken,
         first_fresh,
@@ -410,9 +411,9 @@ pub fn apply(sim: &mut Ctx, law: &BreakageLaw, candidates: &mut [Candidate]) -> 
 }
 
 /// Stage 5, the topology: remove the particles `keep` leaves out, append `fresh`, and rename
-/// the pair list's indices (its histories follow; rebuild it next). Shared by the breakage
-/// commit and the guards' removal of lost spheres.
-pub fn replace_particles(p: &mut Particles, pairs: &mut PairList, keep: &[bool], fresh: Vec<ParticleRecord>) {
+/// the contacts' indices (their histories follow; the pair list is rebuilt next). Shared by the
+/// breakage commit and the guards' removal of lost spheres.
+pub fn replace_particles(state: &mut State, pairs: &mut PairList, keep: &[bool], fresh: Vec<ParticleRecord>) {
     let mut new_index = vec![u32::MAX; keep.len()];
     let mut next = 0u32;
     for (k, &kept) in keep.iter().enumerate() {
@@ -421,12 +422,14 @@ pub fn replace_particles(p: &mut Particles, pairs: &mut PairList, keep: &[bool],
             next += 1;
         }
     }
+    let p = &mut state.particles;
     p.retain(keep);
     p.reserve(fresh.len());
     for rec in fresh {
         p.push(rec);
     }
-    pairs.remap(&new_index);
+    state.contacts.remap(&new_index);
+    pairs.invalidate();
 }
 
 /// A crushed sphere of the smallest class becomes fines: booked in the crushed channel, its
@@ -454,13 +457,13 @@ struct Neighbourhood {
 }
 
 fn neighbourhood(sim: &Ctx, k: usize, books: &Books) -> Neighbourhood {
-    let (p, pairs) = (&sim.state.particles, &*sim.pairs);
+    let (p, pairs, c) = (&sim.state.particles, &*sim.pairs, &sim.state.contacts);
     let mut others: Vec<Placed> = Vec::new();
     let mut relatives: Vec<(u64, u64)> = Vec::new();
     for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
         let slot = (e >> 1) as usize;
-        let j = if e & 1 == 0 { pairs.j[slot] } else { pairs.i[slot] } as usize;
-        let relative = pairs.offset[slot] > 0.0;
+        let j = if e & 1 == 0 { c.j[slot] } else { c.i[slot] } as usize;
+        let relative = c.offset[slot] > 0.0;
         if relative {
             relatives.push((p.id[k].min(p.id[j]), p.id[k].max(p.id[j])));
         }
@@ -817,16 +820,15 @@ fn related(p: &crate::state::Particles, a: usize, b: usize, first_fresh: u64, of
 /// Give every overlapping related pair of this commit (see [`related`]) its start overlap as
 /// offset, and open its contact history.
 fn set_offsets(sim: &mut Ctx, first_fresh: u64, offset_pairs: &[(u64, u64)]) {
-    let p = &sim.state.particles;
-    let pairs = &mut *sim.pairs;
-    for s in 0..pairs.len() {
-        let (a, b) = (pairs.i[s] as usize, pairs.j[s] as usize);
+    let (p, c) = (&sim.state.particles, &mut sim.state.contacts);
+    for s in 0..c.len() {
+        let (a, b) = (c.i[s] as usize, c.j[s] as usize);
         if related(p, a, b, first_fresh, offset_pairs) {
             let delta = p.radius[a] + p.radius[b] - sim.setup.domain.separation(p.position[a], p.position[b]).length();
             if delta > 0.0 {
-                pairs.offset[s] = delta;
-                pairs.touch[s] = 1;
-                pairs.xi[s] = DVec3::ZERO;
+                c.offset[s] = delta;
+                c.touch[s] = 1;
+                c.xi[s] = DVec3::ZERO;
             }
         }
     }
@@ -850,12 +852,12 @@ fn check_invariants(sim: &Ctx, first_fresh: u64, momentum_before: DVec3) -> Resu
     }
     let fresh = |k: usize| p.id[k] >= first_fresh;
     let too_deep = |k: usize, delta: f64| delta > MAX_START_OVERLAP * p.radius[k] * (1.0 + 1e-9);
-    let pairs = &*sim.pairs;
-    for s in 0..pairs.len() {
-        let (a, b) = (pairs.i[s] as usize, pairs.j[s] as usize);
+    let c = &sim.state.contacts;
+    for s in 0..c.len() {
+        let (a, b) = (c.i[s] as usize, c.j[s] as usize);
         if fresh(a) || fresh(b) {
-            let d = p.radius[a] + p.radius[b] - sim.setup.domain.separation(p.position[a], p.position[b]).length();
-            let delta = d - pairs.offset[s];
+            let d = sim.setup.domain.separation(p.position[a], p.position[b]);
+            let delta = bearing_overlap(p.radius[a], p.radius[b], d, c.offset[s]);
             if (fresh(a) && too_deep(a, delta)) || (fresh(b) && too_deep(b, delta)) {
                 return Err(SimError(format!(
                     "fragment placement: particles {} and {} start {delta:e} m deep",

@@ -143,6 +143,19 @@ pub fn evaluate<const TANG: bool, const ROLL: bool>(
     out
 }
 
+/// The elastic energy the contact law stores at force-bearing overlap `delta` with tangential
+/// spring `xi` (J), as (normal, tangential) parts: the normal slot's Hertz energy
+/// `(8/15) E* √R* δ^{5/2}` ([`hertz::energy`]) and the tangential slot's `½ k_t |ξ|²`
+/// ([`tangential::energy`]); 0 when δ ≤ 0. The ledger, the energy of contacts and the
+/// breakage commit all take it from here, as the force takes [`evaluate`].
+pub fn spring_parts(params: &PairParams, r_eff: f64, delta: f64, xi: DVec3) -> (f64, f64) {
+    if delta <= 0.0 {
+        return (0.0, 0.0);
+    }
+    let k_t = tangential::stiffness(params, (r_eff * delta).sqrt());
+    (hertz::energy(r_eff, params.e_star, delta), tangential::energy(k_t, xi))
+}
+
 /// [`evaluate`] with the slots chosen at run time (for the few wall-like contacts of the ball).
 #[inline]
 pub fn evaluate_with(f: Features, p: &PairParams, g: &Geometry, xi: &mut DVec3, dt: f64) -> ContactOut {

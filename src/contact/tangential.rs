@@ -3,6 +3,18 @@
 use super::{Geometry, PairParams};
 use glam::DVec3;
 
+/// The spring's stiffness `k_t = 8 G* √(R* δ)` (N/m), from `sqrt_rd` = √(R* δ).
+#[inline(always)]
+pub fn stiffness(p: &PairParams, sqrt_rd: f64) -> f64 {
+    8.0 * p.g_star * sqrt_rd
+}
+
+/// The energy the spring stores, `½ k_t |ξ|²` (J).
+#[inline]
+pub fn energy(k_t: f64, xi: DVec3) -> f64 {
+    0.5 * k_t * xi.length_squared()
+}
+
 /// The tangential force `F_t` on side i (N). The spring ξ is projected onto the tangent plane
 /// (length kept) and advanced by `v_t dt`; `F_t = −k_t ξ − γ_n k_t v_t`, `k_t = 8 G* √(R* δ)`;
 /// capped at μ F_n with ξ reset to the elastic part of the capped force.
@@ -16,7 +28,7 @@ pub fn force(p: &PairParams, g: &Geometry, xi: &mut DVec3, dt: f64, sqrt_rd: f64
         *xi = if plen2 > 0.0 { proj * (len2 / plen2).sqrt() } else { DVec3::ZERO };
     }
     *xi += v_t * dt;
-    let k_t = 8.0 * p.g_star * sqrt_rd;
+    let k_t = stiffness(p, sqrt_rd);
     let damp_t = p.damping * k_t * v_t;
     let mut f_t = -k_t * *xi - damp_t;
     let cap = p.friction * f_n;

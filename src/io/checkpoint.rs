@@ -10,7 +10,7 @@
 
 use crate::error::InputError;
 use crate::h5::{self, H5Field};
-use crate::state::{Ball, Stats};
+use crate::state::{Ball, Contacts, Stats};
 use crate::state::{
     Doomed, FieldValue, FieldVisitor, FieldVisitorMut, Ledger, Particles, RunRng, State, OPTIONAL_FIELDS,
 };
@@ -24,31 +24,24 @@ pub const FORMAT: &str = "dembreak-checkpoint";
 /// The checkpoint layout's version (schemas/checkpoint-v1.md).
 pub const VERSION: u32 = 1;
 
-/// One touching contact's history: ids of sides i and j, ξ seen from side i, and the
-/// sibling overlap offset (m; 0 for an ordinary contact).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HistoryEntry {
-    /// Id of the pair's side i.
-    pub id_i: u64,
-    /// Id of the pair's side j.
-    pub id_j: u64,
-    /// Tangential spring ξ seen from side i (m).
-    pub xi: DVec3,
-    /// Sibling overlap offset (m).
-    pub offset: f64,
-}
+pub use crate::state::HistoryEntry;
 
 /// Everything a checkpoint holds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Checkpoint {
     /// The scene text the run was started from.
     pub scene_toml: String,
-    /// The restartable state.
+    /// The restartable state (the pair contacts' touching slots are stored, keyed by id).
     pub state: State,
-    /// Touching contacts' histories.
-    pub history: Vec<HistoryEntry>,
     /// Size class of each particle (0 = top size), for viewing; derived, not read back.
     pub size_class: Vec<u8>,
+}
+
+impl Checkpoint {
+    /// The touching contacts' histories keyed by particle id, as the file stores them.
+    pub fn history(&self) -> Vec<HistoryEntry> {
+        self.state.contacts.by_id(&self.state.particles.id)
+    }
 }
 
 struct Writer<'a>(&'a hdf5::Group, Option<hdf5::Error>);
@@ -131,19 +124,7 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     h5::write_vec3(&bg, "fines_momentum", &[s.fines_momentum])?;
     let rg = file.create_group("rng")?;
     rg.new_dataset::<u64>().shape(4).create("state")?.write_raw(&s.rng.words())?;
-    let cg = file.create_group("contacts")?;
-    let ids: Vec<u64> = ck.history.iter().flat_map(|h| [h.id_i, h.id_j]).collect();
-    let ds = cg.new_dataset::<u64>().shape((ck.history.len(), 2)).create("ids")?;
-    if !ids.is_empty() {
-        ds.write_raw(&ids)?;
-    }
-    let xi: Vec<DVec3> = ck.history.iter().map(|h| h.xi).collect();
-    h5::write_vec3(&cg, "xi", &xi)?;
-    let offset: Vec<f64> = ck.history.iter().map(|h| h.offset).collect();
-    let ds = cg.new_dataset::<f64>().shape(offset.len()).create("offset")?;
-    if !offset.is_empty() {
-        ds.write_raw(&offset)?;
-    }
+    write_contacts(&file, ck)?;
     if let Some(b) = &s.ball {
         let bg = file.create_group("ball")?;
         h5::attr(&bg, "material", b.material)?;
@@ -203,6 +184,25 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
         crate::io::xdmf::write_ball_view(&file, b)?;
     }
     file.close()?;
+    Ok(())
+}
+
+/// `/contacts`: the touching pairs' histories keyed by id (read back by [`read_contacts`]).
+fn write_contacts(file: &hdf5::File, ck: &Checkpoint) -> anyhow::Result<()> {
+    let cg = file.create_group("contacts")?;
+    let history = ck.history();
+    let ids: Vec<u64> = history.iter().flat_map(|h| [h.id_i, h.id_j]).collect();
+    let ds = cg.new_dataset::<u64>().shape((history.len(), 2)).create("ids")?;
+    if !ids.is_empty() {
+        ds.write_raw(&ids)?;
+    }
+    let xi: Vec<DVec3> = history.iter().map(|h| h.xi).collect();
+    h5::write_vec3(&cg, "xi", &xi)?;
+    let offset: Vec<f64> = history.iter().map(|h| h.offset).collect();
+    let ds = cg.new_dataset::<f64>().shape(offset.len()).create("offset")?;
+    if !offset.is_empty() {
+        ds.write_raw(&offset)?;
+    }
     Ok(())
 }
 
@@ -299,7 +299,9 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     (state.ledger, state.doomed, state.ball, state.events, state.stats) = (ledger, doomed, ball, events, stats);
     state.bed = bed;
     state.losses = losses;
-    Ok(Checkpoint { scene_toml, state, history, size_class: Vec::new() })
+    state.contacts = Contacts::from_ids(&history, &state.particles.id)
+        .map_err(|(a, b)| bad("/contacts/ids", format!("names particles {a} and {b}, not both in /particles")))?;
+    Ok(Checkpoint { scene_toml, state, size_class: Vec::new() })
 }
 
 /// `/contacts`: the touching pairs' histories, keyed by id.

@@ -1,15 +1,16 @@
-//! Who touches whom: the multilevel cell [`grid`], the margin-padded pair list with contact
-//! history, and a brute-force reference used by the tests.
+//! Who touches whom: the multilevel cell [`grid`] and the margin-padded pair list, the
+//! workspace that finds the pair contacts ([`Contacts`], part of the state) and indexes them.
 //!
 //! The pair list holds every pair (i, j), i < j, whose reference positions are closer than
 //! `R_i + R_j + s_i + s_j`, sorted by (i, j), where s_i is sphere i's margin (half the skin when
 //! uniform). A sphere's reference is where it was listed, or for a sphere in flight a point
 //! ahead on its path ([`flight_reference`]). The list is renewed (partly or fully) only when
-//! some sphere is farther than its own margin from its reference. Each pair carries its
-//! contact history (tangential spring ξ, sibling offset and a touching flag); a rebuild
-//! carries history over by merging the old and new sorted lists, O(P).
-//! When particle indices change (a reorder or a breakage commit), [`PairList::remap`] first
-//! renames the old pairs and re-sorts them. A per-particle CSR index lists each sphere's pair
+//! some sphere is farther than its own margin from its reference. The pairs' keys and contact
+//! histories (tangential spring ξ, sibling offset and a touching flag) are the state's
+//! [`Contacts`], slot by slot; a rebuild carries the history over by merging the old and new
+//! sorted lists, O(P). When particle indices change (a reorder or a breakage commit),
+//! [`Contacts::remap`] first renames the old pairs and re-sorts them, and
+//! [`PairList::invalidate`] asks for a full build. A per-particle CSR index lists each sphere's pair
 //! slots in ascending order: the force sums follow it, so they come out the same whatever
 //! the number of threads.
 
@@ -18,6 +19,8 @@ pub mod grid;
 use crate::contact::ContactOut;
 use crate::domain::Domain;
 use crate::error::SimError;
+use crate::state::Contacts;
+pub use crate::state::HistoryRow;
 use glam::DVec3;
 use grid::Grid;
 use rayon::prelude::*;
@@ -25,34 +28,10 @@ use rayon::prelude::*;
 /// Particles per rayon task when building the list.
 const BUILD_CHUNK: usize = 64;
 
-/// The history of one touching pair (i < j by particle index).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HistoryRow {
-    /// Index of side i.
-    pub i: u32,
-    /// Index of side j (> i).
-    pub j: u32,
-    /// ξ seen from side i (m).
-    pub xi: DVec3,
-    /// Sibling overlap offset (m).
-    pub offset: f64,
-}
-
-/// Pairs, their contact history, the per-particle CSR index and per-pair results.
+/// The workspace of the pair contacts: grid, reference positions and margins, the
+/// per-particle CSR index over the slots of [`Contacts`] and the per-slot results.
 #[derive(Debug, Default, Clone)]
 pub struct PairList {
-    /// First particle index of each pair (i < j).
-    pub i: Vec<u32>,
-    /// Second particle index.
-    pub j: Vec<u32>,
-    /// Tangential spring ξ (m), history.
-    pub xi: Vec<DVec3>,
-    /// Sibling overlap offset (m), history: the contact's force follows `δ − offset`, and the
-    /// offset only ever falls to the current overlap (see [`crate::forces`]). 0 for ordinary
-    /// contacts; set for fragments of one breakage that start overlapping.
-    pub offset: Vec<f64>,
-    /// 1 while the pair touches (its history exists).
-    pub touch: Vec<u8>,
     /// Per-pair results of the last force evaluation.
     pub out: Vec<ContactOut>,
     /// Normal speed of contacts that opened in the last evaluation, 0 otherwise (only filled
@@ -151,14 +130,9 @@ const PARTIAL_MIN: usize = 64;
 const PARTIAL_DIV: usize = 16;
 
 impl PairList {
-    /// Number of pairs listed.
-    pub fn len(&self) -> usize {
-        self.i.len()
-    }
-
-    /// No pair listed.
-    pub fn is_empty(&self) -> bool {
-        self.i.is_empty()
+    /// Number of spheres the list was built for (0 when it must be built anew).
+    pub fn listed(&self) -> usize {
+        self.ref_pos.len()
     }
 
     /// Number of full builds so far.
@@ -166,26 +140,16 @@ impl PairList {
         self.builds
     }
 
-    /// Number of partial updates so far (see [`update`](PairList::update)).
+    /// Number of partial updates so far (see [`update_found`](PairList::update_found)).
     pub fn updates(&self) -> u64 {
         self.updates
     }
 
-    /// Must the list be rebuilt? True when some sphere is farther than its margin from its
-    /// reference: a pair not listed has references farther than R_i + R_j + s_i + s_j apart,
-    /// so it cannot touch while both spheres are within their margins of them.
-    pub fn needs_rebuild(&self, pos: &[DVec3], domain: &Domain) -> bool {
-        if pos.len() != self.ref_pos.len() {
-            return true;
-        }
-        (0..pos.len()).into_par_iter().with_min_len(4096).any(|k| self.beyond_margin(k, pos[k], domain))
-    }
-
     /// Does one of sphere k's listed pairs touch? (The list's CSR index must be current.)
     #[inline]
-    pub fn touches(&self, k: usize) -> bool {
+    pub fn touches(&self, c: &Contacts, k: usize) -> bool {
         let e = &self.entries[self.start[k] as usize..self.start[k + 1] as usize];
-        e.iter().any(|&e| self.touch[(e >> 1) as usize] != 0)
+        e.iter().any(|&e| c.touch[(e >> 1) as usize] != 0)
     }
 
     /// Is sphere k, now at `p`, a mover for the next [`update_found`](PairList::update_found)?
@@ -209,21 +173,9 @@ impl PairList {
         domain.separation(self.ref_pos[k], p).length_squared() > self.margin[k] * self.margin[k]
     }
 
-    /// Rebuild the list for the current positions, keeping the history of pairs present in
-    /// both lists (pair indices must refer to the current particle order: see [`remap`]).
-    ///
-    /// [`remap`]: PairList::remap
-    pub fn build(&mut self, pos: &[DVec3], radius: &[f64], domain: &Domain, skin: f64) -> Result<(), SimError> {
-        let margin = std::mem::take(&mut self.margin);
-        let mut margin = margin;
-        margin.clear();
-        margin.resize(pos.len(), 0.5 * skin);
-        self.build_with_margins(pos, radius, margin, domain)
-    }
-
     /// Bin the spheres into the grid as a build with these margins would, without finding the
     /// pairs: enough for [`grid`](PairList::grid)'s canonical order. The list itself is left as
-    /// it was; rename it ([`remap`](PairList::remap)) and build next.
+    /// it was; rename the contacts ([`Contacts::remap`]) and build next.
     pub fn bin(&mut self, pos: &[DVec3], radius: &[f64], margin: Vec<f64>, domain: &Domain) -> Result<(), SimError> {
         self.margin = margin;
         self.reach.clear();
@@ -231,13 +183,15 @@ impl PairList {
         self.grid.build(pos, &self.reach, domain, 0.0)
     }
 
-    /// [`build`](PairList::build) with a margin per sphere (m): pairs closer than
+    /// Build the list anew with a margin per sphere (m), keeping the history of pairs present in
+    /// both lists (the contacts' indices must refer to the current particle order): pairs closer than
     /// `R_i + R_j + s_i + s_j` are listed, and the list stays valid while every sphere stays
     /// within its own margin of its position here. `pos` are the spheres' reference positions:
     /// where they are, or any points they stay within their margins of (see
     /// [`flight_reference`]). Takes the margins' buffer to reuse it.
     pub fn build_with_margins(
         &mut self,
+        c: &mut Contacts,
         pos: &[DVec3],
         radius: &[f64],
         margin: Vec<f64>,
@@ -318,21 +272,21 @@ impl PairList {
         let mut o = 0usize;
         for s in 0..total {
             let key = (self.new_i[s], self.new_j[s]);
-            while o < self.i.len() && (self.i[o], self.j[o]) < key {
-                self.check_dropped(o, pos, pos, domain)?;
+            while o < c.i.len() && (c.i[o], c.j[o]) < key {
+                self.check_dropped(c, o, pos, pos, domain)?;
                 o += 1;
             }
-            if o < self.i.len() && (self.i[o], self.j[o]) == key {
-                self.new_xi[s] = self.xi[o];
-                self.new_offset[s] = self.offset[o];
-                self.new_touch[s] = self.touch[o];
+            if o < c.i.len() && (c.i[o], c.j[o]) == key {
+                self.new_xi[s] = c.xi[o];
+                self.new_offset[s] = c.offset[o];
+                self.new_touch[s] = c.touch[o];
                 o += 1;
             }
         }
-        for o in o..self.i.len() {
-            self.check_dropped(o, pos, pos, domain)?;
+        for o in o..c.i.len() {
+            self.check_dropped(c, o, pos, pos, domain)?;
         }
-        self.install_new(n);
+        self.install_new(c, n);
         self.ref_pos.clear();
         self.ref_pos.extend_from_slice(pos);
         self.stale.clear();
@@ -345,11 +299,18 @@ impl PairList {
     /// An old pair absent from the new list must have moved out of range (a contact that ended
     /// within the step); a touching pair still within the cut-off of the reference positions
     /// `ref_a`, `ref_b` (the current ones after a full build) would be a search bug.
-    fn check_dropped(&self, o: usize, ref_a: &[DVec3], ref_b: &[DVec3], domain: &Domain) -> Result<(), SimError> {
-        if self.touch[o] == 0 {
+    fn check_dropped(
+        &self,
+        c: &Contacts,
+        o: usize,
+        ref_a: &[DVec3],
+        ref_b: &[DVec3],
+        domain: &Domain,
+    ) -> Result<(), SimError> {
+        if c.touch[o] == 0 {
             return Ok(());
         }
-        let (a, b) = (self.i[o] as usize, self.j[o] as usize);
+        let (a, b) = (c.i[o] as usize, c.j[o] as usize);
         let cut = self.reach[a] + self.reach[b];
         if domain.separation(ref_a[a], ref_b[b]).length_squared() < cut * cut {
             return Err(SimError(format!("neighbour search missed the touching pair ({a}, {b}) within its cut-off")));
@@ -358,8 +319,10 @@ impl PairList {
     }
 
     /// Bring the list up to date for the current positions: nothing if no sphere has moved more
-    /// than its margin; otherwise a *partial update* when few have (the movers), else a full
-    /// build. `refer(k, touching)` gives sphere k's reference position and margin for now
+    /// than its margin (no movers); otherwise a *partial update* when few have, else a full
+    /// build. `movers` holds, in ascending order, every k with
+    /// [`moved`](PairList::moved)`(k, pos[k], n)` (as [`crate::integrate::kick_drift`] finds
+    /// them while it drifts); the buffer is taken back. `refer(k, touching)` gives sphere k's reference position and margin for now
     /// (`touching`: one of its listed pairs touches); the reference is any point the sphere
     /// stays within its margin of for a while: its position, or a point ahead on its path. A
     /// partial update asks only for the movers'. One pass over the spheres when nothing has to
@@ -374,30 +337,9 @@ impl PairList {
     /// is kept as it is. The result holds the
     /// same touching pairs, in the same order, as a full build would, and differs only in
     /// non-touching pairs (exact zeros in every sum), so results are bit-identical either way.
-    pub fn update(
-        &mut self,
-        pos: &[DVec3],
-        radius: &[f64],
-        refer: impl Fn(usize, bool) -> (DVec3, f64) + Sync,
-        domain: &Domain,
-    ) -> Result<(), SimError> {
-        let n = pos.len();
-        let mut movers = std::mem::take(&mut self.movers);
-        movers.clear();
-        movers.par_extend(
-            (0..n as u32)
-                .into_par_iter()
-                .with_min_len(4096)
-                .filter(|&k| self.moved(k as usize, pos[k as usize], n, domain)),
-        );
-        self.update_found(pos, radius, refer, domain, movers)
-    }
-
-    /// [`update`](PairList::update) with the movers already found: `movers` holds, in
-    /// ascending order, every k with [`moved`](PairList::moved)`(k, pos[k], n)` (as
-    /// [`crate::integrate::kick_drift`] finds them while it drifts). Takes the buffer back.
     pub fn update_found(
         &mut self,
+        c: &mut Contacts,
         pos: &[DVec3],
         radius: &[f64],
         refer: impl Fn(usize, bool) -> (DVec3, f64) + Sync,
@@ -406,7 +348,7 @@ impl PairList {
     ) -> Result<(), SimError> {
         let n = pos.len();
         self.movers = movers;
-        let full = |list: &mut PairList| {
+        let full = |list: &mut PairList, c: &mut Contacts| {
             let mut margin = std::mem::take(&mut list.margin);
             let mut refs = std::mem::take(&mut list.new_ref);
             margin.clear();
@@ -417,26 +359,26 @@ impl PairList {
                 (0..n)
                     .into_par_iter()
                     .with_min_len(4096)
-                    .map(|k| refer(k, !known || list.touches(k)))
+                    .map(|k| refer(k, !known || list.touches(c, k)))
                     .unzip_into_vecs(&mut refs, &mut margin);
             }
-            let r = list.build_with_margins(&refs, radius, margin, domain);
+            let r = list.build_with_margins(c, &refs, radius, margin, domain);
             list.new_ref = refs;
             r
         };
         if n != self.ref_pos.len() {
-            return full(self);
+            return full(self, c);
         }
         if self.movers.is_empty() {
             return Ok(());
         }
         let fresh = self.movers.iter().filter(|&&k| !self.stale[k as usize]).count();
         if self.stale_list.len() + fresh > PARTIAL_MIN.max(n / PARTIAL_DIV) {
-            return full(self);
+            return full(self, c);
         }
         for &k in &self.movers {
             let k = k as usize;
-            let (at, margin) = refer(k, self.touches(k));
+            let (at, margin) = refer(k, self.touches(c, k));
             self.margin[k] = margin;
             self.reach[k] = radius[k] + margin;
             self.ref_pos[k] = at;
@@ -487,34 +429,34 @@ impl PairList {
         self.new_xi.clear();
         self.new_offset.clear();
         self.new_touch.clear();
-        let old_len = self.i.len();
+        let old_len = c.i.len();
         let (mut o, mut m) = (0usize, 0usize);
         let affected = std::mem::take(&mut self.affected);
         for &a in affected.iter().chain(std::iter::once(&(old_len as u32))) {
             let a = a as usize;
-            let key_a = (a < old_len).then(|| (self.i[a], self.j[a]));
+            let key_a = (a < old_len).then(|| (c.i[a], c.j[a]));
             // New pairs before the affected pair, each after the old pairs below its key.
             while m < self.mover_pairs.len() && key_a.is_none_or(|k| self.mover_pairs[m] < k) {
                 let key = self.mover_pairs[m];
-                let at = lower_bound(&self.i, &self.j, o, a, key);
-                self.copy_old(o, at);
+                let at = lower_bound(&c.i, &c.j, o, a, key);
+                self.copy_old(c, o, at);
                 o = at;
                 self.push_new(key.0, key.1, DVec3::ZERO, 0.0, 0);
                 m += 1;
             }
-            self.copy_old(o, a);
+            self.copy_old(c, o, a);
             let Some(key) = key_a else { break };
             // The affected pair: matched by a new pair (history carried) or dropped.
             if m < self.mover_pairs.len() && self.mover_pairs[m] == key {
-                self.push_new(key.0, key.1, self.xi[a], self.offset[a], self.touch[a]);
+                self.push_new(key.0, key.1, c.xi[a], c.offset[a], c.touch[a]);
                 m += 1;
             } else {
-                self.check_dropped(a, &self.ref_pos, &self.ref_pos, domain)?;
+                self.check_dropped(c, a, &self.ref_pos, &self.ref_pos, domain)?;
             }
             o = a + 1;
         }
         self.affected = affected;
-        self.install_new(n);
+        self.install_new(c, n);
         self.updates += 1;
         Ok(())
     }
@@ -523,23 +465,23 @@ impl PairList {
     /// keep whatever they held: a slot's result is read only while the pair touches, and the
     /// pair pass writes every touching slot's result before anything reads it (the particle
     /// pass and the commit test `touch` first).
-    fn install_new(&mut self, n: usize) {
-        std::mem::swap(&mut self.i, &mut self.new_i);
-        std::mem::swap(&mut self.j, &mut self.new_j);
-        std::mem::swap(&mut self.xi, &mut self.new_xi);
-        std::mem::swap(&mut self.offset, &mut self.new_offset);
-        std::mem::swap(&mut self.touch, &mut self.new_touch);
-        self.out.resize(self.i.len(), ContactOut::default());
-        self.build_csr(n);
+    fn install_new(&mut self, c: &mut Contacts, n: usize) {
+        std::mem::swap(&mut c.i, &mut self.new_i);
+        std::mem::swap(&mut c.j, &mut self.new_j);
+        std::mem::swap(&mut c.xi, &mut self.new_xi);
+        std::mem::swap(&mut c.offset, &mut self.new_offset);
+        std::mem::swap(&mut c.touch, &mut self.new_touch);
+        self.out.resize(c.len(), ContactOut::default());
+        self.build_csr(c, n);
     }
 
     /// Append old slots `from..to` (with their history) to the `new_*` arrays.
-    fn copy_old(&mut self, from: usize, to: usize) {
-        self.new_i.extend_from_slice(&self.i[from..to]);
-        self.new_j.extend_from_slice(&self.j[from..to]);
-        self.new_xi.extend_from_slice(&self.xi[from..to]);
-        self.new_offset.extend_from_slice(&self.offset[from..to]);
-        self.new_touch.extend_from_slice(&self.touch[from..to]);
+    fn copy_old(&mut self, c: &Contacts, from: usize, to: usize) {
+        self.new_i.extend_from_slice(&c.i[from..to]);
+        self.new_j.extend_from_slice(&c.j[from..to]);
+        self.new_xi.extend_from_slice(&c.xi[from..to]);
+        self.new_offset.extend_from_slice(&c.offset[from..to]);
+        self.new_touch.extend_from_slice(&c.touch[from..to]);
     }
 
     #[inline]
@@ -551,12 +493,12 @@ impl PairList {
         self.new_touch.push(touch);
     }
 
-    fn build_csr(&mut self, n: usize) {
+    fn build_csr(&mut self, c: &Contacts, n: usize) {
         self.start.clear();
         self.start.resize(n + 1, 0);
-        for s in 0..self.i.len() {
-            self.start[self.i[s] as usize + 1] += 1;
-            self.start[self.j[s] as usize + 1] += 1;
+        for s in 0..c.len() {
+            self.start[c.i[s] as usize + 1] += 1;
+            self.start[c.j[s] as usize + 1] += 1;
         }
         for k in 0..n {
             self.start[k + 1] += self.start[k];
@@ -566,8 +508,8 @@ impl PairList {
         let mut fill = std::mem::take(&mut self.fill);
         fill.clear();
         fill.extend_from_slice(&self.start[..n]);
-        for s in 0..self.i.len() {
-            let (a, b) = (self.i[s] as usize, self.j[s] as usize);
+        for s in 0..c.len() {
+            let (a, b) = (c.i[s] as usize, c.j[s] as usize);
             self.entries[fill[a] as usize] = (s as u32) << 1;
             fill[a] += 1;
             self.entries[fill[b] as usize] = ((s as u32) << 1) | 1;
@@ -576,45 +518,11 @@ impl PairList {
         self.fill = fill;
     }
 
-    /// Rename particle indices after a reorder or commit: `new_index[old]` is the new index,
-    /// or `u32::MAX` for a removed particle (its pairs and history are dropped). Keeps only
-    /// history-carrying pairs, sorted by the new (i, j); call [`build`](PairList::build) next.
-    pub fn remap(&mut self, new_index: &[u32]) {
-        let mut kept: Vec<HistoryRow> = Vec::with_capacity(self.i.len());
-        for s in 0..self.i.len() {
-            if self.touch[s] == 0 {
-                continue;
-            }
-            let (a, b) = (new_index[self.i[s] as usize], new_index[self.j[s] as usize]);
-            if a == u32::MAX || b == u32::MAX {
-                continue;
-            }
-            // ξ is a vector seen from i; swapping sides flips the contact normal and ξ with it.
-            let (lo, hi, xi) = if a < b { (a, b, self.xi[s]) } else { (b, a, -self.xi[s]) };
-            kept.push(HistoryRow { i: lo, j: hi, xi, offset: self.offset[s] });
-        }
-        kept.sort_unstable_by_key(|h| (h.i, h.j));
-        self.set_history(kept.into_iter());
+    /// Forget the last build (the contacts' indices changed: a reorder, a commit, a restart):
+    /// the next update builds the list anew.
+    pub fn invalidate(&mut self) {
         self.ref_pos.clear();
-    }
-
-    /// Replace the list by the histories of touching pairs, sorted by (i, j), as read from a
-    /// checkpoint or produced by [`remap`](PairList::remap). Forces a rebuild.
-    pub fn set_history(&mut self, entries: impl Iterator<Item = HistoryRow>) {
-        self.i.clear();
-        self.j.clear();
-        self.xi.clear();
-        self.offset.clear();
-        self.touch.clear();
-        for h in entries {
-            self.i.push(h.i);
-            self.j.push(h.j);
-            self.xi.push(h.xi);
-            self.offset.push(h.offset);
-            self.touch.push(1);
-        }
-        self.ref_pos.clear();
-        // The CSR index belongs to the old list: gone until the next build.
+        // The CSR index belongs to the old slots: gone until the next build.
         self.start.clear();
         self.entries.clear();
     }
@@ -624,7 +532,7 @@ impl PairList {
     /// spheres whose reference lies closer than `radius + skin + R_j + s_j`. Each sphere is
     /// within its margin s_j of its reference, so the result holds every sphere touching the
     /// body. Cost: the grid cells around `p`, not N. The list must be up to date
-    /// ([`update`](PairList::update) or a build since the last change of particles).
+    /// ([`update_found`](PairList::update_found) or a build since the last change of particles).
     pub fn near(&self, p: DVec3, radius: f64, skin: f64, domain: &Domain, out: &mut Vec<u32>) {
         out.clear();
         let refs = Refs::new(&self.grid, &self.ref_pos, &self.reach, &self.stale, &self.stale_list);
@@ -650,19 +558,4 @@ impl PairList {
 pub fn flight_reference(x: DVec3, v: DVec3, g: DVec3, tau: f64) -> (DVec3, f64) {
     let reach = (v.length() * tau + 1.5 * g.length() * tau * tau) * (1.0 + 1e-9);
     (x + tau * v + (0.5 * tau * tau) * g, reach)
-}
-
-/// Brute force reference: every pair i < j closer than `R_i + R_j + skin` (minimum image),
-/// sorted by (i, j). O(N²).
-pub fn brute_force_pairs(pos: &[DVec3], radius: &[f64], domain: &Domain, skin: f64) -> Vec<(u32, u32)> {
-    let mut out = Vec::new();
-    for i in 0..pos.len() {
-        for j in i + 1..pos.len() {
-            let cut = radius[i] + radius[j] + skin;
-            if domain.separation(pos[i], pos[j]).length_squared() < cut * cut {
-                out.push((i as u32, j as u32));
-            }
-        }
-    }
-    out
 }

@@ -18,13 +18,14 @@ impl Simulation {
         let p = &self.state.particles;
         let domain = &self.setup.domain;
         let mut deep = vec![false; p.len()];
-        for s in 0..self.pairs.len() {
-            if self.pairs.touch[s] == 0 {
+        let c = &self.state.contacts;
+        for s in 0..c.len() {
+            if c.touch[s] == 0 {
                 continue;
             }
-            let (a, b) = (self.pairs.i[s] as usize, self.pairs.j[s] as usize);
+            let (a, b) = (c.i[s] as usize, c.j[s] as usize);
             let d = domain.separation(p.position[a], p.position[b]);
-            let delta = bearing_overlap(p.radius[a], p.radius[b], d, self.pairs.offset[s]);
+            let delta = bearing_overlap(p.radius[a], p.radius[b], d, c.offset[s]);
             deep[a] |= delta > p.radius[a];
             deep[b] |= delta > p.radius[b];
         }
@@ -121,8 +122,9 @@ impl Simulation {
     }
 
     /// End of a strike cycle: doomed particles still waiting are replaced now (their ball
-    /// contact cannot stop loading after the cycle), and the ball's energy out is taken now if
-    /// it is still in play.
+    /// contact cannot stop loading after the cycle), the ball's energy out is taken now if it is
+    /// still in play, the energy residual is checked, and the strike is counted (the cycle is
+    /// over: the next one starts with [`Simulation::start_cycle`]).
     pub fn end_cycle(&mut self) -> Result<(), SimError> {
         if !self.state.doomed.is_empty() {
             let mut candidates = Vec::new();
@@ -132,6 +134,9 @@ impl Simulation {
         if !self.state.stats.ball_left {
             self.state.stats.ball_energy_out = self.state.ball.map_or(0.0, |b| b.kinetic_energy());
         }
+        self.check_residual()?;
+        self.state.impact += 1;
+        self.state.in_cycle = false;
         Ok(())
     }
 
@@ -143,7 +148,7 @@ impl Simulation {
             return Ok(());
         };
         let p = &self.state.particles;
-        let bed = crate::bed::members(p, &self.pairs, &self.setup.domain);
+        let bed = crate::bed::members(p, &self.state.contacts, &self.setup.domain);
         let size = self.setup.domain.size.unwrap_or([0.0, 0.0]);
         let (x, y) = match cfg.position {
             crate::scene::BallPosition::Centre => (0.5 * size[0], 0.5 * size[1]),
@@ -157,15 +162,10 @@ impl Simulation {
         // elastic energy of its contacts; its booked opening kick will not happen.
         let old = self.state.ball.expect("a scene with [ball] has a ball");
         if old.active {
-            let (n, t) = self.ball_contact_energy(&old);
+            let contacts = self.ball_contact_energy(&old);
             let floor = crate::energy::ball_floor_parts(&old, &self.setup.table, &self.setup.domain);
             let l = &mut self.state.ledger;
-            l.ball_removed += old.kinetic_energy() - old.mass * self.setup.domain.gravity.dot(old.position)
-                + n
-                + t
-                + floor.0
-                + floor.1;
-            l.spring_released += t + floor.1;
+            l.ball_leaves(&old, self.setup.domain.gravity, &[contacts, floor]);
             l.work_damping -= old.open_work.x;
             l.work_tangential -= old.open_work.y;
             l.work_rolling -= old.open_work.z;
@@ -196,19 +196,22 @@ impl Simulation {
     /// Particles outside the bed ([`crate::bed::members`]): in flight, or resting on the
     /// ball or on other fliers.
     pub fn airborne(&self) -> usize {
-        crate::bed::members(&self.state.particles, &self.pairs, &self.setup.domain).iter().filter(|&&b| !b).count()
+        crate::bed::members(&self.state.particles, &self.state.contacts, &self.setup.domain)
+            .iter()
+            .filter(|&&b| !b)
+            .count()
     }
 
     /// Record this step's ball openings for the strike speed at the bed: the first opening on
     /// a bed sphere gives `ball_speed_at_bed`; openings on other spheres before it are
     /// `flier_strikes`.
-    pub(super) fn note_bed_contacts(&mut self) {
-        if self.state.stats.ball_speed_at_bed >= 0.0 || self.new_contacts.is_empty() {
+    pub(super) fn note_bed_contacts(&mut self, openings: &[strike::Opening]) {
+        if self.state.stats.ball_speed_at_bed >= 0.0 || openings.is_empty() {
             return;
         }
         let Some(ball) = self.state.ball else { return };
         let p = &self.state.particles;
-        let mut ids: Vec<u64> = self.new_contacts.iter().map(|op| p.id[op.index]).collect();
+        let mut ids: Vec<u64> = openings.iter().map(|op| p.id[op.index]).collect();
         ids.sort_unstable();
         let on_bed = ids.iter().filter(|id| self.state.bed.binary_search(id).is_ok()).count();
         if on_bed > 0 {

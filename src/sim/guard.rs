@@ -2,6 +2,7 @@
 
 use super::{Simulation, RESIDUAL_EVERY, RESIDUAL_LIMIT};
 use crate::error::SimError;
+use crate::forces::PassSummary;
 use crate::scene::LostPolicy;
 
 impl Simulation {
@@ -10,8 +11,7 @@ impl Simulation {
     /// [`super::SPEED_LIMIT`] without a ball), or an energy residual above [`RESIDUAL_LIMIT`] of the
     /// energy in play (checked every [`RESIDUAL_EVERY`] steps). The reason is kept in
     /// `guard_tripped` so the driver can write `diagnostic.h5`.
-    pub(super) fn guard(&mut self) -> Result<(), SimError> {
-        let summary = self.last_summary;
+    pub(super) fn guard(&mut self, summary: &PassSummary) -> Result<(), SimError> {
         if summary.bad.is_some() && self.setup.scene.run.lost == LostPolicy::Drop {
             self.drop_lost()?;
         }
@@ -118,17 +118,8 @@ impl Simulation {
         for &k in &lost {
             let (n, t) = {
                 let s = &self.setup;
-                let p = &self.state.particles;
                 let gone = |j: usize| !keep[j];
-                crate::energy::contact_energy_parts_except(
-                    p,
-                    &self.pairs,
-                    self.state.ball,
-                    &s.table,
-                    &s.domain,
-                    k,
-                    &gone,
-                )
+                crate::energy::contact_energy_parts_except(&self.state, &self.pairs, &s.table, &s.domain, k, &gone)
             };
             let d = 2.0 * self.state.particles.radius[k];
             let class = crate::breakage::size_class(&self.setup.classes.sieves, self.setup.classes.feed_diameter, d);
@@ -138,7 +129,7 @@ impl Simulation {
             self.state.stats.lost += 1;
             keep[k] = false;
         }
-        crate::breakage::commit::replace_particles(&mut self.state.particles, &mut self.pairs, &keep, Vec::new());
+        crate::breakage::commit::replace_particles(&mut self.state, &mut self.pairs, &keep, Vec::new());
         let p = &self.state.particles;
         let old_dt = self.state.dt;
         self.state.dt = Some(self.setup.dt_for(&p.radius, &p.material)).filter(|dt| dt.is_finite()).unwrap_or(old_dt);

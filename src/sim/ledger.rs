@@ -36,13 +36,14 @@ impl Simulation {
         if let Some(b) = ball {
             add(self.ball_contact_energy(&b));
         }
-        for s in 0..self.pairs.len() {
-            let (a, b) = (self.pairs.i[s] as usize, self.pairs.j[s] as usize);
+        let c = &self.state.contacts;
+        for s in 0..c.len() {
+            let (a, b) = (c.i[s] as usize, c.j[s] as usize);
             let sum = p.radius[a] + p.radius[b];
             let d = domain.separation(p.position[a], p.position[b]);
-            let delta = bearing_overlap(p.radius[a], p.radius[b], d, self.pairs.offset[s]);
+            let delta = bearing_overlap(p.radius[a], p.radius[b], d, c.offset[s]);
             let params = table.get(p.material[a], p.material[b]);
-            add(spring_parts(params, p.radius[a] * p.radius[b] / sum, delta, self.pairs.xi[s]));
+            add(spring_parts(params, p.radius[a] * p.radius[b] / sum, delta, c.xi[s]));
         }
         e.potential = -(0..p.len()).map(|k| p.mass[k] * domain.gravity.dot(p.position[k])).sum::<f64>();
         if let Some(b) = ball {
@@ -54,16 +55,9 @@ impl Simulation {
 
     /// Elastic energy of particle k's contacts (J); see [`crate::energy::contact_energy_parts_except`].
     pub fn contact_energy(&self, k: usize) -> f64 {
-        let (p, setup) = (&self.state.particles, &self.setup);
-        let (n, t) = crate::energy::contact_energy_parts_except(
-            p,
-            &self.pairs,
-            self.state.ball,
-            &setup.table,
-            &setup.domain,
-            k,
-            &|_| false,
-        );
+        let (s, setup) = (&self.state, &self.setup);
+        let (n, t) =
+            crate::energy::contact_energy_parts_except(s, &self.pairs, &setup.table, &setup.domain, k, &|_| false);
         n + t
     }
 

@@ -30,7 +30,7 @@ mod step;
 
 use crate::error::SimError;
 use crate::forces::{ExternalSum, PassSummary};
-use crate::neighbor::{HistoryRow, PairList};
+use crate::neighbor::PairList;
 use crate::scene::Scene;
 use crate::setup::Setup;
 use crate::state::State;
@@ -85,6 +85,18 @@ fn margins(p: &crate::state::Particles, s_min: f64, dt: f64) -> Vec<f64> {
     p.velocity.par_iter().zip(p.radius.par_iter()).with_min_len(4096).map(|(v, r)| margin(*v, *r, s_min, dt)).collect()
 }
 
+/// What the dynamics of a step ([`Simulation::advance`]) hand to its end
+/// ([`Simulation::end_step`]).
+#[derive(Debug, Default)]
+pub struct Advanced {
+    /// The ball's contacts that opened this step (strike events to be recorded).
+    pub openings: Vec<strike::Opening>,
+    /// Deepest force-bearing overlap over the smaller radius (crushing is looked for above 1).
+    pub deepest: f64,
+    /// What the particle pass found (the guards read it after the commit).
+    pub summary: PassSummary,
+}
+
 /// A simulation: setup, state, workspace and the thread pool.
 pub struct Simulation {
     /// What the scene fixes.
@@ -95,19 +107,16 @@ pub struct Simulation {
     pub(crate) external: Vec<ExternalSum>,
     /// The ball's contact search (workspace).
     ball_search: strike::BallSearch,
-    new_contacts: Vec<strike::Opening>,
+    /// The openings buffer, reused step after step (see [`Advanced::openings`]).
+    spare_openings: Vec<strike::Opening>,
     pool: std::sync::Arc<rayon::ThreadPool>,
     threads: usize,
     /// Per-chunk results of the particle pass (reused).
     summaries: Vec<PassSummary>,
-    /// Deepest force-bearing overlap ratio of the last step (crushing is looked for above 1).
-    step_deepest: f64,
     /// Speed above which a step counts as unstable (m/s).
     speed_limit: f64,
     /// Why a guard stopped the run, if one did.
     pub guard_tripped: Option<String>,
-    /// What the last particle pass found (for the guards after the commit).
-    last_summary: PassSummary,
     /// Wall time spent in each stage of the step since this simulation was made.
     pub times: StageTimes,
     /// Breakage commits that broke or crushed something, since this simulation was made.
@@ -150,7 +159,7 @@ pub const RESIDUAL_EVERY: u64 = 128;
 impl Simulation {
     /// A simulation on `threads` worker threads (0 = rayon's default).
     pub fn new(setup: Setup, state: State, threads: usize) -> Result<Simulation, SimError> {
-        let mut sim = Simulation::restore(setup, state, &[], threads)?;
+        let mut sim = Simulation::restore(setup, state, threads)?;
         sim.canonicalize()?;
         Ok(sim)
     }
@@ -196,7 +205,8 @@ impl Simulation {
         let Simulation { pool, pairs, state, setup, .. } = self;
         let p = &state.particles;
         let dt = state.dt;
-        pool.install(|| pairs.build_with_margins(&p.position, &p.radius, margins(p, skin, dt), &setup.domain))?;
+        let c = &mut state.contacts;
+        pool.install(|| pairs.build_with_margins(c, &p.position, &p.radius, margins(p, skin, dt), &setup.domain))?;
         self.external.clear();
         self.external.resize(self.state.particles.len(), ExternalSum::default());
         self.ball_search.reset(&self.state.particles);
@@ -219,7 +229,8 @@ impl Simulation {
             new_index[old] = new as u32;
         }
         self.state.particles.permute(&order);
-        self.pairs.remap(&new_index);
+        self.state.contacts.remap(&new_index);
+        self.pairs.invalidate();
         self.rebuild()
     }
 
@@ -259,17 +270,8 @@ impl Simulation {
 
 impl Simulation {
     /// Touching contacts' histories, keyed by the ids of sides i and j.
-    pub fn contact_history(&self) -> Vec<crate::io::checkpoint::HistoryEntry> {
-        let ids = &self.state.particles.id;
-        (0..self.pairs.len())
-            .filter(|&s| self.pairs.touch[s] != 0)
-            .map(|s| crate::io::checkpoint::HistoryEntry {
-                id_i: ids[self.pairs.i[s] as usize],
-                id_j: ids[self.pairs.j[s] as usize],
-                xi: self.pairs.xi[s],
-                offset: self.pairs.offset[s],
-            })
-            .collect()
+    pub fn contact_history(&self) -> Vec<crate::state::HistoryEntry> {
+        self.state.contacts.by_id(&self.state.particles.id)
     }
 
     /// The checkpoint of this simulation; `size_class` is the per-particle view for ParaView.
@@ -277,7 +279,6 @@ impl Simulation {
         crate::io::checkpoint::Checkpoint {
             scene_toml: self.setup.scene_toml.clone(),
             state: self.state.clone(),
-            history: self.contact_history(),
             size_class,
         }
     }
@@ -301,31 +302,15 @@ impl Simulation {
             )
             .into());
         }
-        let sim = Simulation::restore(setup, ck.state, &ck.history, threads)?;
+        let sim = Simulation::restore(setup, ck.state, threads)?;
         Ok(sim)
     }
 
-    /// A simulation from a state and contact histories, with the particles in their stored
-    /// order (no reorder: a restart mid-cycle must take the same path as the straight run; the
-    /// rebuilt pair list differs from the straight run's only in non-touching pairs, whose
-    /// contributions are exact zeros).
-    pub fn restore(
-        setup: Setup,
-        state: State,
-        history: &[crate::io::checkpoint::HistoryEntry],
-        threads: usize,
-    ) -> Result<Simulation, SimError> {
-        let index: std::collections::HashMap<u64, u32> =
-            state.particles.id.iter().enumerate().map(|(k, &id)| (id, k as u32)).collect();
-        let mut entries = Vec::with_capacity(history.len());
-        for h in history {
-            let (Some(&a), Some(&b)) = (index.get(&h.id_i), index.get(&h.id_j)) else {
-                return Err(SimError(format!("contact history names unknown particles {} and {}", h.id_i, h.id_j)));
-            };
-            let (lo, hi, xi) = if a < b { (a, b, h.xi) } else { (b, a, -h.xi) };
-            entries.push(HistoryRow { i: lo, j: hi, xi, offset: h.offset });
-        }
-        entries.sort_unstable_by_key(|h| (h.i, h.j));
+    /// A simulation from a state, with the particles in their stored order (no reorder: a
+    /// restart mid-cycle must take the same path as the straight run; the rebuilt pair list
+    /// differs from the straight run's only in non-touching pairs, whose contributions are
+    /// exact zeros).
+    pub fn restore(setup: Setup, state: State, threads: usize) -> Result<Simulation, SimError> {
         // The driver loop runs on a worker (`in_pool`): give the workers the main thread's
         // usual 8 MiB of stack rather than the 2 MiB of a spawned thread.
         let pool = rayon::ThreadPoolBuilder::new()
@@ -334,22 +319,19 @@ impl Simulation {
             .build()
             .map_err(|e| SimError(format!("cannot start the thread pool: {e}")))?;
         let threads = pool.current_num_threads();
-        let mut pairs = PairList::default();
-        pairs.set_history(entries.into_iter());
+        let pairs = PairList::default();
         let mut sim = Simulation {
             setup,
             state,
             pairs,
             external: Vec::new(),
             ball_search: strike::BallSearch::default(),
-            new_contacts: Vec::new(),
+            spare_openings: Vec::new(),
             pool: std::sync::Arc::new(pool),
             threads,
             summaries: Vec::new(),
-            step_deepest: 0.0,
             speed_limit: 0.0,
             guard_tripped: None,
-            last_summary: PassSummary::default(),
             times: StageTimes::default(),
             commits: 0,
         };

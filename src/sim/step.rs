@@ -1,7 +1,7 @@
 //! One step, as its stages run: [`Simulation::advance`] (stages 1–5, the dynamics) and
 //! [`Simulation::end_step`] (stages 6–7: the strike events and the breakage commit).
 
-use super::{reference, Simulation};
+use super::{reference, Advanced, Simulation};
 use crate::domain::Domain;
 use crate::error::SimError;
 use crate::forces::{self, ExternalSum, ParticlePassCtx};
@@ -9,7 +9,7 @@ use crate::integrate::KickParts;
 use crate::neighbor::PairList;
 use crate::scene::ReplaceAt;
 use crate::setup::Setup;
-use crate::state::{Particles, State};
+use crate::state::State;
 use crate::strike::{self, BallSearch};
 use std::time::Instant;
 
@@ -17,34 +17,35 @@ impl Simulation {
     /// Advance one step: [`Simulation::advance`] (the dynamics), then
     /// [`Simulation::end_step`] (events and the breakage commit).
     pub fn step(&mut self) -> Result<(), SimError> {
-        self.advance()?;
+        let advanced = self.advance()?;
         let t = Instant::now();
-        let r = self.end_step();
+        let r = self.end_step(advanced);
         self.times.end_step += t.elapsed().as_secs_f64();
         r
     }
 
     /// The dynamics of one step, stage by stage (each a function below): 1. kick and drift;
     /// 2. neighbour update; 3. pair pass; 4. ball contacts; 5. particle sums (with the floor
-    /// contacts) and the closing kick. Strike events found are kept for
-    /// [`Simulation::end_step`].
-    pub fn advance(&mut self) -> Result<(), SimError> {
+    /// contacts) and the closing kick. What it found goes to [`Simulation::end_step`].
+    pub fn advance(&mut self) -> Result<Advanced, SimError> {
         let skin = self.skin();
-        let Simulation { pool, pairs, state, setup, external, new_contacts, summaries, ball_search, times, .. } = self;
+        let mut openings = std::mem::take(&mut self.spare_openings);
+        openings.clear();
+        let new_contacts = &mut openings;
+        let Simulation { pool, pairs, state, setup, external, summaries, ball_search, times, .. } = self;
         let dt = state.dt;
-        new_contacts.clear();
         let (summary, deep_pairs, deep_ball) = pool.install(|| -> Result<_, SimError> {
             let mut clock = Clock::start();
             let movers = kick_drift(state, pairs, setup, dt);
             times.kick_drift += clock.lap();
             let builds = pairs.builds();
-            update_neighbours(pairs, &state.particles, &setup.domain, skin, dt, movers)?;
+            update_neighbours(pairs, state, &setup.domain, skin, dt, movers)?;
             let t = clock.lap();
             times.neighbours += t;
             if pairs.builds() > builds {
                 times.full_builds += t;
             }
-            let deep_pairs = pair_pass(pairs, &state.particles, setup, dt);
+            let deep_pairs = pair_pass(pairs, state, setup, dt);
             times.pair_pass += clock.lap();
             let ball = ball_contacts(state, pairs, ball_search, external, new_contacts, setup, dt);
             times.ball += clock.lap();
@@ -56,22 +57,21 @@ impl Simulation {
         ledger.work_damping += summary.work.damping;
         ledger.work_tangential += summary.work.tangential;
         ledger.work_rolling += summary.work.rolling;
-        self.step_deepest = deep_pairs.max(summary.deepest).max(deep_ball);
-        state.stats.max_overlap_ratio = state.stats.max_overlap_ratio.max(self.step_deepest);
+        let deepest = deep_pairs.max(summary.deepest).max(deep_ball);
+        state.stats.max_overlap_ratio = state.stats.max_overlap_ratio.max(deepest);
         state.time += dt;
         state.step += 1;
-        self.last_summary = summary;
-        Ok(())
+        Ok(Advanced { openings, deepest, summary })
     }
 
     /// Stages 3–5 alone on the current positions and pair list: pair pass, ball contacts,
     /// particle sums with the closing kick. The force loop, for benches: it changes velocities
     /// and contact histories as a step would, but not positions or the clock.
     pub fn force_loop(&mut self) {
-        let Simulation { pool, pairs, state, setup, external, new_contacts, summaries, ball_search, .. } = self;
-        let dt = state.dt;
+        let Simulation { pool, pairs, state, setup, external, spare_openings, summaries, ball_search, .. } = self;
+        let (dt, new_contacts) = (state.dt, spare_openings);
         pool.install(|| {
-            pair_pass(pairs, &state.particles, setup, dt);
+            pair_pass(pairs, state, setup, dt);
             let ball = ball_contacts(state, pairs, ball_search, external, new_contacts, setup, dt);
             particle_sums(state, pairs, external, summaries, ball, setup, dt);
         });
@@ -80,13 +80,20 @@ impl Simulation {
 
     /// The end of a step, stages 6 and 7: record the step's strike events; decide their breakage (doom them,
     /// in peak mode); replace doomed particles whose ball overlap stopped growing; commit.
-    pub fn end_step(&mut self) -> Result<(), SimError> {
+    pub fn end_step(&mut self, advanced: Advanced) -> Result<(), SimError> {
+        let r = self.end_step_of(&advanced);
+        // The openings' buffer serves the next step.
+        self.spare_openings = advanced.openings;
+        r
+    }
+
+    fn end_step_of(&mut self, advanced: &Advanced) -> Result<(), SimError> {
         use crate::breakage::commit::{Candidate, Origin};
         let peak = self.setup.replace_at == ReplaceAt::Peak && self.setup.breakage.is_some();
-        let mut candidates = Vec::with_capacity(self.new_contacts.len());
+        let mut candidates = Vec::with_capacity(advanced.openings.len());
         let mut strikes = Vec::new();
-        self.note_bed_contacts();
-        for op in &self.new_contacts {
+        self.note_bed_contacts(&advanced.openings);
+        for op in &advanced.openings {
             let (k, v_n) = (op.index, op.normal_speed);
             let p = &self.state.particles;
             let w_m = 0.5 * v_n * v_n;
@@ -111,10 +118,11 @@ impl Simulation {
             // Particle–particle openings: each side is tested with W_m = ½ V_n².
             let p = &self.state.particles;
             let doomed = &self.state.doomed;
-            for s in 0..self.pairs.len() {
+            let c = &self.state.contacts;
+            for s in 0..c.len() {
                 let v_n = self.pairs.opened[s];
                 if v_n > 0.0 {
-                    for k in [self.pairs.i[s] as usize, self.pairs.j[s] as usize] {
+                    for k in [c.i[s] as usize, c.j[s] as usize] {
                         if doomed.iter().any(|d| d.id == p.id[k]) {
                             continue; // already decided
                         }
@@ -125,12 +133,12 @@ impl Simulation {
             }
         }
         if self.setup.breakage.is_none() {
-            return self.guard();
+            return self.guard(&advanced.summary);
         }
         if peak && !self.state.doomed.is_empty() {
             self.ready_doomed(false, &mut candidates);
         }
-        if self.step_deepest > 1.0 {
+        if advanced.deepest > 1.0 {
             self.crush_scan(&mut candidates);
         }
         if peak && !strikes.is_empty() {
@@ -139,7 +147,7 @@ impl Simulation {
         if !candidates.is_empty() {
             self.commit(&mut candidates)?;
         }
-        self.guard()
+        self.guard(&advanced.summary)
     }
 }
 
@@ -178,24 +186,26 @@ fn kick_drift(state: &mut State, pairs: &mut PairList, setup: &Setup, dt: f64) -
 /// sphere in flight is listed about a point ahead on its path ([`reference`]).
 fn update_neighbours(
     pairs: &mut PairList,
-    p: &Particles,
+    state: &mut State,
     domain: &Domain,
     skin: f64,
     dt: f64,
     movers: Vec<u32>,
 ) -> Result<(), SimError> {
+    let p = &state.particles;
     let (x, v, r, on_floor) = (&p.position, &p.velocity, &p.radius, &p.floor_touch);
     let refer = |k: usize, touching: bool| {
         let free = !touching && on_floor[k] == 0;
         reference(x[k], v[k], r[k], free, domain, skin, dt)
     };
-    pairs.update_found(x, r, refer, domain, movers)
+    pairs.update_found(&mut state.contacts, x, r, refer, domain, movers)
 }
 
 /// Stage 3: every listed pair's contact, in parallel. Returns the deepest overlap ratio.
-fn pair_pass(pairs: &mut PairList, p: &Particles, setup: &Setup, dt: f64) -> f64 {
+fn pair_pass(pairs: &mut PairList, state: &mut State, setup: &Setup, dt: f64) -> f64 {
     let offsets = setup.breakage.is_some();
-    forces::pair_pass(p, pairs, &setup.table, &setup.domain, setup.features, dt, setup.contact_events, offsets)
+    let (p, c) = (&state.particles, &mut state.contacts);
+    forces::pair_pass(p, c, pairs, &setup.table, &setup.domain, setup.features, dt, setup.contact_events, offsets)
 }
 
 /// What the ball's contacts gave this step.
@@ -243,6 +253,7 @@ fn particle_sums(
     let domain = &setup.domain;
     let ctx = ParticlePassCtx {
         table: &setup.table,
+        contacts: &state.contacts,
         domain,
         features: setup.features,
         dt,
@@ -258,10 +269,8 @@ fn particle_sums(
             // the floor through a gap in the bed may leave while pressed in).
             state.stats.ball_left = true;
             state.stats.ball_energy_out = ball.kinetic_energy();
-            let (n, t) = crate::energy::ball_floor_parts(ball, &setup.table, domain);
-            let l = &mut state.ledger;
-            l.ball_removed += ball.kinetic_energy() - ball.mass * domain.gravity.dot(ball.position) + n + t;
-            l.spring_released += t;
+            let floor = crate::energy::ball_floor_parts(ball, &setup.table, domain);
+            state.ledger.ball_leaves(ball, domain.gravity, &[floor]);
         }
     }
     summary

@@ -1,11 +1,14 @@
-//! The whole restartable state, kept apart from scratch workspace: only what is here (plus
-//! the contact histories held by the pair list) goes into a checkpoint.
+//! The whole restartable state, kept apart from scratch workspace: what is here is what a
+//! checkpoint holds (the pair contacts' non-touching slots carry zero history and are left
+//! out of it).
 
 mod ball;
+mod contacts;
 mod cycle;
 mod particles;
 
 pub use ball::Ball;
+pub use contacts::{Contacts, HistoryEntry, HistoryRow};
 pub use cycle::{Channel, Doomed, Losses, Stats, StrikeEvent, CHANNELS, MAX_SIEVES};
 pub use particles::{
     sphere_inertia, FieldValue, FieldVisitor, FieldVisitorMut, ParticleRecord, Particles, OPTIONAL_FIELDS,
@@ -95,6 +98,8 @@ pub struct State {
     pub losses: Losses,
     /// Ids of the spheres in the bed at the cycle's start, sorted ([`crate::bed`]).
     pub bed: Vec<u64>,
+    /// The pair contacts: keys and histories per slot of the pair list.
+    pub contacts: Contacts,
 }
 
 /// The energy ledger (J), cumulative since it started (when the bed has settled; at once for a
@@ -141,6 +146,21 @@ pub struct Ledger {
     pub spring_released: f64,
 }
 
+impl Ledger {
+    /// Book the ball leaving play: its kinetic and potential energy (under `gravity`) and the
+    /// elastic energy (normal, tangential) of its `contacts` then go to `ball_removed`, their
+    /// tangential springs' also to `spring_released`.
+    pub fn ball_leaves(&mut self, ball: &Ball, gravity: DVec3, contacts: &[(f64, f64)]) {
+        let mut e = ball.kinetic_energy() - ball.mass * gravity.dot(ball.position);
+        for &(n, t) in contacts {
+            e += n;
+            e += t;
+        }
+        self.ball_removed += e;
+        self.spring_released += contacts.iter().map(|c| c.1).sum::<f64>();
+    }
+}
+
 impl State {
     /// A state at time 0 with these particles, step `dt` and RNG seed `seed`.
     pub fn new(particles: Particles, dt: f64, seed: u64) -> Self {
@@ -167,6 +187,7 @@ impl State {
             stats: Stats::default(),
             losses: Losses::default(),
             bed: Vec::new(),
+            contacts: Contacts::default(),
         }
     }
 }

@@ -1,8 +1,11 @@
 //! Shared helpers for the integration tests.
 #![allow(dead_code)]
 
+use dembreak::domain::Domain;
+use dembreak::error::SimError;
 use dembreak::run::simulation_from_toml;
 use dembreak::sim::Simulation;
+use glam::DVec3;
 use std::path::Path;
 
 /// Build a simulation from scene text (panics with the error message on bad input).
@@ -136,4 +139,75 @@ pub fn study_materials() -> String {
     s += &pair("steel", "limestone", 0.45, 0.02, 1.8e-5);
     s += &pair("steel", "steel", 0.45, 0.02, 1.8e-5);
     s
+}
+
+/// The pair list with its contacts, as the tests drive it: full builds with a uniform margin,
+/// updates that find their own movers, and the rebuild criterion (the engine drives
+/// [`PairList::update_found`] with movers found while drifting).
+#[derive(Default)]
+pub struct List {
+    /// The workspace.
+    pub list: dembreak::neighbor::PairList,
+    /// The contacts it lists (keys and histories).
+    pub c: dembreak::state::Contacts,
+}
+
+impl std::ops::Deref for List {
+    type Target = dembreak::neighbor::PairList;
+    fn deref(&self) -> &Self::Target {
+        &self.list
+    }
+}
+
+impl List {
+    /// A full build with margin `skin / 2` for every sphere.
+    pub fn build(&mut self, pos: &[DVec3], rad: &[f64], domain: &Domain, skin: f64) -> Result<(), SimError> {
+        self.build_with_margins(pos, rad, vec![0.5 * skin; pos.len()], domain)
+    }
+
+    /// A full build with a margin per sphere.
+    pub fn build_with_margins(
+        &mut self,
+        pos: &[DVec3],
+        rad: &[f64],
+        margin: Vec<f64>,
+        domain: &Domain,
+    ) -> Result<(), SimError> {
+        self.list.build_with_margins(&mut self.c, pos, rad, margin, domain)
+    }
+
+    /// Bring the list up to date, finding the movers by a scan.
+    pub fn update(
+        &mut self,
+        pos: &[DVec3],
+        rad: &[f64],
+        refer: impl Fn(usize, bool) -> (DVec3, f64) + Sync,
+        domain: &Domain,
+    ) -> Result<(), SimError> {
+        let n = pos.len();
+        let mut movers = self.list.take_movers();
+        movers.extend((0..n as u32).filter(|&k| self.list.moved(k as usize, pos[k as usize], n, domain)));
+        self.list.update_found(&mut self.c, pos, rad, refer, domain, movers)
+    }
+
+    /// Must the list be rebuilt: built for other spheres, or some sphere beyond its margin?
+    pub fn needs_rebuild(&self, pos: &[DVec3], domain: &Domain) -> bool {
+        let n = pos.len();
+        n != self.list.listed() || (0..n).any(|k| self.list.moved(k, pos[k], n, domain))
+    }
+}
+
+/// Brute force reference: every pair i < j closer than `R_i + R_j + skin` (minimum image),
+/// sorted by (i, j). O(N²).
+pub fn brute_force_pairs(pos: &[DVec3], radius: &[f64], domain: &Domain, skin: f64) -> Vec<(u32, u32)> {
+    let mut out = Vec::new();
+    for i in 0..pos.len() {
+        for j in i + 1..pos.len() {
+            let cut = radius[i] + radius[j] + skin;
+            if domain.separation(pos[i], pos[j]).length_squared() < cut * cut {
+                out.push((i as u32, j as u32));
+            }
+        }
+    }
+    out
 }

@@ -12,7 +12,7 @@
 
 use crate::contact::geometry::Body;
 use crate::contact::history::{advance, History, Phase};
-use crate::contact::{evaluate, ContactOut, Features, Geometry, PairParams, PairTable};
+use crate::contact::{dispatch, evaluate, ContactOut, Geometry, Job, Kernel, PairParams, PairTable, Switches};
 use crate::domain::Domain;
 use crate::integrate::{close_kick, KickParts, Load, Work, PARTICLE_CHUNK};
 use crate::neighbor::PairList;
@@ -47,39 +47,40 @@ fn body(p: &Particles, k: usize) -> Body {
 }
 
 /// Pass 1 over all pair slots. Returns the deepest overlap over the smaller radius. With
-/// `track_openings`, a contact that opens this step stores its normal speed |v_c·n| in
-/// `pairs.opened[slot]` (0 otherwise), for particle–particle breakage. With `offsets` (scenes
+/// `s.openings`, a contact that opens this step stores its normal speed |v_c·n| in
+/// `pairs.opened[slot]` (0 otherwise), for particle–particle breakage. With `s.offsets` (scenes
 /// that break particles), sibling overlap offsets are honoured: see [`sibling_overlap`].
-#[allow(clippy::too_many_arguments)]
 pub fn pair_pass(
     p: &Particles,
     c: &mut Contacts,
     pairs: &mut PairList,
     table: &PairTable,
     domain: &Domain,
-    f: Features,
+    s: Switches,
     dt: f64,
-    track_openings: bool,
-    offsets: bool,
 ) -> f64 {
-    macro_rules! dispatch {
-        ($($t:literal $r:literal $o:literal $s:literal),*) => {
-            match (f.tangential, f.rolling, track_openings, offsets) {
-                $(($t, $r, $o, $s) => pair_pass_impl::<$t, $r, $o, $s>(p, c, pairs, table, domain, dt),)*
-            }
-        };
+    struct Pass<'a> {
+        p: &'a Particles,
+        c: &'a mut Contacts,
+        pairs: &'a mut PairList,
+        table: &'a PairTable,
+        domain: &'a Domain,
+        dt: f64,
     }
-    dispatch!(
-        false false false false, true false false false, false true false false, true true false false,
-        false false true false, true false true false, false true true false, true true true false,
-        false false false true, true false false true, false true false true, true true false true,
-        false false true true, true false true true, false true true true, true true true true
-    )
+    impl Job for Pass<'_> {
+        type Out = f64;
+        fn run<K: Kernel>(self) -> f64 {
+            pair_pass_impl::<K>(self.p, self.c, self.pairs, self.table, self.domain, self.dt)
+        }
+    }
+    // The floor plays no part in the pair pass: one configuration serves scenes with and without.
+    let s = Switches { floor: false, ..s };
+    dispatch(s, Pass { p, c, pairs, table, domain, dt })
 }
 
 pub use crate::contact::history::sibling_overlap;
 
-fn pair_pass_impl<const T: bool, const R: bool, const OPEN: bool, const SIB: bool>(
+fn pair_pass_impl<K: Kernel>(
     p: &Particles,
     c: &mut Contacts,
     pairs: &mut PairList,
@@ -90,7 +91,7 @@ fn pair_pass_impl<const T: bool, const R: bool, const OPEN: bool, const SIB: boo
     let Contacts { i, j, xi, offset, touch } = c;
     let PairList { out, opened, .. } = pairs;
     let (i, j) = (&*i, &*j);
-    if OPEN {
+    if K::OPENINGS {
         opened.resize(out.len(), 0.0);
     }
     let opened = Disjoint::new(opened);
@@ -112,15 +113,15 @@ fn pair_pass_impl<const T: bool, const R: bool, const OPEN: bool, const SIB: boo
                 let geometry = if near { Geometry::spheres(d, &body(p, a), &body(p, b)) } else { None };
                 if geometry.is_none() && touch[s] == 0 {
                     // Apart and not touching before: the slot holds zeros already.
-                    if OPEN {
+                    if K::OPENINGS {
                         // SAFETY: slot base + s belongs to this chunk only.
                         unsafe { *opened.at(base + s) = 0.0 };
                     }
                     continue;
                 }
                 let history = History { xi: &mut xi[s], offset: &mut offset[s], touch: &mut touch[s] };
-                let (new, phase) = advance(history, geometry, SIB);
-                if OPEN {
+                let (new, phase) = advance(history, geometry, K::OFFSETS);
+                if K::OPENINGS {
                     let v_n = if new { geometry.map_or(0.0, |g| g.v_c.dot(g.n).abs()) } else { 0.0 };
                     // SAFETY: as above.
                     unsafe { *opened.at(base + s) = v_n };
@@ -128,7 +129,7 @@ fn pair_pass_impl<const T: bool, const R: bool, const OPEN: bool, const SIB: boo
                 match phase {
                     Phase::Bearing(g) => {
                         let params = table.get(p.material[a], p.material[b]);
-                        out[s] = evaluate::<T, R>(params, &g, &mut xi[s], dt);
+                        out[s] = evaluate::<K>(params, &g, &mut xi[s], dt);
                         deepest = deepest.max(g.delta / p.radius[a].min(p.radius[b]));
                     }
                     // At or inside the rest overlap, or just opened: no force.
@@ -148,14 +149,12 @@ pub struct ParticlePassCtx<'a> {
     pub contacts: &'a Contacts,
     /// The box and floor.
     pub domain: &'a Domain,
-    /// Contact slots in use.
-    pub features: Features,
+    /// The kernel's switches (slots in use, offsets, floor); see [`crate::contact::kernel`].
+    pub switches: Switches,
     /// Time step (s).
     pub dt: f64,
     /// Extra per-particle contact sums (the ball's contacts), when a ball is in play.
     pub external: Option<&'a [ExternalSum]>,
-    /// The scene breaks particles: fragments' floor offsets are honoured.
-    pub offsets: bool,
 }
 
 /// A contact sum computed outside the pair list for one particle (e.g. the ball's).
@@ -225,17 +224,21 @@ pub fn particle_pass(
     ctx: &ParticlePassCtx,
     scratch: &mut Vec<PassSummary>,
 ) -> PassSummary {
-    let floor = ctx.domain.floor.is_some();
-    match (ctx.features.tangential, ctx.features.rolling, floor) {
-        (false, false, false) => particle_pass_impl::<false, false, false>(p, pairs, ctx, scratch),
-        (false, false, true) => particle_pass_impl::<false, false, true>(p, pairs, ctx, scratch),
-        (true, false, false) => particle_pass_impl::<true, false, false>(p, pairs, ctx, scratch),
-        (true, false, true) => particle_pass_impl::<true, false, true>(p, pairs, ctx, scratch),
-        (false, true, false) => particle_pass_impl::<false, true, false>(p, pairs, ctx, scratch),
-        (false, true, true) => particle_pass_impl::<false, true, true>(p, pairs, ctx, scratch),
-        (true, true, false) => particle_pass_impl::<true, true, false>(p, pairs, ctx, scratch),
-        (true, true, true) => particle_pass_impl::<true, true, true>(p, pairs, ctx, scratch),
+    struct Pass<'a, 'b> {
+        p: &'a mut Particles,
+        pairs: &'a PairList,
+        ctx: &'a ParticlePassCtx<'b>,
+        scratch: &'a mut Vec<PassSummary>,
     }
+    impl Job for Pass<'_, '_> {
+        type Out = PassSummary;
+        fn run<K: Kernel>(self) -> PassSummary {
+            particle_pass_impl::<K>(self.p, self.pairs, self.ctx, self.scratch)
+        }
+    }
+    // Openings are the pair pass's business.
+    let s = Switches { openings: false, ..ctx.switches };
+    dispatch(s, Pass { p, pairs, ctx, scratch })
 }
 
 /// Particle k's sums over its touching pair slots, in slot order (a slot that does not touch
@@ -252,7 +255,7 @@ struct Sums {
 }
 
 #[inline(always)]
-fn slot_sums<const T: bool, const R: bool>(pairs: &PairList, c: &Contacts, k: usize, r: f64, gravity: DVec3) -> Sums {
+fn slot_sums<K: Kernel>(pairs: &PairList, c: &Contacts, k: usize, r: f64, gravity: DVec3) -> Sums {
     let mut u =
         Sums { f: gravity, t: DVec3::ZERO, roll: 0.0, f_damp: DVec3::ZERO, f_tang: DVec3::ZERO, touched: false };
     for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
@@ -265,27 +268,27 @@ fn slot_sums<const T: bool, const R: bool>(pairs: &PairList, c: &Contacts, k: us
         if e & 1 == 0 {
             u.f += o.force;
             u.f_damp += o.damping;
-            if T {
+            if K::TANGENTIAL {
                 u.f_tang += o.tangential;
             }
         } else {
             u.f -= o.force;
             u.f_damp -= o.damping;
-            if T {
+            if K::TANGENTIAL {
                 u.f_tang -= o.tangential;
             }
         }
-        if T {
+        if K::TANGENTIAL {
             u.t += r * o.n_cross_ft;
         }
-        if R {
+        if K::ROLLING {
             u.roll += r * o.rolling;
         }
     }
     u
 }
 
-fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
+fn particle_pass_impl<K: Kernel>(
     p: &mut Particles,
     pairs: &PairList,
     ctx: &ParticlePassCtx,
@@ -303,7 +306,7 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
     let (floor_xi, floor_touch) = (Disjoint::new(&mut p.floor_xi), Disjoint::new(&mut p.floor_touch));
     let floor_offset = Disjoint::new(&mut p.floor_offset);
     let open_work = Disjoint::new(&mut p.open_work);
-    let offsets = ctx.offsets;
+    let offsets = K::OFFSETS;
     let (radius, mass, material, position) = (&p.radius, &p.mass, &p.material, &p.position);
     (0..n.div_ceil(PARTICLE_CHUNK))
         .into_par_iter()
@@ -316,16 +319,16 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                 let m = mass[k];
                 // The sums of the touching slots, in slot order.
                 let Sums { mut f, mut t, mut roll, mut f_damp, mut f_tang, touched } =
-                    slot_sums::<T, R>(pairs, ctx.contacts, k, r, m * gravity);
+                    slot_sums::<K>(pairs, ctx.contacts, k, r, m * gravity);
                 // In flight (touching no sphere, off the floor, no ball sum): gravity alone, on a
                 // path of its own that gives the same bits as the general one below with every
                 // contact term zero (see `close_kick_free`).
                 let free = !touched
-                    && (!FLOOR || position[k].z > r)
+                    && (!K::FLOOR || position[k].z > r)
                     && ctx.external.is_none_or(|ext| ext[k] == ExternalSum::default());
                 if free {
                     // Gravity alone: the closing kick with zero torque and zero parts, to the bit.
-                    if FLOOR {
+                    if K::FLOOR {
                         // Off the floor: its contact state is cleared, as the general path does.
                         // SAFETY: as above.
                         let h = unsafe {
@@ -344,21 +347,21 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                     sum.watch(k, v_b, w_b, &position[k], || false);
                     continue;
                 }
-                if FLOOR {
+                if K::FLOOR {
                     let b = Body { radius: r, velocity: *vk, angular_velocity: *wk };
                     // SAFETY: as above.
                     let (xi, off, touch) = unsafe { (floor_xi.at(k), floor_offset.at(k), floor_touch.at(k)) };
                     let h = History { xi: &mut *xi, offset: off, touch };
                     if let (_, Phase::Bearing(g)) = advance(h, Geometry::floor(position[k].z, &b), offsets) {
                         let params: &PairParams = ctx.table.get(material[k], floor_mat);
-                        let o = evaluate::<T, R>(params, &g, xi, ctx.dt);
+                        let o = evaluate::<K>(params, &g, xi, ctx.dt);
                         f += o.force;
                         f_damp += o.damping;
-                        if T {
+                        if K::TANGENTIAL {
                             f_tang += o.tangential;
                             t += r * o.n_cross_ft;
                         }
-                        if R {
+                        if K::ROLLING {
                             roll += r * o.rolling;
                         }
                         sum.deepest = sum.deepest.max(g.delta / r);
@@ -375,7 +378,7 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                 let t_tang = t;
                 let inertia = sphere_inertia(m, r);
                 let mut t_roll = DVec3::ZERO;
-                if R && roll > 0.0 {
+                if K::ROLLING && roll > 0.0 {
                     t_roll = crate::contact::rolling::torque(roll, *wk, t, inertia, ctx.dt);
                     t += t_roll;
                 }
@@ -392,7 +395,7 @@ fn particle_pass_impl<const T: bool, const R: bool, const FLOOR: bool>(
                 sum.work += open;
                 // SAFETY: as above.
                 unsafe { *open_work.at(k) = open.to_vec3() };
-                sum.watch(k, v_b, w_b, &position[k], || FLOOR && position[k].z + r < 0.0);
+                sum.watch(k, v_b, w_b, &position[k], || K::FLOOR && position[k].z + r < 0.0);
             }
             sum
         })

@@ -9,11 +9,13 @@
 pub mod damping;
 pub mod geometry;
 pub mod history;
+pub mod kernel;
 pub mod normal;
 pub mod rolling;
 pub mod tangential;
 
 pub use geometry::Geometry;
+pub use kernel::{dispatch, Config, Job, Kernel, Switches};
 
 use glam::DVec3;
 
@@ -84,7 +86,7 @@ impl PairTable {
 }
 
 /// The contact slots a scene uses, decided once per run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Features {
     /// Some pair has friction: tangential springs are evaluated.
     pub tangential: bool,
@@ -110,8 +112,8 @@ pub struct ContactOut {
 }
 
 /// Evaluate the contact law on shared geometry; `xi` is the contact's tangential spring,
-/// advanced in place. `TANG`/`ROLL` switch the tangential and rolling slots at compile time, so
-/// a scene without friction or rolling resistance pays nothing for them. The slots:
+/// advanced in place. The configuration `K` switches the tangential and rolling slots at compile
+/// time ([`kernel`]), so a scene without friction or rolling resistance pays nothing for them. The slots:
 ///
 /// - [`normal`]: Hertz, `(4/3) E* √R* δ^{3/2}`;
 /// - [`damping`]: viscous normal damping, `F_n = 2 E* √(R* δ) ((2/3) δ + γ_n δ̇)`, clamped ≥ 0,
@@ -119,25 +121,20 @@ pub struct ContactOut {
 /// - [`tangential`]: the Mindlin spring with history, capped at μ F_n;
 /// - [`rolling`]: rolling resistance μ_r F_n (its torque limiter is [`rolling::torque`]).
 #[inline(always)]
-pub fn evaluate<const TANG: bool, const ROLL: bool>(
-    p: &PairParams,
-    g: &Geometry,
-    xi: &mut DVec3,
-    dt: f64,
-) -> ContactOut {
+pub fn evaluate<K: Kernel>(p: &PairParams, g: &Geometry, xi: &mut DVec3, dt: f64) -> ContactOut {
     let sqrt_rd = (g.r_eff * g.delta).sqrt();
     let delta_dot = g.v_c.dot(g.n);
     let two_e_sqrt_rd = normal::stiffness(p, sqrt_rd);
     let f_n = damping::normal_force(p, two_e_sqrt_rd, g.delta, delta_dot);
     let f_el = normal::elastic_force(two_e_sqrt_rd, g.delta);
     let mut out = ContactOut { force: -f_n * g.n, damping: -(f_n - f_el) * g.n, ..Default::default() };
-    if TANG {
+    if K::TANGENTIAL {
         let f_t = tangential::force(p, g, xi, dt, sqrt_rd, delta_dot, f_n);
         out.force += f_t;
         out.tangential = f_t;
         out.n_cross_ft = g.n.cross(f_t);
     }
-    if ROLL {
+    if K::ROLLING {
         out.rolling = rolling::resistance(p, f_n);
     }
     out
@@ -159,12 +156,19 @@ pub fn spring_parts(params: &PairParams, r_eff: f64, delta: f64, xi: DVec3) -> (
 /// [`evaluate`] with the slots chosen at run time (for the few wall-like contacts of the ball).
 #[inline]
 pub fn evaluate_with(f: Features, p: &PairParams, g: &Geometry, xi: &mut DVec3, dt: f64) -> ContactOut {
-    match (f.tangential, f.rolling) {
-        (false, false) => evaluate::<false, false>(p, g, xi, dt),
-        (true, false) => evaluate::<true, false>(p, g, xi, dt),
-        (false, true) => evaluate::<false, true>(p, g, xi, dt),
-        (true, true) => evaluate::<true, true>(p, g, xi, dt),
+    struct Eval<'a> {
+        p: &'a PairParams,
+        g: &'a Geometry,
+        xi: &'a mut DVec3,
+        dt: f64,
     }
+    impl Job for Eval<'_> {
+        type Out = ContactOut;
+        fn run<K: Kernel>(self) -> ContactOut {
+            evaluate::<K>(self.p, self.g, self.xi, self.dt)
+        }
+    }
+    dispatch(Switches { features: f, ..Default::default() }, Eval { p, g, xi, dt })
 }
 
 /// Rayleigh time of a sphere (s): `π R √(ρ/G) / (0.1631 ν + 0.8766)`, G = Y/(2(1+ν)).
@@ -208,7 +212,7 @@ mod tests {
         let (r_eff, delta, h) = (0.004, 1e-4, 1e-9);
         let g = Geometry { n: DVec3::Z, delta, r_eff, v_c: DVec3::ZERO };
         let mut xi = DVec3::ZERO;
-        let f = evaluate::<false, false>(&p, &g, &mut xi, 1e-6).force;
+        let f = evaluate::<Config<false, false, false, false, false>>(&p, &g, &mut xi, 1e-6).force;
         let du = (hertz::energy(r_eff, p.e_star, delta + h) - hertz::energy(r_eff, p.e_star, delta - h)) / (2.0 * h);
         assert!((f.z + du).abs() < 1e-7 * du, "{} vs {}", f.z, du);
         let closed = 4.0 / 3.0 * p.e_star * r_eff.sqrt() * delta.powf(1.5);
@@ -221,7 +225,7 @@ mod tests {
         // Separating fast: damping would pull; the normal force clamps at zero, so does F_t.
         let g = Geometry { n: DVec3::X, delta: 1e-6, r_eff: 0.01, v_c: DVec3::new(-10.0, 1.0, 0.0) };
         let mut xi = DVec3::ZERO;
-        let out = evaluate::<true, true>(&p, &g, &mut xi, 1e-6);
+        let out = evaluate::<Config<true, true, false, false, false>>(&p, &g, &mut xi, 1e-6);
         assert_eq!(out.force, DVec3::ZERO);
         assert_eq!(out.rolling, 0.0);
     }

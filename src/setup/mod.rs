@@ -100,6 +100,17 @@ impl Setup {
         }
     }
 
+    /// The kernels' switches for this scene: its contact slots, particle–particle openings
+    /// (`contact_events`), sibling offsets (a scene that breaks particles) and the floor.
+    pub fn switches(&self) -> crate::contact::Switches {
+        crate::contact::Switches {
+            features: self.features,
+            openings: self.contact_events,
+            offsets: self.breakage.is_some(),
+            floor: self.domain.floor.is_some(),
+        }
+    }
+
     /// dt for the particles present (docs/physics.md, "The physics").
     pub fn dt_for(&self, radius: &[f64], material: &[u32]) -> f64 {
         match self.step_rule {

@@ -203,9 +203,8 @@ fn update_neighbours(
 
 /// Stage 3: every listed pair's contact, in parallel. Returns the deepest overlap ratio.
 fn pair_pass(pairs: &mut PairList, state: &mut State, setup: &Setup, dt: f64) -> f64 {
-    let offsets = setup.breakage.is_some();
     let (p, c) = (&state.particles, &mut state.contacts);
-    forces::pair_pass(p, c, pairs, &setup.table, &setup.domain, setup.features, dt, setup.contact_events, offsets)
+    forces::pair_pass(p, c, pairs, &setup.table, &setup.domain, setup.switches(), dt)
 }
 
 /// What the ball's contacts gave this step.
@@ -255,10 +254,9 @@ fn particle_sums(
         table: &setup.table,
         contacts: &state.contacts,
         domain,
-        features: setup.features,
+        switches: setup.switches(),
         dt,
         external: ball.map(|_| external),
-        offsets: setup.breakage.is_some(),
     };
     let mut summary = forces::particle_pass(&mut state.particles, pairs, &ctx, summaries);
     if let (Some(b), Some(ball)) = (ball, state.ball.as_mut().filter(|b| b.active)) {

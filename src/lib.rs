@@ -10,10 +10,10 @@
 //! | module | role |
 //! | --- | --- |
 //! | [`error`], [`domain`], [`h5`], [`progress`] | errors naming file and key; the periodic box and floor; typed HDF5 datasets; progress lines |
-//! | [`contact`] | materials, the pair table, shared geometry, the contact law's slots (normal, damping, tangential, rolling) |
-//! | [`state`] | the restartable state: SoA particle store (one field list), the ball, the cycle's events and stats, RNG, ledger |
+//! | [`contact`] | materials, the pair table, shared geometry, the one contact lifecycle, the kernel configuration, the contact law's slots (normal, damping, tangential, rolling) |
+//! | [`state`] | the restartable state: SoA particle store (one field list), the pair contacts (keys and histories), the ball, the cycle's events and stats, RNG, ledger |
 //! | [`scene`] | the scene file: parsing and validation (errors name the key) |
-//! | [`neighbor`] | multilevel cell grid, pair list with per-sphere margins and contact history, CSR index, searches near a point |
+//! | [`neighbor`] | multilevel cell grid, the pair list (workspace: per-sphere margins, CSR index over the contacts, results), searches near a point |
 //! | [`integrate`] | velocity Verlet's kicks and drift, with the work they book |
 //! | [`forces`] | the deterministic parallel pair pass and particle pass |
 //! | [`bed`] | the bed: spheres the floor carries through force-bearing contacts (union–find) |

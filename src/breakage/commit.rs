@@ -357,13 +357,19 @@ fn decide(sim: &mut Ctx, law: &BreakageLaw, cand: &Candidate, keep: &[bool]) -> 
     if !law.can_break(d) {
         return Decision::Stays;
     }
-    if !cand.decided() {
-        let s = law.probability(d, cand.w_m);
-        if s <= 0.0 || sim.state.rng.uniform() >= s {
-            return Decision::Stays;
-        }
+    if !cand.decided() && !draws_break(law, &mut sim.state.rng, d, cand.w_m) {
+        return Decision::Stays;
     }
     Decision::Breaks(law.fragments(d, cand.w_m))
+}
+
+/// The breakage draw of a sphere of diameter `d` struck with `w_m` (J/kg): one uniform u from
+/// the run's stream when S > 0, and it breaks if u < S. Every draw of the engine is this one:
+/// the commit's and the doom of strike events at peak compression
+/// ([`crate::sim::Simulation`]'s `doom`).
+pub fn draws_break(law: &BreakageLaw, rng: &mut crate::state::RunRng, d: f64, w_m: f64) -> bool {
+    let s = law.probability(d, w_m);
+    s > 0.0 && rng.uniform() < s
 }
 
 /// Apply the step's breakage candidates, in particle-id order, stage by stage: decide, place

@@ -291,6 +291,26 @@ pub enum LostPolicy {
 /// The default `time.step_factor` (fraction of the smallest sphere's Rayleigh time).
 pub const DEFAULT_STEP_FACTOR: f64 = 0.1;
 
+/// How dt is chosen: the one rule for the scene's first step and every step after a change of
+/// the particles.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StepRule {
+    /// `factor` × the smallest Rayleigh time present (follows breakage).
+    Rayleigh(f64),
+    /// A fixed dt (s).
+    Fixed(f64),
+}
+
+impl StepRule {
+    /// dt for spheres with these Rayleigh times (s); infinite for none under `Rayleigh`.
+    pub fn dt(self, rayleigh_times: impl Iterator<Item = f64>) -> f64 {
+        match self {
+            StepRule::Fixed(dt) => dt,
+            StepRule::Rayleigh(f) => f * rayleigh_times.fold(f64::INFINITY, f64::min),
+        }
+    }
+}
+
 impl Scene {
     /// Parse and validate scene text. `file` names the source in error messages.
     pub fn from_toml(text: &str, file: &Path) -> Result<Scene, InputError> {

@@ -279,29 +279,28 @@ impl Scene {
     /// The step the scene starts with: `time.step`, or `step_factor` × the smallest Rayleigh
     /// time among the bed and explicit particles (docs/physics.md, "The physics").
     pub fn initial_dt(&self) -> f64 {
-        if let Some(s) = self.time.step {
-            return s;
-        }
-        let factor = self.time.step_factor.unwrap_or(DEFAULT_STEP_FACTOR);
         let time_of = |mat: &str, d: f64| {
             self.materials
                 .get(mat)
                 .map(|m| rayleigh_time(0.5 * d, m.density, m.youngs_modulus, m.poisson_ratio))
                 .unwrap_or(f64::INFINITY)
         };
-        let mut t = f64::INFINITY;
-        for p in &self.particles {
-            t = t.min(time_of(&p.material, p.diameter));
+        let spheres = self.particles.iter().map(|p| time_of(&p.material, p.diameter));
+        let mut times: Vec<f64> = spheres.chain(self.bed.iter().map(|b| time_of(&b.material, b.diameter))).collect();
+        // Only the ball: its own time.
+        if !times.iter().any(|t| t.is_finite()) {
+            times.extend(self.ball.iter().map(|b| time_of(&b.material, b.diameter)));
         }
-        if let Some(b) = &self.bed {
-            t = t.min(time_of(&b.material, b.diameter));
+        self.step_rule().dt(times.into_iter())
+    }
+
+    /// How the scene chooses dt: `time.step`, or `time.step_factor` (default
+    /// [`DEFAULT_STEP_FACTOR`]) × the smallest Rayleigh time.
+    pub fn step_rule(&self) -> StepRule {
+        match self.time.step {
+            Some(dt) => StepRule::Fixed(dt),
+            None => StepRule::Rayleigh(self.time.step_factor.unwrap_or(DEFAULT_STEP_FACTOR)),
         }
-        if !t.is_finite() {
-            if let Some(b) = &self.ball {
-                t = t.min(time_of(&b.material, b.diameter));
-            }
-        }
-        factor * t
     }
 }
 

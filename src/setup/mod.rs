@@ -7,20 +7,13 @@ pub mod build;
 use crate::breakage::BreakageLaw;
 use crate::contact::{rayleigh_time, Features, MaterialProps, PairParams, PairTable};
 use crate::domain::Domain;
-use crate::scene::{BreakageEvents, ReplaceAt, Scene, DEFAULT_STEP_FACTOR};
+use crate::scene::{BreakageEvents, ReplaceAt, Scene};
 use glam::DVec3;
 
 /// Default skin of the pair list, as a fraction of the smallest full radius present: every
 /// sphere's margin is at least half of it.
 pub const SKIN_FACTOR: f64 = 0.5;
-/// How dt is chosen.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum StepRule {
-    /// `factor` × the smallest Rayleigh time present (follows breakage).
-    Rayleigh(f64),
-    /// A fixed dt (s).
-    Fixed(f64),
-}
+pub use crate::scene::StepRule;
 
 /// Everything derived from the scene once: not saved, rebuilt from the scene text.
 #[derive(Debug, Clone)]
@@ -73,10 +66,7 @@ impl Setup {
                 breakable: m.breakable,
             })
             .collect();
-        let step_rule = match scene.time.step {
-            Some(dt) => StepRule::Fixed(dt),
-            None => StepRule::Rayleigh(scene.time.step_factor.unwrap_or(DEFAULT_STEP_FACTOR)),
-        };
+        let step_rule = scene.step_rule();
         let feed = scene.bed.as_ref().map(|b| b.diameter).unwrap_or(0.0);
         let breakage = scene.breakage.as_ref().map(|b| BreakageLaw::from_cfg(b, feed));
         let contact_events = scene.breakage.as_ref().is_some_and(|b| b.events == BreakageEvents::All);
@@ -113,20 +103,10 @@ impl Setup {
 
     /// dt for the particles present (docs/physics.md, "The physics").
     pub fn dt_for(&self, radius: &[f64], material: &[u32]) -> f64 {
-        match self.step_rule {
-            StepRule::Fixed(dt) => dt,
-            StepRule::Rayleigh(f) => {
-                let t = radius
-                    .iter()
-                    .zip(material)
-                    .map(|(&r, &m)| {
-                        let mp = &self.materials[m as usize];
-                        rayleigh_time(r, mp.density, mp.youngs_modulus, mp.poisson_ratio)
-                    })
-                    .fold(f64::INFINITY, f64::min);
-                f * t
-            }
-        }
+        self.step_rule.dt(radius.iter().zip(material).map(|(&r, &m)| {
+            let mp = &self.materials[m as usize];
+            rayleigh_time(r, mp.density, mp.youngs_modulus, mp.poisson_ratio)
+        }))
     }
 }
 

@@ -130,10 +130,7 @@ impl Simulation {
             keep[k] = false;
         }
         crate::breakage::commit::replace_particles(&mut self.state, &mut self.pairs, &keep, Vec::new());
-        let p = &self.state.particles;
-        let old_dt = self.state.dt;
-        self.state.dt = Some(self.setup.dt_for(&p.radius, &p.material)).filter(|dt| dt.is_finite()).unwrap_or(old_dt);
-        crate::breakage::commit::rebook_dt(&mut self.state, old_dt, &Default::default());
+        self.renew_dt(&Default::default());
         self.canonicalize()
     }
 }

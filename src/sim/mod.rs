@@ -248,17 +248,23 @@ impl Simulation {
             return Ok(0);
         }
         self.commits += 1;
-        let old_dt = self.state.dt;
-        let p = &self.state.particles;
-        // With no particle left (all crushed to fines) the step stays as it was.
-        self.state.dt = Some(self.setup.dt_for(&p.radius, &p.material)).filter(|dt| dt.is_finite()).unwrap_or(old_dt);
-        commit::rebook_dt(&mut self.state, old_dt, &applied);
+        self.renew_dt(&applied);
         self.canonicalize()?;
         let env = Env { domain: self.setup.domain, table: &self.setup.table, materials: &self.setup.materials };
         let mut ctx = Ctx { state: &mut self.state, pairs: &mut self.pairs, external: &self.external, setup: env };
         let r = commit::finish(&mut ctx, &applied);
         self.times.commits += started.elapsed().as_secs_f64();
         r
+    }
+
+    /// After the particles changed (a commit, lost spheres dropped): dt for the particles now
+    /// present, and the ledger's kicks rebooked to it ([`crate::breakage::commit::rebook_dt`]).
+    /// With no particle left (all crushed to fines) the step stays as it was.
+    pub(crate) fn renew_dt(&mut self, applied: &crate::breakage::commit::Applied) {
+        let old_dt = self.state.dt;
+        let p = &self.state.particles;
+        self.state.dt = Some(self.setup.dt_for(&p.radius, &p.material)).filter(|dt| dt.is_finite()).unwrap_or(old_dt);
+        crate::breakage::commit::rebook_dt(&mut self.state, old_dt, applied);
     }
 
     /// Largest surface speed |v| + R|ω| over all particles (m/s).

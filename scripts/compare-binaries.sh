@@ -6,14 +6,16 @@
 #
 #   scripts/compare-binaries.sh OLD_BINARY [NEW_BINARY=target/release/dembreak] [REPS=5]
 #
+# T=0.3 makes longer cases (simulated seconds; default 0.1 as in compare-lammps.sh).
 # Stop other work on the machine first (a running campaign: SIGTERM it, it resumes).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OLD=$(realpath "$1"); NEW=$(realpath "${2:-target/release/dembreak}"); REPS=${3:-5}
-OUT=target/compare
+T=${T:-0.1}
+OUT=target/compare-t$T
 mkdir -p "$OUT"
 for c in polydisperse tiles; do
-  [ -f "$OUT/$c/case.toml" ] || "$OLD" peer-case "$c" --out "$OUT/$c" --dt 2e-5 --time 0.1 >/dev/null
+  [ -f "$OUT/$c/case.toml" ] || "$OLD" peer-case "$c" --out "$OUT/$c" --dt 2e-5 --time "$T" >/dev/null
 done
 echo "case,threads,binary,rep,wall_s" > "$OUT/times.csv"
 for rep in $(seq "$REPS"); do

@@ -110,7 +110,7 @@ fn pair_pass_impl<K: Kernel>(
                 // radii alone, before the velocities are read.
                 let sum = p.radius[a] + p.radius[b];
                 let near = d.length_squared() < sum * sum;
-                let geometry = if near { Geometry::spheres(d, &body(p, a), &body(p, b)) } else { None };
+                let mut geometry = if near { Geometry::spheres(d, &body(p, a), &body(p, b)) } else { None };
                 if geometry.is_none() && touch[s] == 0 {
                     // Apart and not touching before: the slot holds zeros already.
                     if K::OPENINGS {
@@ -120,20 +120,20 @@ fn pair_pass_impl<K: Kernel>(
                     continue;
                 }
                 let history = History { xi: &mut xi[s], offset: &mut offset[s], touch: &mut touch[s] };
-                let (new, phase) = advance(history, geometry, K::OFFSETS);
+                let (new, phase) = advance(history, geometry.as_mut(), K::OFFSETS);
                 if K::OPENINGS {
                     let v_n = if new { geometry.map_or(0.0, |g| g.v_c.dot(g.n).abs()) } else { 0.0 };
                     // SAFETY: as above.
                     unsafe { *opened.at(base + s) = v_n };
                 }
-                match phase {
-                    Phase::Bearing(g) => {
+                match (phase, &geometry) {
+                    (Phase::Bearing, Some(g)) => {
                         let params = table.get(p.material[a], p.material[b]);
-                        out[s] = evaluate::<K>(params, &g, &mut xi[s], dt);
+                        out[s] = evaluate::<K>(params, g, &mut xi[s], dt);
                         deepest = deepest.max(g.delta / p.radius[a].min(p.radius[b]));
                     }
                     // At or inside the rest overlap, or just opened: no force.
-                    Phase::Resting | Phase::Apart => out[s] = ContactOut::default(),
+                    _ => out[s] = ContactOut::default(),
                 }
             }
             deepest
@@ -255,12 +255,12 @@ struct Sums {
 }
 
 #[inline(always)]
-fn slot_sums<K: Kernel>(pairs: &PairList, c: &Contacts, k: usize, r: f64, gravity: DVec3) -> Sums {
+fn slot_sums<K: Kernel>(pairs: &PairList, touch: &[u8], k: usize, r: f64, gravity: DVec3) -> Sums {
     let mut u =
         Sums { f: gravity, t: DVec3::ZERO, roll: 0.0, f_damp: DVec3::ZERO, f_tang: DVec3::ZERO, touched: false };
     for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
         let slot = (e >> 1) as usize;
-        if c.touch[slot] == 0 {
+        if touch[slot] == 0 {
             continue;
         }
         u.touched = true;
@@ -308,6 +308,7 @@ fn particle_pass_impl<K: Kernel>(
     let open_work = Disjoint::new(&mut p.open_work);
     let offsets = K::OFFSETS;
     let (radius, mass, material, position) = (&p.radius, &p.mass, &p.material, &p.position);
+    let touch = &ctx.contacts.touch[..];
     (0..n.div_ceil(PARTICLE_CHUNK))
         .into_par_iter()
         .map(|c| {
@@ -319,7 +320,7 @@ fn particle_pass_impl<K: Kernel>(
                 let m = mass[k];
                 // The sums of the touching slots, in slot order.
                 let Sums { mut f, mut t, mut roll, mut f_damp, mut f_tang, touched } =
-                    slot_sums::<K>(pairs, ctx.contacts, k, r, m * gravity);
+                    slot_sums::<K>(pairs, touch, k, r, m * gravity);
                 // In flight (touching no sphere, off the floor, no ball sum): gravity alone, on a
                 // path of its own that gives the same bits as the general one below with every
                 // contact term zero (see `close_kick_free`).
@@ -352,9 +353,10 @@ fn particle_pass_impl<K: Kernel>(
                     // SAFETY: as above.
                     let (xi, off, touch) = unsafe { (floor_xi.at(k), floor_offset.at(k), floor_touch.at(k)) };
                     let h = History { xi: &mut *xi, offset: off, touch };
-                    if let (_, Phase::Bearing(g)) = advance(h, Geometry::floor(position[k].z, &b), offsets) {
+                    let mut geometry = Geometry::floor(position[k].z, &b);
+                    if let ((_, Phase::Bearing), Some(g)) = (advance(h, geometry.as_mut(), offsets), &geometry) {
                         let params: &PairParams = ctx.table.get(material[k], floor_mat);
-                        let o = evaluate::<K>(params, &g, xi, ctx.dt);
+                        let o = evaluate::<K>(params, g, xi, ctx.dt);
                         f += o.force;
                         f_damp += o.damping;
                         if K::TANGENTIAL {

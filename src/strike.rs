@@ -255,19 +255,21 @@ pub fn contacts(
         external[k] = ExternalSum::default();
         let d = domain.separation(p.position[k], ball.position);
         let bk = Body { radius: p.radius[k], velocity: p.velocity[k], angular_velocity: p.angular_velocity[k] };
-        let geometry = Geometry::spheres(d, &bk, &bb);
+        let mut geometry = Geometry::spheres(d, &bk, &bb);
+        // The event records the geometric overlap, before any offset.
+        let geometric = geometry.map(|g| g.delta);
         let h = History { xi: &mut p.ball_xi[k], offset: &mut p.ball_offset[k], touch: &mut p.ball_touch[k] };
-        let (opened, phase) = advance(h, geometry, true);
-        if let Some(g) = geometry {
+        let (opened, phase) = advance(h, geometry.as_mut(), true);
+        if let (Some(g), Some(delta)) = (&geometry, geometric) {
             if opened && ball.descending {
-                events.push(Opening { index: k, normal_speed: g.v_c.dot(g.n).abs(), delta: g.delta });
+                events.push(Opening { index: k, normal_speed: g.v_c.dot(g.n).abs(), delta });
             }
             touching += 1;
             touched.push(k as u32);
         }
         // Resting: inside a fragment's rest overlap with the ball, no force and no spring.
-        if let Phase::Bearing(g) = phase {
-            let o = evaluate_with(features, table.get(p.material[k], ball.material), &g, &mut p.ball_xi[k], dt);
+        if let (Phase::Bearing, Some(g)) = (phase, &geometry) {
+            let o = evaluate_with(features, table.get(p.material[k], ball.material), g, &mut p.ball_xi[k], dt);
             external[k] = ExternalSum {
                 force: o.force,
                 torque: p.radius[k] * o.n_cross_ft,
@@ -287,8 +289,9 @@ pub fn contacts(
         // The ball carries no sibling offset with the floor.
         let mut no_offset = 0.0;
         let h = History { xi: &mut ball.floor_xi, offset: &mut no_offset, touch: &mut ball.floor_touch };
-        if let (_, Phase::Bearing(g)) = advance(h, Geometry::floor(ball.position.z, &bb), false) {
-            let o = evaluate_with(features, table.get(ball.material, fm), &g, &mut ball.floor_xi, dt);
+        let mut geometry = Geometry::floor(ball.position.z, &bb);
+        if let ((_, Phase::Bearing), Some(g)) = (advance(h, geometry.as_mut(), false), &geometry) {
+            let o = evaluate_with(features, table.get(ball.material, fm), g, &mut ball.floor_xi, dt);
             force += o.force;
             parts.damping += o.damping;
             parts.tangential += o.tangential;

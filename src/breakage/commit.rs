@@ -62,9 +62,9 @@ pub const CANDIDATES: usize = 16;
 /// fragment's radius.
 pub const MAX_START_OVERLAP: f64 = 0.01;
 
-/// What a commit reads and changes: the state, the pair list (its CSR index and histories,
-/// renamed at the end), the ball's last contact sums (for the stale-kick booking) and the
-/// scene's constants.
+/// What a commit reads and changes: the state (its contacts renamed at the end), the pair list
+/// (its CSR index and last results; invalidated at the end), the ball's last contact sums (for
+/// the stale-kick booking) and the scene's constants.
 pub struct Ctx<'a> {
     /// The restartable state: particles, RNG, ledgers, events, stats.
     pub state: &'a mut State,

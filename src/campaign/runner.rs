@@ -38,16 +38,20 @@ pub fn run_campaign(file: &Path, opts: &CampaignRunOptions, stop: &dyn Fn() -> b
     };
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let jobs = if opts.jobs > 0 { opts.jobs } else { (cores / manifest.threads.max(1)).max(1) };
-    // Longest expected first: the most strikes left, then file order.
-    let mut queue: Vec<(u64, usize)> = manifest
+    // Members already under way first (their progress sits in snapshots that a stop on another
+    // machine would lose), then the longest expected: the most strikes left, then file order.
+    let mut queue: Vec<(bool, u64, usize)> = manifest
         .members
         .iter()
         .enumerate()
         .filter(|(_, m)| !finished(&dir.join(&m.name), m))
-        .map(|(k, m)| (m.strikes - strikes_done(&dir.join(&m.name)).0.min(m.strikes), k))
+        .map(|(k, m)| {
+            let done = strikes_done(&dir.join(&m.name)).0.min(m.strikes);
+            (done > 0, m.strikes - done, k)
+        })
         .collect();
-    queue.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
-    let mut queue: std::collections::VecDeque<usize> = queue.into_iter().map(|(_, k)| k).collect();
+    queue.sort_by(|a, b| b.0.cmp(&a.0).then(b.1.cmp(&a.1)).then(a.2.cmp(&b.2)));
+    let mut queue: std::collections::VecDeque<usize> = queue.into_iter().map(|(_, _, k)| k).collect();
     let asked: u64 = manifest.members.iter().map(|m| m.strikes).sum();
     let done_now = |dir: &Path| -> u64 {
         manifest.members.iter().map(|m| strikes_done(&dir.join(&m.name)).0.min(m.strikes)).sum()

@@ -2,9 +2,9 @@
 //! (reset the tangential spring), ratchet the sibling offset, evaluate, clear on close.
 //!
 //! A contact's history is its tangential spring ξ, its sibling offset and a touching flag.
-//! [`advance`] takes the contact's geometry this step (`None` when apart) and leaves the
-//! history as the force law needs it; the caller evaluates the law only on
-//! [`Phase::Bearing`].
+//! [`advance`] takes the contact's geometry this step (`None` when apart), sets its overlap to
+//! the force-bearing one and leaves the history as the force law needs it; the caller
+//! evaluates the law only on [`Phase::Bearing`].
 
 use super::Geometry;
 use glam::DVec3;
@@ -20,14 +20,15 @@ pub struct History<'a> {
 }
 
 /// Where a contact stands after [`advance`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Phase {
     /// Apart: the history is cleared (ξ = 0, touch = 0, and the offset when `offsets`).
     Apart,
     /// Touching, at or inside its rest overlap: no force; ξ is zero.
     Resting,
-    /// Touching with a force-bearing overlap: evaluate the law with this geometry (its δ is
+    /// Touching with a force-bearing overlap: evaluate the law with the geometry (its δ now
     /// the force-bearing `δ − offset`).
-    Bearing(Geometry),
+    Bearing,
 }
 
 /// The force-bearing overlap of a contact with sibling offset `offset` at geometric overlap
@@ -47,13 +48,13 @@ pub fn sibling_overlap(delta: f64, offset: &mut f64) -> f64 {
 }
 
 /// Advance one contact's history by a step. `geometry` is the contact's geometry now (`None`
-/// when apart); `offsets`: the scene breaks particles, so sibling offsets are honoured and
-/// cleared on close. Returns whether the contact opened this step (it was not touching) and its
-/// phase.
+/// when apart); its δ becomes the force-bearing overlap. `offsets`: the scene breaks particles,
+/// so sibling offsets are honoured and cleared on close. Returns whether the contact opened
+/// this step (it was not touching) and its phase.
 #[inline(always)]
-pub fn advance(h: History, geometry: Option<Geometry>, offsets: bool) -> (bool, Phase) {
+pub fn advance(h: History, geometry: Option<&mut Geometry>, offsets: bool) -> (bool, Phase) {
     match geometry {
-        Some(mut g) => {
+        Some(g) => {
             let opened = *h.touch == 0;
             if opened {
                 *h.touch = 1;
@@ -67,7 +68,7 @@ pub fn advance(h: History, geometry: Option<Geometry>, offsets: bool) -> (bool, 
                     return (opened, Phase::Resting);
                 }
             }
-            (opened, Phase::Bearing(g))
+            (opened, Phase::Bearing)
         }
         None => {
             *h.touch = 0;

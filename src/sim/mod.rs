@@ -6,7 +6,7 @@
 //! 1. kick and drift: half-kick with the stored forces, drift, wrap into the box
 //!    ([`crate::integrate`]), for the particles and the ball;
 //! 2. neighbour update: nothing, a partial update of the few spheres that moved beyond their
-//!    margin, or a full build ([`crate::neighbor::PairList::update`]);
+//!    margin, or a full build ([`crate::neighbor::PairList::update_found`]);
 //! 3. pair pass: every listed pair's contact, in parallel ([`crate::forces::pair_pass`]);
 //! 4. ball contacts: the ball against the particles near it (found through the grid) and the
 //!    floor ([`crate::strike::contacts`]); strike events are the contacts that open;
@@ -54,7 +54,7 @@ fn margin(v: DVec3, r: f64, s_min: f64, dt: f64) -> f64 {
 }
 
 /// Reference position and margin of a sphere at `x` moving at `v` in the pair list (see
-/// [`crate::neighbor::PairList::update`]). A sphere in contact is listed about where it is, with
+/// [`crate::neighbor::PairList::update_found`]). A sphere in contact is listed about where it is, with
 /// [`margin`]. A sphere in flight (`free`: it touches no sphere and not the floor) is listed
 /// about the point of its ballistic path `τ = MARGIN_STEPS·dt` ahead, with a margin that holds
 /// its path for 2τ ([`crate::neighbor::flight_reference`]): the same margin lasts twice as

@@ -22,5 +22,6 @@ if [ -n "$members" ]; then
   echo "$members" > docs/study/members.txt
   # shellcheck disable=SC2086
   "$engine" analyze $members --out docs/study
+  python3 scripts/exposure.py "$dir" > docs/study/exposure.md
   git add docs/study
 fi

@@ -1,0 +1,64 @@
+#!/usr/bin/env python3
+"""Why the top size's hazard changes strike by strike: per strike, how often each remaining
+top-size sphere is struck (strike events per sphere) and how often a struck one breaks.
+
+    scripts/exposure.py [DIR=data/study] > docs/study/exposure.md
+
+Reads the finished members' impacts.csv and collisions.csv.gz (or collisions.csv). The top
+size's count before strike i is the previous strike's top_mass over the mass of one feed
+sphere; strike events on the top size are the collisions rows with the feed diameter. The
+hazard per strike is (events per sphere) × P(break | event): a rising hazard (λ > 0) comes from
+the first factor, the second, or both.
+"""
+import collections, csv, glob, gzip, os, sys
+
+root = sys.argv[1] if len(sys.argv) > 1 else "data/study"
+bins = [(1, 1), (2, 3), (4, 6), (7, 10), (11, 15), (16, 25), (26, 40)]
+runs = sorted({os.path.basename(d).rsplit("-seed", 1)[0] for d in glob.glob(f"{root}/*-seed*")})
+print("# Exposure of the top size, strike by strike\n")
+print("Made by `scripts/exposure.py` from the finished members in `data/study` (`member.json`")
+print("state done). Per range of strikes: the top-size spheres present at the strikes' starts,")
+print("summed over seeds (sphere-strikes); the strike events on them per sphere; the share of those")
+print("events that broke the sphere; and the spheres broken per sphere present (the hazard per")
+print("strike, their product).\n")
+for run in runs:
+    rem, ev, br = collections.Counter(), collections.Counter(), collections.Counter()
+    seeds = 0
+    for d in sorted(glob.glob(f"{root}/{run}-seed*")):
+        cpath = next((p for p in (f"{d}/collisions.csv.gz", f"{d}/collisions.csv") if os.path.exists(p)), None)
+        if cpath is None or not os.path.exists(f"{d}/impacts.csv"):
+            continue
+        member = f"{d}/member.json"
+        if os.path.exists(member) and '"state": "done"' not in open(member).read():
+            continue  # a campaign member still running or interrupted
+        seeds += 1
+        rows = list(csv.DictReader(open(f"{d}/impacts.csv")))
+        scene = open(f"{d}/scene.toml").read()
+        count = int(scene.split("count = ")[1].split()[0])
+        diameter = float(scene.split("[bed]")[1].split("diameter = ")[1].split()[0])
+        one = float(rows[0]["total_mass"]) / count
+        before = count
+        for r in rows:
+            if before > 0:
+                rem[int(r["impact"])] += before
+            before = round(float(r["top_mass"]) / one)
+        opener = gzip.open if cpath.endswith(".gz") else open
+        with opener(cpath, "rt") as f:
+            for r in csv.DictReader(f):
+                if abs(float(r["diameter"]) - diameter) <= 1e-9 * diameter:
+                    i = int(r["impact"])
+                    ev[i] += 1
+                    br[i] += r["broke"] in ("1", "true")
+    if seeds == 0:
+        continue
+    print(f"## {run} ({seeds} seeds)\n")
+    print("| strikes | sphere-strikes | events per sphere | P(break \\| event) | broken per sphere |")
+    print("| --- | --- | --- | --- | --- |")
+    for a, b in bins:
+        n = sum(rem[i] for i in range(a, b + 1))
+        e = sum(ev[i] for i in range(a, b + 1))
+        k = sum(br[i] for i in range(a, b + 1))
+        if n:
+            p = f"{k / e:.3f}" if e else "–"
+            print(f"| {a}–{b} | {n} | {e / n:.2f} | {p} | {k / n:.3f} |")
+    print()

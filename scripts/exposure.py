@@ -13,6 +13,7 @@ the first factor, the second, or both.
 import collections, csv, glob, gzip, os, sys
 
 root = sys.argv[1] if len(sys.argv) > 1 else "data/study"
+HIGH = 0.1  # J: "high-energy" collisions, about a sixth of run 2's largest
 bins = [(1, 1), (2, 3), (4, 6), (7, 10), (11, 15), (16, 25), (26, 40)]
 runs = sorted({os.path.basename(d).rsplit("-seed", 1)[0] for d in glob.glob(f"{root}/*-seed*")})
 print("# Exposure of the top size, strike by strike\n")
@@ -23,6 +24,8 @@ print("events that broke the sphere; and the spheres broken per sphere present (
 print("strike, their product).\n")
 for run in runs:
     rem, ev, br = collections.Counter(), collections.Counter(), collections.Counter()
+    e_max, e_hi, e_all = collections.defaultdict(float), collections.Counter(), collections.Counter()
+    running = collections.Counter()
     seeds = 0
     for d in sorted(glob.glob(f"{root}/{run}-seed*")):
         cpath = next((p for p in (f"{d}/collisions.csv.gz", f"{d}/collisions.csv") if os.path.exists(p)), None)
@@ -39,12 +42,17 @@ for run in runs:
         one = float(rows[0]["total_mass"]) / count
         before = count
         for r in rows:
+            running[int(r["impact"])] += 1
             if before > 0:
                 rem[int(r["impact"])] += before
             before = round(float(r["top_mass"]) / one)
         opener = gzip.open if cpath.endswith(".gz") else open
         with opener(cpath, "rt") as f:
             for r in csv.DictReader(f):
+                i, e = int(r["impact"]), float(r["energy"])
+                e_max[i] = max(e_max[i], e)
+                e_all[i] += 1
+                e_hi[i] += e > HIGH
                 if abs(float(r["diameter"]) - diameter) <= 1e-9 * diameter:
                     i = int(r["impact"])
                     ev[i] += 1
@@ -61,4 +69,13 @@ for run in runs:
         if n:
             p = f"{k / e:.3f}" if e else "–"
             print(f"| {a}–{b} | {n} | {e / n:.2f} | {p} | {k / n:.3f} |")
+    print()
+    print("Collision energies strike by strike over the seeds that ran that strike (a member stops")
+    print(f"once its top size is gone): the largest E_c, the strike events above {HIGH} J per seed, and")
+    print("all strike events (on every size) per seed.\n")
+    print("| strike | seeds | largest E_c (J) | events > " + f"{HIGH} J per seed | all events per seed |")
+    print("| --- | --- | --- | --- | --- |")
+    for i in sorted(e_max)[:15]:
+        k = running[i]
+        print(f"| {i} | {k} | {e_max[i]:.3f} | {e_hi[i] / k:.1f} | {e_all[i] / k:.0f} |")
     print()

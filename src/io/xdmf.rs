@@ -19,8 +19,8 @@ pub struct Frame {
     pub ball: bool,
 }
 
-/// Write the ball's view into `file`: `/view/ball/{position, velocity}` (f64[1,3]) and
-/// `/view/ball/radius` (f64[1]), for the XDMF's `ball` grid.
+/// Write the ball's view into `file`: `/view/ball/{position, velocity}` (f64 `[1, 3]`) and
+/// `/view/ball/radius` (f64 `[1]`), for the XDMF's `ball` grid.
 pub fn write_ball_view(file: &hdf5::Group, ball: &crate::state::Ball) -> hdf5::Result<()> {
     use crate::h5::H5Field;
     let v = if file.link_exists("view") { file.group("view")? } else { file.create_group("view")? };

@@ -3,7 +3,7 @@
 //! Parsing is its own layer: [`Scene::from_toml`] turns text into typed sections with serde
 //! (unknown keys rejected), then [`validate`](Scene::validate) checks the physics-level rules,
 //! each failure an [`InputError`] naming the file and the dotted key. Building the initial
-//! state from a valid scene is [`build`].
+//! state from a valid scene is [`crate::setup::build::initial_state`].
 
 mod validate;
 

@@ -88,3 +88,30 @@ fn with_floor<J: Job, const T: bool, const R: bool, const O: bool, const S: bool
         job.run::<Config<T, R, O, S, false>>()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Read;
+    impl Job for Read {
+        type Out = [bool; 5];
+        fn run<K: Kernel>(self) -> [bool; 5] {
+            [K::TANGENTIAL, K::ROLLING, K::OPENINGS, K::OFFSETS, K::FLOOR]
+        }
+    }
+
+    #[test]
+    fn every_switch_combination_reaches_its_configuration() {
+        for bits in 0..32u32 {
+            let b = |k: u32| bits & (1 << k) != 0;
+            let s = Switches {
+                features: Features { tangential: b(0), rolling: b(1) },
+                openings: b(2),
+                offsets: b(3),
+                floor: b(4),
+            };
+            assert_eq!(dispatch(s, Read), [b(0), b(1), b(2), b(3), b(4)]);
+        }
+    }
+}

@@ -131,3 +131,50 @@ impl Contacts {
         Ok(Contacts::from_rows(kept.into_iter()))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn contacts() -> Contacts {
+        // Slots (0,1) touching, (0,2) not touching, (1,2) touching with an offset.
+        Contacts {
+            i: vec![0, 0, 1],
+            j: vec![1, 2, 2],
+            xi: vec![DVec3::X, DVec3::ZERO, DVec3::Y],
+            offset: vec![0.0, 0.0, 1e-4],
+            touch: vec![1, 0, 1],
+        }
+    }
+
+    #[test]
+    fn remap_keeps_touching_slots_flips_xi_and_drops_the_removed() {
+        let mut c = contacts();
+        // Particle 0 becomes 2, 1 becomes 0, 2 becomes 1: (0,1) -> (2,0) = (0,2) seen from the
+        // other side, so ξ flips; (1,2) -> (0,1) keeps its side.
+        c.remap(&[2, 0, 1]);
+        assert_eq!((c.i.clone(), c.j.clone()), (vec![0, 0], vec![1, 2]));
+        assert_eq!(c.xi, vec![DVec3::Y, -DVec3::X]);
+        assert_eq!(c.offset, vec![1e-4, 0.0]);
+        assert_eq!(c.touch, vec![1, 1]);
+        // Removing particle 0 (now index 0) drops both its pairs.
+        c.remap(&[u32::MAX, 0, 1]);
+        assert!(c.is_empty());
+    }
+
+    #[test]
+    fn ids_round_trip_and_unknown_ids_are_named() {
+        let c = contacts();
+        let ids = [10, 20, 30];
+        let rows = c.by_id(&ids);
+        assert_eq!(rows.len(), 2, "only touching slots");
+        // The same particles in another order: the contacts follow them.
+        let back = Contacts::from_ids(&rows, &[30, 10, 20]).unwrap();
+        assert_eq!(back.by_id(&[30, 10, 20]).len(), 2);
+        let (i0, j0) = (back.i[0] as usize, back.j[0] as usize);
+        assert!(i0 < j0);
+        let same = Contacts::from_ids(&rows, &ids).unwrap();
+        assert_eq!(same.by_id(&ids), rows);
+        assert_eq!(Contacts::from_ids(&rows, &[10, 20]), Err((20, 30)));
+    }
+}

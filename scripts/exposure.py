@@ -19,13 +19,15 @@ runs = sorted({os.path.basename(d).rsplit("-seed", 1)[0] for d in glob.glob(f"{r
 print("# Exposure of the top size, strike by strike\n")
 print("Made by `scripts/exposure.py` from the finished members in `data/study` (`member.json`")
 print("state done). Per range of strikes: the top-size spheres present at the strikes' starts,")
-print("summed over seeds (sphere-strikes); the strike events on them per sphere; the share of those")
+print("summed over seeds (sphere-strikes); the strike events on them per sphere, and the distinct")
+print("spheres struck per sphere (a sphere may open contact with the ball more than once); the share of those")
 print("events that broke the sphere; and the spheres broken per sphere present (the hazard per")
 print("strike, their product).\n")
 for run in runs:
     rem, ev, br = collections.Counter(), collections.Counter(), collections.Counter()
     e_max, e_hi, e_all = collections.defaultdict(float), collections.Counter(), collections.Counter()
     running = collections.Counter()
+    distinct = collections.Counter()
     seeds = 0
     for d in sorted(glob.glob(f"{root}/{run}-seed*")):
         cpath = next((p for p in (f"{d}/collisions.csv.gz", f"{d}/collisions.csv") if os.path.exists(p)), None)
@@ -46,6 +48,7 @@ for run in runs:
             if before > 0:
                 rem[int(r["impact"])] += before
             before = round(float(r["top_mass"]) / one)
+        struck = collections.defaultdict(set)
         opener = gzip.open if cpath.endswith(".gz") else open
         with opener(cpath, "rt") as f:
             for r in csv.DictReader(f):
@@ -54,21 +57,24 @@ for run in runs:
                 e_all[i] += 1
                 e_hi[i] += e > HIGH
                 if abs(float(r["diameter"]) - diameter) <= 1e-9 * diameter:
-                    i = int(r["impact"])
                     ev[i] += 1
+                    struck[i].add(r["particle_id"])
                     br[i] += r["broke"] in ("1", "true")
+        for i, who in struck.items():
+            distinct[i] += len(who)
     if seeds == 0:
         continue
     print(f"## {run} ({seeds} seeds)\n")
-    print("| strikes | sphere-strikes | events per sphere | P(break \\| event) | broken per sphere |")
-    print("| --- | --- | --- | --- | --- |")
+    print("| strikes | sphere-strikes | events per sphere | distinct spheres struck per sphere | P(break \\| event) | broken per sphere |")
+    print("| --- | --- | --- | --- | --- | --- |")
     for a, b in bins:
         n = sum(rem[i] for i in range(a, b + 1))
         e = sum(ev[i] for i in range(a, b + 1))
         k = sum(br[i] for i in range(a, b + 1))
+        u = sum(distinct[i] for i in range(a, b + 1))
         if n:
             p = f"{k / e:.3f}" if e else "–"
-            print(f"| {a}–{b} | {n} | {e / n:.2f} | {p} | {k / n:.3f} |")
+            print(f"| {a}–{b} | {n} | {e / n:.2f} | {u / n:.2f} | {p} | {k / n:.3f} |")
     print()
     print("Collision energies strike by strike over the seeds that ran that strike (a member stops")
     print(f"once its top size is gone): the largest E_c, the strike events above {HIGH} J per seed, and")

@@ -49,7 +49,8 @@ fn body(p: &Particles, k: usize) -> Body {
 /// Pass 1 over all pair slots. Returns the deepest overlap over the smaller radius. With
 /// `s.openings`, a contact that opens this step stores its normal speed |v_c·n| in
 /// `pairs.opened[slot]` (0 otherwise), for particle–particle breakage. With `s.offsets` (scenes
-/// that break particles), sibling overlap offsets are honoured: see [`sibling_overlap`].
+/// that break particles), sibling overlap offsets are honoured: see
+/// [`crate::contact::history::sibling_overlap`].
 pub fn pair_pass(
     p: &Particles,
     c: &mut Contacts,
@@ -77,8 +78,6 @@ pub fn pair_pass(
     let s = Switches { floor: false, ..s };
     dispatch(s, Pass { p, c, pairs, table, domain, dt })
 }
-
-pub use crate::contact::history::sibling_overlap;
 
 fn pair_pass_impl<K: Kernel>(
     p: &Particles,
@@ -132,7 +131,7 @@ fn pair_pass_impl<K: Kernel>(
                         out[s] = evaluate::<K>(params, g, &mut xi[s], dt);
                         deepest = deepest.max(g.delta / p.radius[a].min(p.radius[b]));
                     }
-                    // At or inside the rest overlap, or just opened: no force.
+                    // At or inside the rest overlap, or just closed: no force.
                     _ => out[s] = ContactOut::default(),
                 }
             }
@@ -403,23 +402,4 @@ fn particle_pass_impl<K: Kernel>(
         })
         .collect_into_vec(scratch);
     scratch.iter().fold(PassSummary::default(), |a, b| a.combine(b))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::sibling_overlap;
-
-    #[test]
-    fn sibling_offset_only_falls() {
-        let mut off = 1e-3;
-        // Pressed deeper than the rest overlap: the excess bears force, the offset stays.
-        assert_eq!(sibling_overlap(1.5e-3, &mut off), 1.5e-3 - 1e-3);
-        assert_eq!(off, 1e-3);
-        // Moving apart: no force, and the rest overlap follows the geometry down.
-        assert_eq!(sibling_overlap(0.6e-3, &mut off), 0.0);
-        assert_eq!(off, 0.6e-3);
-        // Coming back: the contact now pushes from the lower rest overlap.
-        assert_eq!(sibling_overlap(0.8e-3, &mut off), 0.8e-3 - 0.6e-3);
-        assert_eq!(off, 0.6e-3);
-    }
 }

@@ -17,7 +17,7 @@
 //! * **Offsets.** Fragments nearly fill the parent, so siblings overlap. Each sibling pair
 //!   that starts overlapping gets its start overlap as a contact *offset*: the contact force
 //!   follows `δ − offset`, and the offset only falls (to the current δ, where the force is
-//!   zero) as the siblings move apart ([`crate::forces::sibling_overlap`]). Sibling overlaps
+//!   zero) as the siblings move apart ([`crate::contact::history::sibling_overlap`]). Sibling overlaps
 //!   therefore push with zero force at the start and inject no energy, while a sibling driven
 //!   further in (by the ball) is resisted as by any contact. A fragment that breaks again
 //!   passes this on: its own fragments may overlap the particles it touched through an offset

@@ -80,3 +80,22 @@ pub fn advance(h: History, geometry: Option<&mut Geometry>, offsets: bool) -> (b
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::sibling_overlap;
+
+    #[test]
+    fn sibling_offset_only_falls() {
+        let mut off = 1e-3;
+        // Pressed deeper than the rest overlap: the excess bears force, the offset stays.
+        assert_eq!(sibling_overlap(1.5e-3, &mut off), 1.5e-3 - 1e-3);
+        assert_eq!(off, 1e-3);
+        // Moving apart: no force, and the rest overlap follows the geometry down.
+        assert_eq!(sibling_overlap(0.6e-3, &mut off), 0.0);
+        assert_eq!(off, 0.6e-3);
+        // Coming back: the contact now pushes from the lower rest overlap.
+        assert_eq!(sibling_overlap(0.8e-3, &mut off), 0.8e-3 - 0.6e-3);
+        assert_eq!(off, 0.6e-3);
+    }
+}

@@ -10,11 +10,12 @@ sphere; strike events on the top size are the collisions rows with the feed diam
 hazard per strike is (events per sphere) × P(break | event): a rising hazard (λ > 0) comes from
 the first factor, the second, or both.
 """
-import collections, csv, glob, gzip, os, sys
+import collections, csv, glob, gzip, os, statistics, sys
 
 root = sys.argv[1] if len(sys.argv) > 1 else "data/study"
 HIGH = 0.1  # J: "high-energy" collisions, about a sixth of run 2's largest
 bins = [(1, 1), (2, 3), (4, 6), (7, 10), (11, 15), (16, 25), (26, 40)]
+speeds = {}  # run -> (nominal, first-strike speeds, later speeds, later strikes missing the bed, flier shares)
 runs = sorted({os.path.basename(d).rsplit("-seed", 1)[0] for d in glob.glob(f"{root}/*-seed*")})
 print("# Exposure of the top size, strike by strike\n")
 print("Made by `scripts/exposure.py` from the finished members in `data/study` (`member.json`")
@@ -42,6 +43,18 @@ for run in runs:
         count = int(scene.split("count = ")[1].split()[0])
         diameter = float(scene.split("[bed]")[1].split("diameter = ")[1].split()[0])
         one = float(rows[0]["total_mass"]) / count
+        nominal = float(scene.split("impact_speed = ")[1].split()[0])
+        sp = speeds.setdefault(run, (nominal, [], [], [0], []))
+        for r in rows:
+            v = r["ball_speed_at_bed"]
+            if r["impact"] == "1":
+                sp[1].append(float(v))
+            elif v == "":
+                sp[3][0] += 1  # the ball never reached a bed sphere in this strike
+            else:
+                sp[2].append(float(v))
+            if r["impact"] != "1":
+                sp[4].append(float(r["flier_mass_share"]))
         before = count
         for r in rows:
             running[int(r["impact"])] += 1
@@ -85,3 +98,48 @@ for run in runs:
         k = running[i]
         print(f"| {i} | {k} | {e_max[i]:.3f} | {e_hi[i] / k:.1f} | {e_all[i] / k:.0f} |")
     print()
+
+print("## Strike speed at the bed, and the mass in flight\n")
+print("Per run over its finished members: the speed the ball meets the first bed sphere on its path")
+print("with (`ball_speed_at_bed`), at strike 1 and at the later strikes (median and 10–90 %), the")
+print("later strikes in which the ball never reached a bed sphere, and the median share of the")
+print("particle mass outside the bed when the ball arrives (`flier_mass_share`, later strikes).\n")
+print("| run | nominal V (m/s) | strike 1: largest deviation from V | later strikes | their median (m/s) | 10–90 % (m/s) | no bed sphere reached | median mass in flight |")
+print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+for run, (nominal, first, later, missed, share) in sorted(speeds.items()):
+    dev = max(abs(v - nominal) for v in first) / nominal
+    if later:
+        dec = statistics.quantiles(later, n=10, method="inclusive") if len(later) > 1 else later * 9
+        mid = f"{statistics.median(later):.2f}"
+        span = f"{dec[0]:.2f}–{dec[8]:.2f}"
+    else:
+        mid = span = "–"
+    fl = f"{100 * statistics.median(share):.0f} %" if share else "–"
+    print(f"| {run} | {nominal} | {dev:.1e} | {len(later) + missed[0]} | {mid} | {span} | {missed[0]} | {fl} |")
+print()
+
+print("## Loss channels per size class\n")
+print("Mass that left each class over the whole runs (`losses.csv`), summed over the finished")
+print("members, as a share of their feed: by strike-event breakage, by crushing (spheres pressed")
+print("deeper than their radius), to fines, and lost from the domain; and crushing's share of the")
+print("class's losses. The top size (d > 0.5 d_feed) leaves only by strike events.\n")
+prev = {"0.25": "0.5", "0.16": "0.25", "0.1": "0.16"}
+print("| run | class | struck | crushed | to fines | lost | crushing's share |")
+print("| --- | --- | --- | --- | --- | --- | --- |")
+for run in runs:
+    mass, feed = collections.defaultdict(collections.Counter), 0.0
+    for d in sorted(glob.glob(f"{root}/{run}-seed*")):
+        member = f"{d}/member.json"
+        if not os.path.exists(f"{d}/losses.csv") or (os.path.exists(member) and '"state": "done"' not in open(member).read()):
+            continue
+        feed += float(next(csv.DictReader(open(f"{d}/impacts.csv")))["total_mass"])
+        for r in csv.DictReader(open(f"{d}/losses.csv")):
+            mass[r["class"]][r["channel"]] += float(r["mass"])
+    for c in sorted(mass, key=lambda x: -float(x)):
+        m = mass[c]
+        out = m["struck"] + m["crushed"] + m["to_fines"] + m["lost"]
+        share = f"{100 * m['crushed'] / out:.0f} %" if out > 0 else "–"
+        cells = " | ".join(f"{m[k] / feed:.3f}" for k in ("struck", "crushed", "to_fines", "lost"))
+        name = "top size" if c == "0.5" else f"{c}–{prev[c]} d" if c != "0" else "below 0.1 d"
+        print(f"| {run} | {name} | {cells} | {share} |")
+print()

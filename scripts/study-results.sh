@@ -23,5 +23,6 @@ if [ -n "$members" ]; then
   # shellcheck disable=SC2086
   "$engine" analyze $members --out docs/study
   python3 scripts/exposure.py "$dir" > docs/study/exposure.md
+  python3 scripts/lambda-trend.py docs/study/kinetics.csv > docs/study/lambda-trend.md
   git add docs/study
 fi

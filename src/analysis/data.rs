@@ -786,8 +786,12 @@ pub fn pbm_check(e: &Ensemble) -> Option<PbmCheck> {
 pub struct LambdaFit {
     /// The series' name (its ensembles joined by +).
     pub label: String,
-    /// Per ensemble: strike energy (J/kg), λ (1/s), its interval, name.
+    /// Per ensemble: strike energy (J/kg), the study's least-squares λ (1/s), its bootstrap
+    /// interval, name.
     pub points: Vec<(f64, f64, Option<fit::Interval>, String)>,
+    /// Per ensemble: strike energy (J/kg), the likelihood λ (1/s, all losses) and its 95 %
+    /// profile interval.
+    pub likelihood: Vec<(f64, f64, (f64, f64))>,
     /// The fit (A (1/s), B (kg/J), R² of ln|λ|), when λ keeps one sign.
     pub fit: Option<(f64, f64, f64)>,
 }

@@ -411,7 +411,9 @@ fn write_lambda_energy(ens: &[Ensemble], out: &Path, report: &mut Report) -> any
             report.warnings.push(format!("note: {label}: λ changes sign across energies; no exponential fit"));
         }
         writeln!(csv, "{label},{},{},{},{}", xy.len(), opt(f.map(|f| f.0)), opt(f.map(|f| f.1)), opt(f.map(|f| f.2)))?;
-        fits.push(LambdaFit { label, points, fit: f });
+        let likelihood =
+            members.iter().filter_map(|e| e.kinetics.mle.map(|m| (e.strike_energy(), m.lambda, m.lambda_ci))).collect();
+        fits.push(LambdaFit { label, points, likelihood, fit: f });
     }
     put(out.join("lambda_energy.csv"), &csv, report)?;
     Ok(fits)

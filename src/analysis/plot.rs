@@ -160,20 +160,39 @@ fn mode_of(e: &Ensemble) -> String {
     }
 }
 
+/// The last strike a run recorded.
+fn last_strike(e: &Ensemble) -> u64 {
+    e.runs.iter().flat_map(|r| r.strikes.last().map(|x| x.impact)).max().unwrap_or(0)
+}
+
+/// The top size's share of the feed pooled over the seeds after strike `s`: a member that
+/// stopped because its top size was gone counts 0; `None` when a member stopped otherwise.
+fn pooled_top(e: &Ensemble, s: u64) -> Option<f64> {
+    let mut sum = 0.0;
+    for r in &e.runs {
+        match r.row(s) {
+            Some(x) => sum += x.top_mass / r.feed_mass(),
+            None if r.strikes.last().is_some_and(|x| x.top_mass == 0.0) => {}
+            None => return None,
+        }
+    }
+    Some(sum / e.runs.len() as f64)
+}
+
 fn topsize(ens: &[&Ensemble], title: &str, path: &Path) -> anyhow::Result<()> {
     let root = BitMapBackend::new(path, SIZE).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
-    let t_max = ens.iter().map(|e| e.strikes() as f64 * e.period()).fold(0.0, f64::max).max(1e-3);
+    let t_max = ens.iter().map(|e| last_strike(e) as f64 * e.period()).fold(0.0, f64::max).max(1e-3);
+    let pooled_min =
+        ens.iter().flat_map(|e| (1..=last_strike(e)).filter_map(|s| pooled_top(e, s))).filter(|&m| m > 0.0);
     let y_min = ens
         .iter()
         .flat_map(|e| e.runs.iter().flat_map(|r| r.top_points().0.into_iter().map(|p| p.1)))
+        .chain(pooled_min.map(f64::ln))
         .fold(0.0, f64::min);
     let (y0, _) = span(y_min, 0.0);
     let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("Top-size decay{title}: ln(m₁/m₁(0)), first-order and Bilgili–Scarlett fits"),
-            ("sans-serif", 22),
-        )
+        .caption(format!("Top-size decay{title}: ln(m₁/m₁(0)), likelihood and least-squares fits"), ("sans-serif", 22))
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(70)
@@ -187,24 +206,25 @@ fn topsize(ens: &[&Ensemble], title: &str, path: &Path) -> anyhow::Result<()> {
         .map_err(err)?;
     for (k, e) in ens.iter().enumerate() {
         let c = colour(k);
-        let n = e.strikes();
+        let n = last_strike(e);
         // Band: the seeds' range per strike (points with m₁ > 0).
         let mut lo = Vec::new();
         let mut hi = Vec::new();
-        let mut mean = Vec::new();
-        for s in 1..=n as u64 {
+        let mut pooled = Vec::new();
+        for s in 1..=n {
+            let t = s as f64 * e.period();
+            if let Some(m) = pooled_top(e, s).filter(|&m| m > 0.0) {
+                pooled.push((t, m.ln()));
+            }
             let ys: Vec<f64> = e
                 .runs
                 .iter()
                 .filter_map(|r| r.row(s).filter(|x| x.top_mass > 0.0).map(|x| (x.top_mass / r.feed_mass()).ln()))
                 .collect();
-            if ys.is_empty() {
-                continue;
+            if !ys.is_empty() {
+                lo.push((t, ys.iter().copied().fold(f64::INFINITY, f64::min)));
+                hi.push((t, ys.iter().copied().fold(f64::NEG_INFINITY, f64::max)));
             }
-            let t = s as f64 * e.period();
-            lo.push((t, ys.iter().copied().fold(f64::INFINITY, f64::min)));
-            hi.push((t, ys.iter().copied().fold(f64::NEG_INFINITY, f64::max)));
-            mean.push((t, ys.iter().sum::<f64>() / ys.len() as f64));
         }
         if e.runs.len() > 1 && !lo.is_empty() {
             let mut poly = hi.clone();
@@ -212,23 +232,30 @@ fn topsize(ens: &[&Ensemble], title: &str, path: &Path) -> anyhow::Result<()> {
             chart.draw_series(std::iter::once(Polygon::new(poly, c.mix(0.15)))).map_err(err)?;
         }
         chart
-            .draw_series(mean.iter().map(|&p| Circle::new(p, 4, c.filled())))
+            .draw_series(pooled.iter().map(|&p| Circle::new(p, 4, c.filled())))
             .map_err(err)?
             .label(format!("{} ({} seeds)", e.name, e.runs.len()))
             .legend(move |(x, y)| Circle::new((x + 10, y), 4, c.filled()));
-        let ts: Vec<f64> = (0..=100).map(|i| t_max * i as f64 / 100.0).collect();
-        if let Some(b) = e.kinetics.bilgili {
-            let curve = ts.iter().map(|&t| (t, -b.s_init * t * (1.0 + 0.5 * b.lambda * t))).filter(|p| p.1 >= y0);
-            chart.draw_series(LineSeries::new(curve, c.stroke_width(2))).map_err(err)?;
+        // Both fits have the form ln m₁ = −S₁init (t + λt²/2); drawn over the data's range.
+        let t_end = n as f64 * e.period();
+        let curve = |s_init: f64, lambda: f64| {
+            (0..=100)
+                .map(move |i| t_end * f64::from(i) / 100.0)
+                .map(move |t| (t, -s_init * t * (1.0 + 0.5 * lambda * t)))
+                .filter(move |p| p.1 >= y0)
+        };
+        if let Some(f) = e.kinetics.mle {
+            chart.draw_series(LineSeries::new(curve(f.s_init, f.lambda), c.stroke_width(2))).map_err(err)?;
         }
-        if let Some(f) = e.kinetics.first_order {
-            let line = ts.iter().map(|&t| (t, -f.s * t)).filter(|p| p.1 >= y0);
-            chart.draw_series(DashedLineSeries::new(line, 6, 4, c.stroke_width(1))).map_err(err)?;
+        if let Some(b) = e.kinetics.bilgili {
+            chart
+                .draw_series(DashedLineSeries::new(curve(b.s_init, b.lambda), 6, 4, c.stroke_width(1)))
+                .map_err(err)?;
         }
     }
     legend!(chart, SeriesLabelPosition::LowerLeft, 15);
     root.draw(&Text::new(
-        "points: mean over seeds; band: seeds' range; solid: Bilgili–Scarlett; dashed: first order (early part)",
+        "points: top-size share pooled over seeds; band: seeds' range; solid: likelihood S₁init(1 + λt); dashed: the study's least squares",
         (90, 42),
         ("sans-serif", 14),
     ))
@@ -241,13 +268,14 @@ fn lambda_energy(fits: &[LambdaFit], path: &Path) -> anyhow::Result<()> {
     root.fill(&WHITE).map_err(err)?;
     let pts: Vec<&(f64, f64, Option<super::fit::Interval>, String)> =
         fits.iter().flat_map(|f| f.points.iter()).collect();
+    let mle: Vec<&(f64, f64, (f64, f64))> = fits.iter().flat_map(|f| f.likelihood.iter()).collect();
     // Room on the right for the points' labels.
     let (x0, x1) = span(0.0, 1.3 * pts.iter().map(|p| p.0).fold(1.0, f64::max));
-    let lo = pts.iter().map(|p| p.2.map_or(p.1, |c| c.lo)).fold(0.0, f64::min);
-    let hi = pts.iter().map(|p| p.2.map_or(p.1, |c| c.hi)).fold(0.0, f64::max);
+    let lo = pts.iter().map(|p| p.2.map_or(p.1, |c| c.lo)).chain(mle.iter().map(|p| p.2 .0)).fold(0.0, f64::min);
+    let hi = pts.iter().map(|p| p.2.map_or(p.1, |c| c.hi)).chain(mle.iter().map(|p| p.2 .1)).fold(0.0, f64::max);
     let (y0, y1) = span(lo, hi);
     let mut chart = ChartBuilder::on(&root)
-        .caption("λ against strike energy E = ½V² (95 % intervals over seeds)", ("sans-serif", 22))
+        .caption("λ against strike energy E = ½V² (95 % intervals)", ("sans-serif", 22))
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(70)
@@ -255,36 +283,44 @@ fn lambda_energy(fits: &[LambdaFit], path: &Path) -> anyhow::Result<()> {
         .map_err(err)?;
     chart.configure_mesh().x_desc("strike energy E (J/kg)").y_desc("λ (1/s)").draw().map_err(err)?;
     chart.draw_series(LineSeries::new([(x0.max(0.0), 0.0), (x1, 0.0)], BLACK.mix(0.4))).map_err(err)?;
+    // The study's least-squares points sit a little to the right of the likelihood's.
+    let shift = 0.012 * (x1 - x0);
     for (k, f) in fits.iter().enumerate() {
         let c = colour(k);
         chart
-            .draw_series(f.points.iter().map(|p| Circle::new((p.0, p.1), 5, c.filled())))
+            .draw_series(f.likelihood.iter().map(|p| Circle::new((p.0, p.1), 5, c.filled())))
             .map_err(err)?
-            .label(f.label.clone())
+            .label(format!("{}: likelihood (profile intervals)", f.label))
             .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.filled()));
         chart
             .draw_series(
-                f.points.iter().filter_map(|p| {
-                    p.2.map(|ci| ErrorBar::new_vertical(p.0, ci.lo, p.1, ci.hi, c.stroke_width(2), 10))
-                }),
+                f.likelihood.iter().map(|p| ErrorBar::new_vertical(p.0, p.2 .0, p.1, p.2 .1, c.stroke_width(2), 10)),
             )
             .map_err(err)?;
         chart
-            .draw_series(
-                f.points
-                    .iter()
-                    .map(|p| Text::new(format!("  {}", p.3), (p.0, p.1), ("sans-serif", 13).into_font().color(&c))),
-            )
+            .draw_series(f.points.iter().map(|p| Circle::new((p.0 + shift, p.1), 5, c.stroke_width(2))))
+            .map_err(err)?
+            .label("the study's least squares (bootstrap intervals)")
+            .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.stroke_width(2)));
+        chart
+            .draw_series(f.points.iter().filter_map(|p| {
+                p.2.map(|ci| ErrorBar::new_vertical(p.0 + shift, ci.lo, p.1, ci.hi, c.mix(0.5).stroke_width(1), 8))
+            }))
+            .map_err(err)?;
+        chart
+            .draw_series(f.points.iter().map(|p| {
+                Text::new(format!("   {}", p.3), (p.0 + shift, p.1), ("sans-serif", 13).into_font().color(&c))
+            }))
             .map_err(err)?;
         if let Some((a, b, _)) = f.fit {
             let e_max = f.points.iter().map(|p| p.0).fold(0.0, f64::max);
             let curve = (0..=100)
-                .map(|i| e_max * i as f64 / 100.0)
+                .map(|i| e_max * f64::from(i) / 100.0)
                 .map(|e| (e, a * (b * e).exp()))
                 .filter(|p| p.1 >= y0 && p.1 <= y1);
             chart.draw_series(LineSeries::new(curve, c.stroke_width(2))).map_err(err)?;
             root.draw(&Text::new(
-                format!("fit: λ = {a:.3e} · exp({b:.4} E)"),
+                format!("least-squares λ fitted by λ = {a:.3e} · exp({b:.4} E)"),
                 (90, 60 + 20 * k as i32),
                 ("sans-serif", 15).into_font().color(&c),
             ))

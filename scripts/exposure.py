@@ -10,7 +10,7 @@ sphere; strike events on the top size are the collisions rows with the feed diam
 hazard per strike is (events per sphere) × P(break | event): a rising hazard (λ > 0) comes from
 the first factor, the second, or both.
 """
-import collections, csv, glob, gzip, os, statistics, sys
+import collections, csv, glob, gzip, math, os, statistics, sys
 
 root = sys.argv[1] if len(sys.argv) > 1 else "data/study"
 HIGH = 0.1  # J: "high-energy" collisions, about a sixth of run 2's largest
@@ -89,6 +89,17 @@ for run in runs:
             p = f"{k / e:.3f}" if e else "–"
             print(f"| {a}–{b} | {n} | {e / n:.2f} | {u / n:.2f} | {p} | {k / n:.3f} |")
     print()
+    # Strike 1 alone, the one strike met at the nominal speed: its rate S = −ln(1 − q)/period
+    # from the share q of the top size broken, with a Wilson 95 % interval on q.
+    n1, k1, z = rem[1], br[1], 1.96
+    period = float(scene.split("period = ")[1].split()[0])
+    if n1:
+        q = k1 / n1
+        mid = (q + z * z / (2 * n1)) / (1 + z * z / n1)
+        half = z * math.sqrt(q * (1 - q) / n1 + z * z / (4 * n1 * n1)) / (1 + z * z / n1)
+        rate = lambda x: -math.log(1 - x) / period
+        print(f"Strike 1 alone (the ball at the nominal speed): {k1} of {n1} top-size spheres broken,")
+        print(f"S = −ln(1 − {q:.3f}) / {period} s = {rate(q):.3f} s⁻¹ [{rate(mid - half):.3f}, {rate(mid + half):.3f}] (Wilson 95 %).\n")
     print("Collision energies strike by strike over the seeds that ran that strike (a member stops")
     print(f"once its top size is gone): the largest E_c, the strike events above {HIGH} J per seed, and")
     print("all strike events (on every size) per seed.\n")

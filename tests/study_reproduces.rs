@@ -24,3 +24,26 @@ fn analyze_reproduces_the_committed_kinetics() {
     let committed = std::fs::read(root.join("docs/study/kinetics.csv")).unwrap();
     assert!(fresh == committed, "analyze no longer reproduces docs/study/kinetics.csv");
 }
+
+/// The write-up's other tables reproduce too: `scripts/exposure.py`, `scripts/lambda-trend.py`
+/// and `scripts/lambda-sensitivity.py` (run by `scripts/study-results.sh`) give the committed
+/// `docs/study/exposure.md`, `lambda-trend.md` and `lambda-sensitivity.md` byte for byte.
+#[test]
+fn the_write_up_scripts_reproduce_their_tables() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for (script, arg, table) in [
+        ("scripts/exposure.py", "data/study", "docs/study/exposure.md"),
+        ("scripts/lambda-trend.py", "docs/study/kinetics.csv", "docs/study/lambda-trend.md"),
+        ("scripts/lambda-sensitivity.py", "data/study", "docs/study/lambda-sensitivity.md"),
+    ] {
+        let o = Command::new("python3")
+            .arg(script)
+            .arg(arg)
+            .current_dir(root)
+            .output()
+            .unwrap_or_else(|e| panic!("cannot run python3 {script}: {e}"));
+        assert!(o.status.success(), "{script}: {}", String::from_utf8_lossy(&o.stderr));
+        let committed = std::fs::read(root.join(table)).unwrap();
+        assert!(o.stdout == committed, "{script} no longer reproduces {table}");
+    }
+}

@@ -145,3 +145,32 @@ fn not_a_run_or_nothing_usable_is_bad_input() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.lines().last().unwrap().contains("no run can be fitted"), "{err}");
 }
+
+/// A campaign member continued after a stop: its `run.json` holds the last invocation's wall
+/// time, its `member.json` the total, and `runs.csv` reports the total.
+#[test]
+fn a_continued_member_reports_its_total_wall_time() {
+    let tmp = tempfile::tempdir().unwrap();
+    let plain = synthetic(tmp.path(), "plain", &[0.6, 0.37, 0.23, 0.15, 0.1], 5);
+    let member = synthetic(tmp.path(), "member", &[0.6, 0.37, 0.23, 0.15, 0.1], 5);
+    for d in [&plain, &member] {
+        std::fs::write(d.join("run.json"), r#"{"version": "0.2.2", "wall_time_s": 70.5}"#).unwrap();
+    }
+    std::fs::write(
+        member.join("member.json"),
+        r#"{"engine": "0.2.2", "invocations": 2, "wall_time_s": 822.25, "state": "done"}"#,
+    )
+    .unwrap();
+    let out = tmp.path().join("a");
+    let o = analyze(&[plain, member], &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let runs = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let header = runs.lines().find(|l| l.starts_with("folder,")).unwrap();
+    let col = header.split(',').position(|c| c == "wall_s").unwrap();
+    let wall = |folder: &str| -> f64 {
+        let line = runs.lines().find(|l| l.starts_with(&format!("{folder},"))).unwrap();
+        line.split(',').nth(col).unwrap().parse().unwrap()
+    };
+    assert_eq!(wall("plain"), 70.5);
+    assert_eq!(wall("member"), 822.25);
+}

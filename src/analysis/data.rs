@@ -337,6 +337,15 @@ impl RunData {
         } else if dir.join("interrupted.h5").exists() {
             outcome = "interrupted".into();
         }
+        // A campaign member continued after a stop: run.json holds the last invocation's wall
+        // time, member.json the total over all of them.
+        let member = std::fs::read_to_string(dir.join("member.json")).ok();
+        if let Some(total) = member
+            .and_then(|j| serde_json::from_str::<serde_json::Value>(&j).ok())
+            .and_then(|v| v["wall_time_s"].as_f64())
+        {
+            wall_s = Some(total);
+        }
         let label =
             dir.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_else(|| dir.display().to_string());
         Ok(RunData {

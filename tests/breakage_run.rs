@@ -1,7 +1,7 @@
 //! Breakage by replacement inside a run (docs/physics.md, "Breakage"), on a small bed struck at 10.8 m/s.
 //!
 //! Every commit checks its own invariants and fails the run if one breaks (mass of particles
-//! + fines equals the feed within 1e-12, momentum with the fines' share unchanged to rounding,
+//! and fines equals the feed within 1e-12, momentum with the fines' share unchanged to rounding,
 //! no fresh fragment overlapping the ball or a non-sibling by more than 1 % of its radius).
 //! This test checks what the outputs must show: particles broke, fragments carry fresh unique
 //! ids and their parent's id, their sizes are sieve sizes, `total_mass` stays the feed mass,

@@ -24,6 +24,5 @@ if [ -n "$members" ]; then
   "$engine" analyze $members --out docs/study
   python3 scripts/exposure.py "$dir" > docs/study/exposure.md
   python3 scripts/lambda-trend.py docs/study/kinetics.csv > docs/study/lambda-trend.md
-  python3 scripts/lambda-sensitivity.py "$dir" > docs/study/lambda-sensitivity.md
   git add docs/study
 fi

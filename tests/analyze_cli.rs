@@ -174,3 +174,47 @@ fn a_continued_member_reports_its_total_wall_time() {
     assert_eq!(wall("plain"), 70.5);
     assert_eq!(wall("member"), 822.25);
 }
+
+/// `lambda_sensitivity.csv`: on all the data it is the primary fit of `kinetics.csv`; from
+/// strike 2 on, strike 1's spheres at risk (50 per run) are left out; each half of the seeds
+/// holds half the runs.
+#[test]
+fn lambda_sensitivity_refits_parts_of_the_data() {
+    let tmp = tempfile::tempdir().unwrap();
+    let tops: [&[f64]; 4] = [
+        &[0.62, 0.4, 0.24, 0.16, 0.1, 0.06],
+        &[0.6, 0.36, 0.24, 0.14, 0.08, 0.04],
+        &[0.64, 0.42, 0.26, 0.18, 0.1, 0.06],
+        &[0.58, 0.38, 0.22, 0.12, 0.08, 0.04],
+    ];
+    let scene = study_scene();
+    let dirs: Vec<PathBuf> = tops
+        .iter()
+        .enumerate()
+        .map(|(k, top)| {
+            let d = synthetic(tmp.path(), &format!("paper-run1-seed{}", k + 1), top, 5);
+            let seeded = scene.replacen("seed = 1\n", &format!("seed = {}\n", k + 1), 2);
+            std::fs::write(d.join("scene.toml"), seeded).unwrap();
+            d
+        })
+        .collect();
+    let out = tmp.path().join("a");
+    let o = analyze(&dirs, &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let table = |name: &str| -> Vec<std::collections::HashMap<String, String>> {
+        let text = std::fs::read_to_string(out.join(name)).unwrap();
+        let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+        let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+        lines.map(|l| header.iter().cloned().zip(l.split(',').map(String::from)).collect()).collect()
+    };
+    let kinetics = table("kinetics.csv");
+    let refits = table("lambda_sensitivity.csv");
+    assert_eq!(kinetics.len(), 1, "one ensemble of four seeds");
+    let row = |data: &str| refits.iter().find(|r| r["data"] == data).unwrap_or_else(|| panic!("no row {data}"));
+    let all = row("all data");
+    assert_eq!(all["lambda"], kinetics[0]["mle_lambda"]);
+    assert_eq!(all["s1_init"], kinetics[0]["mle_s1_init"]);
+    let n = |r: &std::collections::HashMap<String, String>, k: &str| r[k].parse::<f64>().unwrap();
+    assert_eq!(n(all, "exposures") - n(row("from strike 2"), "exposures"), 4.0 * 50.0);
+    assert_eq!(n(row("seeds 1–2"), "exposures") + n(row("seeds 3–4"), "exposures"), n(all, "exposures"));
+}

@@ -1,6 +1,7 @@
 //! The committed λ-experiment analysis reproduces: `dembreak analyze` on the members listed in
 //! `docs/study/members.txt` (the finished, committed members of `data/study`, written by
-//! `scripts/study-results.sh`) gives `docs/study/kinetics.csv` byte for byte.
+//! `scripts/study-results.sh`) gives `docs/study/kinetics.csv` and `lambda_sensitivity.csv` byte
+//! for byte.
 
 use std::path::Path;
 use std::process::Command;
@@ -20,21 +21,22 @@ fn analyze_reproduces_the_committed_kinetics() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let fresh = std::fs::read(out.path().join("kinetics.csv")).unwrap();
-    let committed = std::fs::read(root.join("docs/study/kinetics.csv")).unwrap();
-    assert!(fresh == committed, "analyze no longer reproduces docs/study/kinetics.csv");
+    for name in ["kinetics.csv", "lambda_sensitivity.csv"] {
+        let fresh = std::fs::read(out.path().join(name)).unwrap();
+        let committed = std::fs::read(root.join("docs/study").join(name)).unwrap();
+        assert!(fresh == committed, "analyze no longer reproduces docs/study/{name}");
+    }
 }
 
-/// The write-up's other tables reproduce too: `scripts/exposure.py`, `scripts/lambda-trend.py`
-/// and `scripts/lambda-sensitivity.py` (run by `scripts/study-results.sh`) give the committed
-/// `docs/study/exposure.md`, `lambda-trend.md` and `lambda-sensitivity.md` byte for byte.
+/// The write-up's other tables reproduce too: `scripts/exposure.py` and `scripts/lambda-trend.py`
+/// (run by `scripts/study-results.sh`) give the committed `docs/study/exposure.md` and
+/// `lambda-trend.md` byte for byte.
 #[test]
 fn the_write_up_scripts_reproduce_their_tables() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     for (script, arg, table) in [
         ("scripts/exposure.py", "data/study", "docs/study/exposure.md"),
         ("scripts/lambda-trend.py", "docs/study/kinetics.csv", "docs/study/lambda-trend.md"),
-        ("scripts/lambda-sensitivity.py", "data/study", "docs/study/lambda-sensitivity.md"),
     ] {
         let o = Command::new("python3")
             .arg(script)

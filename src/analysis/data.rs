@@ -550,6 +550,57 @@ impl Ensemble<'_> {
     }
 }
 
+/// One refit of [`lambda_sensitivity`]: what data it uses, the strikes with spheres at risk,
+/// and the likelihood fit (all loss channels).
+pub struct Refit {
+    /// The data used ("all data", "from strike 2", "seeds 11–14", …; no commas: a CSV field).
+    pub label: String,
+    /// Strikes with spheres at risk.
+    pub strikes: usize,
+    /// The fit, `None` when the data cannot be fitted.
+    pub fit: Option<super::mle::MleFit>,
+}
+
+/// What λ hangs on: the primary likelihood fit (all loss channels) refitted on parts of an
+/// ensemble's data. On all of it (the primary fit again); from strike 2 on and from strike 3
+/// on (strike 1 is the one strike that meets the bed at the nominal speed); and on each half
+/// of the seeds, by bed seed (with fewer than 2 runs, no halves). Empty without whole-sphere
+/// counts.
+pub fn lambda_sensitivity(e: &Ensemble) -> Vec<Refit> {
+    let counts = |runs: &[&RunData], first: usize| -> Option<super::mle::Counts> {
+        let mut c = super::mle::Counts::new(e.period());
+        for r in runs {
+            let (mut before, mut left, _) = r.top_counts()?;
+            // Strikes before `first` carry no weight: nobody is at risk in them.
+            for k in 0..(first - 1).min(before.len()) {
+                (before[k], left[k]) = (0.0, 0.0);
+            }
+            c.add(&before, &left);
+        }
+        Some(c)
+    };
+    let mut by_seed = e.runs.clone();
+    by_seed.sort_by_key(|r| r.seed);
+    let half = by_seed.len() / 2;
+    let seeds = |runs: &[&RunData]| format!("seeds {}–{}", runs[0].seed, runs[runs.len() - 1].seed);
+    let mut parts = vec![
+        ("all data".to_string(), &by_seed[..], 1),
+        ("from strike 2".to_string(), &by_seed[..], 2),
+        ("from strike 3".to_string(), &by_seed[..], 3),
+    ];
+    if half >= 1 {
+        parts.push((seeds(&by_seed[..half]), &by_seed[..half], 1));
+        parts.push((seeds(&by_seed[half..]), &by_seed[half..], 1));
+    }
+    let mut refits = Vec::new();
+    for (label, runs, first) in parts {
+        let Some(c) = counts(runs, first) else { return Vec::new() };
+        let strikes = c.at_risk.iter().filter(|&&n| n > 0.0).count();
+        refits.push(Refit { label, strikes, fit: super::mle::bilgili(&c) });
+    }
+    refits
+}
+
 /// The study's reported S₁init for a strike speed (docs/study/README.md, printed as min⁻¹), for the table.
 pub(super) fn study_s1_init(speed: f64) -> Option<f64> {
     [(10.8, 1.1), (7.7, 0.47), (4.7, 0.26), (3.5, 0.17)].iter().find(|(v, _)| (v - speed).abs() < 1e-9).map(|p| p.1)

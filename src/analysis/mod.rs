@@ -20,7 +20,8 @@
 //!   masses strike by strike.
 //!
 //! Outputs in OUT: `kinetics.csv`, `kinetics.md`, `runs.csv`, `study.md`, `energy_pdf.csv`,
-//! `psd.csv`, `pbm.csv`, `lambda_energy.csv` and PNG plots. A run too degenerate to fit (top size
+//! `psd.csv`, `pbm.csv`, `lambda_energy.csv`, `lambda_sensitivity.csv` and `.md` (λ refitted on
+//! parts of the data) and PNG plots. A run too degenerate to fit (top size
 //! gone after one strike, fewer than three usable points, no breakage) gets a one-line warning
 //! and empty fit fields; a folder that is not a run, or a call with no usable run, is bad input.
 
@@ -34,7 +35,7 @@ pub use data::{
     energy_pdf, pbm_check, pbm_window, psd, EnergyPdf, Ensemble, EventRow, Kinetics, LambdaFit, PbmCheck, Report,
     RunData, StrikeRow, ENERGY_BINS,
 };
-use data::{kinetics, opt, short, short_outcome, study_s1_init};
+use data::{kinetics, lambda_sensitivity, opt, short, short_outcome, study_s1_init};
 
 use crate::error::InputError;
 use anyhow::Context;
@@ -134,8 +135,63 @@ pub fn analyze(dirs: &[PathBuf], out: &Path) -> anyhow::Result<Report> {
     write_psd(&ensembles, out, &mut report)?;
     let pbm = write_pbm(&ensembles, out, &mut report)?;
     let lambda_fits = write_lambda_energy(&ensembles, out, &mut report)?;
+    write_lambda_sensitivity(&ensembles, out, &mut report)?;
     plot::all(&ensembles, &pbm, &lambda_fits, out, &mut report)?;
     Ok(report)
+}
+
+/// `lambda_sensitivity.csv` and `.md`: the likelihood λ refitted on parts of each ensemble's
+/// data ([`data::lambda_sensitivity`]).
+fn write_lambda_sensitivity(ens: &[Ensemble], out: &Path, report: &mut Report) -> anyhow::Result<()> {
+    let mut csv = String::from(
+        "# the primary likelihood fit (all loss channels, Firth-penalised, 95 % profile intervals) refitted on parts of \
+         the data; rates in 1/s; strike 1 is the one strike that meets the bed at the nominal speed\n\
+         run,data,strikes,exposures,leavers,s1_init,s1_init_lo,s1_init_hi,lambda,lambda_lo,lambda_hi\n",
+    );
+    let mut md = String::from(
+        "The primary likelihood fit (all loss channels) refitted on parts of the data, 95 % profile intervals. \
+         Strike 1 is the one strike that meets the bed at the nominal speed.\n\n\
+         | run | data | strikes with spheres at risk | sphere-strikes | leavers | S₁init (s⁻¹) [95 %] | λ (s⁻¹) [95 %] |\n\
+         | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    for e in ens {
+        for r in lambda_sensitivity(e) {
+            let f = r.fit.as_ref();
+            let v = |g: fn(&mle::MleFit) -> f64| opt(f.map(g));
+            writeln!(
+                csv,
+                "{},{},{},{},{},{},{},{},{},{},{}",
+                e.name,
+                r.label,
+                r.strikes,
+                v(|m| m.exposures),
+                v(|m| m.events),
+                v(|m| m.s_init),
+                v(|m| m.s_init_ci.0),
+                v(|m| m.s_init_ci.1),
+                v(|m| m.lambda),
+                v(|m| m.lambda_ci.0),
+                v(|m| m.lambda_ci.1)
+            )?;
+            let cells = match f {
+                Some(m) => format!(
+                    "{:.0} | {:.0} | {:.3} [{:.3}, {:.3}] | {:+.3} [{:+.3}, {:+.3}]",
+                    m.exposures,
+                    m.events,
+                    m.s_init,
+                    m.s_init_ci.0,
+                    m.s_init_ci.1,
+                    m.lambda,
+                    m.lambda_ci.0,
+                    m.lambda_ci.1
+                ),
+                None => "– | – | – | –".into(),
+            };
+            writeln!(md, "| {} | {} | {} | {cells} |", e.name, r.label, r.strikes)?;
+        }
+    }
+    put(out.join("lambda_sensitivity.csv"), &csv, report)?;
+    put(out.join("lambda_sensitivity.md"), &md, report)
 }
 
 /// Write a text file and note it.

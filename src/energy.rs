@@ -3,7 +3,7 @@
 //! and the ball.
 
 use crate::contact::geometry::bearing_overlap;
-use crate::contact::PairTable;
+use crate::contact::{spring_parts, PairTable};
 use crate::domain::Domain;
 use crate::neighbor::PairList;
 use crate::state::{Ball, Particles, State};
@@ -102,5 +102,3 @@ pub fn ball_spring_parts(b: &Ball, p: &Particles, k: usize, table: &PairTable, d
     let delta = b.overlap_with(p, k, domain) - p.ball_offset[k];
     spring_parts(table.get(p.material[k], b.material), r_eff, delta, p.ball_xi[k])
 }
-
-pub use crate::contact::spring_parts;

@@ -666,7 +666,7 @@ fn start_elastic(sim: &Ctx, placed: &Placement, records: &[ParticleRecord]) -> f
     let ball = sim.state.ball.filter(|b| b.active);
     let (domain, table) = (sim.setup.domain, sim.setup.table);
     let normal = |a: u32, b: u32, r_eff: f64, delta: f64| {
-        crate::energy::spring_parts(table.get(a, b), r_eff, delta, DVec3::ZERO).0
+        crate::contact::spring_parts(table.get(a, b), r_eff, delta, DVec3::ZERO).0
     };
     let mut elastic = 0.0;
     for (rec, s) in records.iter().zip(&placed.siblings) {

@@ -24,7 +24,7 @@ pub const FORMAT: &str = "dembreak-checkpoint";
 /// The checkpoint layout's version (schemas/checkpoint-v1.md).
 pub const VERSION: u32 = 1;
 
-pub use crate::state::HistoryEntry;
+use crate::state::HistoryEntry;
 
 /// Everything a checkpoint holds.
 #[derive(Debug, Clone, PartialEq)]

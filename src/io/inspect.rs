@@ -46,11 +46,12 @@ pub fn describe(path: &Path) -> Result<String, InputError> {
         p.total_mass() + s.fines_mass,
         s.feed_mass
     );
-    let siblings = ck.history().iter().filter(|h| h.offset > 0.0).count();
+    let history = ck.history();
+    let siblings = history.iter().filter(|h| h.offset > 0.0).count();
     let _ = writeln!(
         o,
         "{} touching contacts with history, {siblings} of them between siblings still overlapping (with an offset)",
-        ck.history().len()
+        history.len()
     );
     match &s.ball {
         Some(b) if b.active => {

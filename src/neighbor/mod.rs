@@ -20,7 +20,6 @@ use crate::contact::ContactOut;
 use crate::domain::Domain;
 use crate::error::SimError;
 use crate::state::Contacts;
-pub use crate::state::HistoryRow;
 use glam::DVec3;
 use grid::Grid;
 use rayon::prelude::*;

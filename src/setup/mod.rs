@@ -13,7 +13,7 @@ use glam::DVec3;
 /// Default skin of the pair list, as a fraction of the smallest full radius present: every
 /// sphere's margin is at least half of it.
 pub const SKIN_FACTOR: f64 = 0.5;
-pub use crate::scene::StepRule;
+use crate::scene::StepRule;
 
 /// Everything derived from the scene once: not saved, rebuilt from the scene text.
 #[derive(Debug, Clone)]

@@ -9,14 +9,14 @@ impl Simulation {
     /// (translation + rotation), gravitational potential `−m g·x` (z above the floor), and the
     /// elastic energy of every touching contact (Hertz normal of the force-bearing overlap
     /// δ − offset plus the tangential spring `½ k_t |ξ|²`; see
-    /// [`crate::energy::spring_parts`]): particle pairs, the floor and the ball.
+    /// [`crate::contact::spring_parts`]): particle pairs, the floor and the ball.
     pub fn total_energy(&self) -> f64 {
         self.energy_parts().total()
     }
 
     /// The parts of [`Simulation::total_energy`].
     pub fn energy_parts(&self) -> crate::energy::EnergyParts {
-        use crate::energy::spring_parts;
+        use crate::contact::spring_parts;
         let p = &self.state.particles;
         let (domain, table) = (&self.setup.domain, &self.setup.table);
         let mut e = crate::energy::EnergyParts { kinetic: p.kinetic_energy(), ..Default::default() };

@@ -31,7 +31,6 @@ impl Simulation {
         let skin = self.skin();
         let mut openings = std::mem::take(&mut self.spare_openings);
         openings.clear();
-        let new_contacts = &mut openings;
         let Simulation { pool, pairs, state, setup, external, summaries, ball_search, times, .. } = self;
         let dt = state.dt;
         let (summary, deep_pairs, deep_ball) = pool.install(|| -> Result<_, SimError> {
@@ -47,7 +46,7 @@ impl Simulation {
             }
             let deep_pairs = pair_pass(pairs, state, setup, dt);
             times.pair_pass += clock.lap();
-            let ball = ball_contacts(state, pairs, ball_search, external, new_contacts, setup, dt);
+            let ball = ball_contacts(state, pairs, ball_search, external, &mut openings, setup, dt);
             times.ball += clock.lap();
             let summary = particle_sums(state, pairs, external, summaries, ball, setup, dt);
             times.particle_pass += clock.lap();

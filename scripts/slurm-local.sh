@@ -2,14 +2,27 @@
 # A real one-node Slurm cluster on this machine (Debian slurm-wlm + munge), for the tests and for
 # a workstation user who wants a queue.
 #   scripts/slurm-local.sh start    install the packages if missing, write a slurm.conf for this
-#                                   host and its cores under $SLURM_LOCAL (default target/slurm-local),
-#                                   start munged, slurmctld and slurmd; wait until the node is idle
+#                                   host and its cores under $SLURM_LOCAL (default: a folder of its own
+#                                   under /run, named after this checkout's path; see below), start
+#                                   munged, slurmctld and slurmd; wait until the node is idle
 #   scripts/slurm-local.sh stop     stop exactly the processes start started (their pid files)
 #   scripts/slurm-local.sh status   what runs, and sinfo
 # Needs root (slurmd runs jobs as their users; the daemons use the packages' own users).
+# The daemons' state (munge's socket, log, pid and seed files; Slurm's config, spool and logs)
+# lives outside the checkout: munged runs as user munge and slurmctld as user slurm, and neither
+# can enter a checkout under a private (0700) folder such as /root or a `mktemp -d`. The default
+# folder, /run/dembreak-slurm-<hash of the checkout's path> (/var/tmp when /run is not
+# writable), is reachable by both, one per checkout, and /run is emptied at boot, so no stale
+# pid file outlives the daemons it names.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-base="$(pwd)/${SLURM_LOCAL:-target/slurm-local}"
+if [ -n "${SLURM_LOCAL:-}" ]; then
+  case "$SLURM_LOCAL" in /*) base="$SLURM_LOCAL" ;; *) base="$(pwd)/$SLURM_LOCAL" ;; esac
+else
+  runroot=/run
+  [ -w "$runroot" ] || runroot=/var/tmp
+  base="$runroot/dembreak-slurm-$(pwd | sha1sum | cut -c1-12)"
+fi
 conf="$base/etc/slurm.conf"
 pids="$base/run"
 
@@ -30,6 +43,14 @@ start() {
   need_root
   install
   mkdir -p "$base/etc" "$base/spool/ctld" "$base/spool/d" "$base/log" "$pids" "$base/munge"
+  chmod 0755 "$base" "$base/etc" "$base/spool"
+  local up="$base"
+  while [ "$up" != / ]; do   # every folder above must let the daemons' users through
+    up="$(dirname "$up")"
+    if ! runuser -u munge -- test -x "$up"; then
+      echo "slurm-local: user munge cannot enter $up; set SLURM_LOCAL to a folder it can reach" >&2; exit 1
+    fi
+  done
   chown -R slurm:slurm "$base/spool" "$base/log"
   chown munge:munge "$base/munge"
   chmod 0700 "$base/munge"
@@ -117,5 +138,6 @@ case "${1:-}" in
   stop) stop ;;
   status) status ;;
   env) echo "export SLURM_CONF=$conf" ;;
-  *) echo "usage: scripts/slurm-local.sh start|stop|status|env" >&2; exit 2 ;;
+  where) echo "$base" ;;
+  *) echo "usage: scripts/slurm-local.sh start|stop|status|env|where" >&2; exit 2 ;;
 esac

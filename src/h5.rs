@@ -203,3 +203,155 @@ pub fn open_failure(path: &std::path::Path, e: &hdf5::Error) -> String {
     let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
     format!("an HDF5 file that does not open ({size} bytes): truncated or damaged")
 }
+
+/// A counter that makes each in-memory file's name unique within the process.
+static IMAGE_SEQ: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// Build an HDF5 file in memory (the core driver without a backing store) with `build`, sign
+/// every dataset with its checksum ([`sign`]) and return the file's bytes. No byte reaches a
+/// disk inside the HDF5 library, so a full disk or a quota meets the caller's `std::fs` write
+/// as an ordinary `io::Error` (HDF5 does not survive a failed flush at close: it crashed).
+pub fn image(build: impl FnOnce(&hdf5::File) -> anyhow::Result<()>) -> anyhow::Result<Vec<u8>> {
+    use hdf5::file::FileCloseDegree;
+    let seq = IMAGE_SEQ.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let name = format!("dembreak-image-{}-{seq}", std::process::id());
+    let file = {
+        let _g = spawn_guard();
+        hdf5::File::with_options()
+            .with_fapl(|p| p.core_options(1 << 20, false).fclose_degree(FileCloseDegree::Strong))
+            .create(&name)?
+    };
+    build(&file)?;
+    sign(&file)?;
+    file.flush()?;
+    let id = file.id();
+    let bytes = hdf5::sync::sync(|| -> hdf5::Result<Vec<u8>> {
+        // SAFETY: `id` is an open file; the first call asks for the size, the second fills a
+        // buffer of exactly that size.
+        unsafe {
+            let n = hdf5_sys::h5f::H5Fget_file_image(id, std::ptr::null_mut(), 0);
+            if n < 0 {
+                return Err("cannot take the in-memory file's image".into());
+            }
+            let mut buf = vec![0u8; n as usize];
+            let m = hdf5_sys::h5f::H5Fget_file_image(id, buf.as_mut_ptr().cast(), buf.len());
+            if m != n {
+                return Err("cannot take the in-memory file's image".into());
+            }
+            Ok(buf)
+        }
+    })?;
+    file.close()?;
+    Ok(bytes)
+}
+
+/// Name of the checksum attribute every dataset of a snapshot carries: CRC-32 (IEEE) of the
+/// dataset's dimensions (u64, little-endian) followed by its raw bytes as stored.
+pub const CHECKSUM: &str = "crc32";
+
+/// The raw bytes of a dataset in its stored type (no conversion).
+fn raw_bytes(ds: &hdf5::Dataset) -> hdf5::Result<Vec<u8>> {
+    let n = ds.size();
+    let id = ds.id();
+    hdf5::sync::sync(|| {
+        // SAFETY: `id` is an open dataset; the buffer holds n elements of the dataset's own
+        // (fixed-size) type, which H5Dread fills without conversion.
+        unsafe {
+            let tid = hdf5_sys::h5d::H5Dget_type(id);
+            if tid < 0 {
+                return Err("cannot read the dataset's type".into());
+            }
+            let mut buf = vec![0u8; hdf5_sys::h5t::H5Tget_size(tid) * n];
+            let r = if n == 0 {
+                0
+            } else {
+                hdf5_sys::h5d::H5Dread(
+                    id,
+                    tid,
+                    hdf5_sys::h5s::H5S_ALL,
+                    hdf5_sys::h5s::H5S_ALL,
+                    hdf5_sys::h5p::H5P_DEFAULT,
+                    buf.as_mut_ptr().cast(),
+                )
+            };
+            hdf5_sys::h5t::H5Tclose(tid);
+            if r < 0 {
+                return Err("cannot read the dataset's data".into());
+            }
+            Ok(buf)
+        }
+    })
+}
+
+/// The checksum of a dataset as stored now.
+fn checksum(ds: &hdf5::Dataset) -> hdf5::Result<u32> {
+    let mut crc = flate2::Crc::new();
+    for d in ds.shape() {
+        crc.update(&(d as u64).to_le_bytes());
+    }
+    crc.update(&raw_bytes(ds)?);
+    Ok(crc.sum())
+}
+
+/// Every dataset under `group`, depth first in name order, with its path from the root.
+fn datasets(group: &Group, prefix: &str, out: &mut Vec<(String, hdf5::Dataset)>) -> hdf5::Result<()> {
+    for name in group.member_names()? {
+        let path = format!("{prefix}/{name}");
+        match group.loc_type_by_name(&name)? {
+            hdf5::LocationType::Group => datasets(&group.group(&name)?, &path, out)?,
+            hdf5::LocationType::Dataset => out.push((path, group.dataset(&name)?)),
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// Give every dataset of `file` its [`CHECKSUM`] attribute.
+pub fn sign(file: &hdf5::File) -> hdf5::Result<()> {
+    let mut all = Vec::new();
+    datasets(file, "", &mut all)?;
+    for (_, ds) in all {
+        let sum = checksum(&ds)?;
+        attr(&ds, CHECKSUM, sum)?;
+    }
+    Ok(())
+}
+
+/// What [`verify`] found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Integrity {
+    /// Every dataset carries a checksum, and each matches its data.
+    Verified(usize),
+    /// No dataset carries a checksum: a file written before checksums existed.
+    Unsigned,
+}
+
+/// Check every dataset's checksum. `Err((dataset path, reason))` at the first dataset whose
+/// data no longer match, or that lacks its checksum in a signed file.
+pub fn verify(file: &hdf5::File) -> Result<Integrity, (String, String)> {
+    let mut all = Vec::new();
+    datasets(file, "", &mut all).map_err(|e| ("/".to_string(), e.to_string()))?;
+    let signed = all.iter().filter(|(_, ds)| ds.attr(CHECKSUM).is_ok()).count();
+    if signed == 0 {
+        return Ok(Integrity::Unsigned);
+    }
+    for (path, ds) in &all {
+        let Ok(stored) = read_attr::<u32>(ds, CHECKSUM) else {
+            return Err((path.clone(), "has no checksum, while the file's other datasets do".into()));
+        };
+        match checksum(ds) {
+            Ok(now) if now == stored => {}
+            Ok(now) => {
+                return Err((
+                    path.clone(),
+                    format!(
+                        "checksum mismatch (stored {stored:08x}, data now {now:08x}): \
+                         the file changed after it was written (damaged or altered)"
+                    ),
+                ))
+            }
+            Err(e) => return Err((path.clone(), format!("does not read: {e}"))),
+        }
+    }
+    Ok(Integrity::Verified(all.len()))
+}

@@ -32,6 +32,9 @@ enum Command {
         /// No progress output.
         #[arg(long)]
         quiet: bool,
+        /// Run even when more than 1e10 steps are expected.
+        #[arg(long)]
+        allow_long: bool,
     },
     /// Restart from a checkpoint and run N more strikes (finishing an interrupted one first).
     Extend {
@@ -49,6 +52,9 @@ enum Command {
         /// No progress output.
         #[arg(long)]
         quiet: bool,
+        /// Run even when more than 1e10 steps are expected.
+        #[arg(long)]
+        allow_long: bool,
     },
     /// Print what a checkpoint holds, in words.
     Inspect {
@@ -187,6 +193,11 @@ fn campaign(action: CampaignCommand) -> anyhow::Result<()> {
         }
         CampaignCommand::Member { dir, name, stop_after, allow_engine_change, quiet } => {
             let outcome = run_member(&dir, &name, &MemberOptions { stop_after, allow_engine_change, quiet })?;
+            if let MemberOutcome::Busy(holder) = &outcome {
+                // Always said, also with --quiet: a second runner must learn why it did nothing.
+                eprintln!("dembreak: member {name}: skipped: already being run by {holder}");
+                return Ok(());
+            }
             if !quiet {
                 eprintln!("member {name}: {outcome:?}");
             }
@@ -255,11 +266,12 @@ fn main() {
         }
     }
     let result = match cli.command {
-        Command::Run { scene, out, impacts, threads, quiet } => {
-            run_scene(&scene, &out, &RunOptions { impacts, threads, quiet }).map(|i| report(&i, &out, quiet))
+        Command::Run { scene, out, impacts, threads, quiet, allow_long } => {
+            run_scene(&scene, &out, &RunOptions { impacts, threads, quiet, allow_long })
+                .map(|i| report(&i, &out, quiet))
         }
-        Command::Extend { checkpoint, impacts, out, threads, quiet } => {
-            extend(&checkpoint, &out, &RunOptions { impacts: Some(impacts), threads, quiet })
+        Command::Extend { checkpoint, impacts, out, threads, quiet, allow_long } => {
+            extend(&checkpoint, &out, &RunOptions { impacts: Some(impacts), threads, quiet, allow_long })
                 .map(|i| report(&i, &out, quiet))
         }
         Command::Inspect { file } => dembreak::io::inspect::describe(&file).map(|s| print!("{s}")).map_err(Into::into),

@@ -41,6 +41,99 @@ pub struct RunOptions {
     pub threads: usize,
     /// No progress output.
     pub quiet: bool,
+    /// Run even when more than [`MAX_STEPS`] steps are expected (`--allow-long`).
+    pub allow_long: bool,
+}
+
+/// Runs expected to need more steps than this are refused (exit 2) unless `--allow-long` is
+/// given: at this engine's 1e7–3e7 particle-steps/s, 1e10 steps of even one sphere are hours.
+pub const MAX_STEPS: f64 = 1e10;
+
+/// The steps a run is expected to take, at least (at the step it starts with) and at most
+/// (once fragments of the smallest sieve class set the step), and the key that asks for them.
+pub struct Expected {
+    /// Steps at the starting dt.
+    pub low: f64,
+    /// Steps at the smallest fragment's dt.
+    pub high: f64,
+    /// The scene key that sets the count (for the refusal).
+    pub key: &'static str,
+    /// How the count was found, in words.
+    pub how: String,
+}
+
+/// The steps `sim` will take for `strikes` more strikes (a ball scene) or `duration` s, plus
+/// settling for a bed not yet settled.
+pub fn expected_steps(sim: &Simulation, strikes: Option<u64>) -> Expected {
+    let scene = &sim.setup.scene;
+    let dt = sim.state.dt.max(f64::MIN_POSITIVE);
+    // The Rayleigh time is linear in the radius: the smallest class's fragments scale dt down.
+    let smallest_now = sim.state.particles.radius.iter().copied().fold(f64::INFINITY, f64::min);
+    let fragment = scene.breakage.as_ref().and_then(|b| {
+        let feed = b.feed_diameter.or(scene.bed.as_ref().map(|b| b.diameter))?;
+        Some(0.5 * b.sieves.last()? * feed)
+    });
+    let shrink = match (scene.step_rule(), fragment) {
+        (crate::scene::StepRule::Rayleigh(_), Some(r)) if smallest_now.is_finite() && r < smallest_now => {
+            smallest_now / r
+        }
+        _ => 1.0,
+    };
+    let settle = match (&scene.bed, sim.state.settled) {
+        (Some(b), false) => b.settle_time / dt,
+        _ => 0.0,
+    };
+    let (steps, key, how) = match (strikes, &scene.ball) {
+        (Some(n), Some(b)) => {
+            let per = b.period / dt;
+            let key = if per > MAX_STEPS { "ball.period" } else { "run.impacts" };
+            (n as f64 * per, key, format!("{n} strikes × period {} s / dt {dt:.3e} s", b.period))
+        }
+        _ => {
+            let d = scene.run.duration.unwrap_or(0.0);
+            (d / dt, "run.duration", format!("duration {d} s / dt {dt:.3e} s"))
+        }
+    };
+    let (key, how) = if settle > steps {
+        ("bed.settle_time", format!("settling up to {} s", scene.bed.as_ref().map_or(0.0, |b| b.settle_time)))
+    } else {
+        (key, how)
+    };
+    Expected { low: steps, high: (steps + settle) * shrink, key, how }
+}
+
+/// Say how many steps the run expects; refuse it (exit 2) above [`MAX_STEPS`] unless asked.
+fn check_expected(
+    sim: &Simulation,
+    strikes: Option<u64>,
+    label: &Path,
+    opts: &RunOptions,
+    reporter: &Reporter,
+) -> anyhow::Result<()> {
+    let e = expected_steps(sim, strikes);
+    if (e.low > MAX_STEPS && !opts.allow_long) || !e.low.is_finite() {
+        return Err(InputError::new(
+            label,
+            e.key,
+            format!(
+                "the run needs about {:.2e} steps ({}), more than it could finish (limit {MAX_STEPS:e}; \
+                 pass --allow-long to run it anyway)",
+                e.low, e.how
+            ),
+        )
+        .into());
+    }
+    reporter.line(&format!(
+        "expected steps: {:.2e} ({}){}",
+        e.low,
+        e.how,
+        if e.high > 1.01 * e.low {
+            format!(", up to {:.2e} with settling and once the smallest fragments set dt", e.high)
+        } else {
+            String::new()
+        }
+    ));
+    Ok(())
 }
 
 /// What `run.json` records.
@@ -240,7 +333,7 @@ pub fn run_strikes_with(
     after: &mut (dyn FnMut(&Simulation, &Path) -> AfterStrike + Send),
 ) -> anyhow::Result<()> {
     let classes = SizeClasses::of_scene(&sim.setup.scene);
-    let mut csv = CsvOut::open(out, &classes, append).context("cannot open the CSV outputs")?;
+    let mut csv = CsvOut::open(out, &classes, append)?;
     let period = sim.setup.scene.ball.as_ref().expect("scene has a ball").period;
     let every = sim.setup.scene.run.checkpoint_every;
     let frame_dt = sim.setup.scene.output.as_ref().and_then(|o| o.frame_interval);
@@ -297,7 +390,13 @@ pub fn run_strikes_with(
             ));
         }
         let row = impact_row(sim, &classes);
-        csv.write_strike(&row, &sim.state.events).context("cannot write the CSV outputs")?;
+        if let Some(what) = row.first_non_finite(&sim.state.events) {
+            // The books are guarded like the particles: never a finished run with inf or NaN.
+            let reason = format!("strike {}: {what}: the strike's books are not finite", row.impact);
+            sim.guard_tripped = Some(reason.clone());
+            return Err(SimError(reason).into());
+        }
+        csv.write_strike(&row, &sim.state.events)?;
         sim.state.events.clear();
         let scheduled = every.is_some_and(|n| sim.state.impact.is_multiple_of(n));
         if scheduled {
@@ -417,6 +516,7 @@ pub fn run_built(
     std::fs::write(&scene_copy, &sim.setup.scene_toml)
         .with_context(|| format!("cannot write {}", scene_copy.display()))?;
     let mut reporter = Reporter::new(opts.quiet);
+    check_expected(&sim, impacts, scene_path, opts, &reporter)?;
     sim.in_pool(|sim| {
         let settle_start = sim.state.time;
         let settle_steps = match settle(sim, &mut reporter) {
@@ -470,6 +570,21 @@ pub fn extend_from(
     let n = opts.impacts.ok_or_else(|| InputError::new(path, "--impacts", "extend needs --impacts N"))?;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create output folder {}", out.display()))?;
     let mut reporter = Reporter::new(opts.quiet);
+    check_expected(&sim, Some(n), path, opts, &reporter)?;
+    // Rows past the checkpoint (a run stopped after writing them, by a full disk or a kill)
+    // would be written again: cut them, and any half-written row.
+    for name in crate::io::csv::FILES {
+        let csv = out.join(name);
+        let removed =
+            crate::io::csv::cut(&csv, sim.state.impact).with_context(|| format!("cannot cut {}", csv.display()))?;
+        if removed > 0 {
+            reporter.line(&format!(
+                "note: {}: removed {removed} rows past strike {} (the checkpoint's)",
+                csv.display(),
+                sim.state.impact
+            ));
+        }
+    }
     sim.in_pool(|sim| {
         let (steps0, wall0) = (sim.state.step, Instant::now());
         let target = sim.state.impact + n;
@@ -531,5 +646,5 @@ fn finish(
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> anyhow::Result<()> {
     let mut s = serde_json::to_string_pretty(value)?;
     s.push('\n');
-    std::fs::write(path, s).with_context(|| format!("cannot write {}", path.display()))
+    crate::io::atomic::write_atomic(path, s.as_bytes()).with_context(|| format!("cannot write {}", path.display()))
 }

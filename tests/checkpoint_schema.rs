@@ -65,12 +65,14 @@ fn walk(group: &hdf5::Group, path: &str, found: &mut BTreeMap<(String, String, S
                 (path.to_string(), "datasets".into(), m.clone()),
                 (type_name(&ds.dtype().unwrap().to_descriptor().unwrap()), ds.shape()),
             );
-            // Dataset attributes: only the particle fields' units.
-            let attrs = ds.attr_names().unwrap();
+            // Dataset attributes: every dataset's checksum (the schema's "Integrity"), and the
+            // particle fields' units.
+            let mut attrs = ds.attr_names().unwrap();
+            attrs.sort();
             if path == "/particles" {
-                assert_eq!(attrs, vec!["unit".to_string()], "{child}");
+                assert_eq!(attrs, vec!["crc32".to_string(), "unit".to_string()], "{child}");
             } else {
-                assert!(attrs.is_empty(), "{child} has undocumented attributes {attrs:?}");
+                assert_eq!(attrs, vec!["crc32".to_string()], "{child} has undocumented attributes {attrs:?}");
             }
         }
     }

@@ -30,7 +30,7 @@ fn an_old_checkpoint_continues_like_the_straight_run() {
     assert!(ck.state.particles.len() > 500, "the fixture holds the broken bed");
     let dir = tempfile::tempdir().unwrap();
     let straight = dir.path().join("straight");
-    let opts = |n| RunOptions { impacts: Some(n), threads: 2, quiet: true };
+    let opts = |n| RunOptions { impacts: Some(n), threads: 2, quiet: true, ..Default::default() };
     run_scene(&data("data/scenes/small-strike.toml"), &straight, &opts(2)).unwrap();
     let extended = dir.path().join("extended");
     extend(&fixture, &extended, &opts(1)).unwrap();

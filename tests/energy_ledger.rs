@@ -80,7 +80,7 @@ fn strike(edit: impl Fn(String) -> String) -> std::collections::HashMap<String, 
     let scene = dir.path().join("scene.toml");
     std::fs::write(&scene, edit(base)).unwrap();
     let out = dir.path().join("out");
-    run_scene(&scene, &out, &RunOptions { impacts: Some(1), threads: 2, quiet: true }).unwrap();
+    run_scene(&scene, &out, &RunOptions { impacts: Some(1), threads: 2, quiet: true, ..Default::default() }).unwrap();
     let text = std::fs::read_to_string(out.join("impacts.csv")).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
@@ -117,7 +117,7 @@ fn the_ledger_survives_a_restart() {
     // The ledger's state is in the checkpoint: a run of 2 strikes and 1 + 1 agree on it exactly.
     let scene = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/scenes/small-strike-slow.toml"));
     let dir = tempfile::tempdir().unwrap();
-    let opts = |n| RunOptions { impacts: Some(n), threads: 1, quiet: true };
+    let opts = |n| RunOptions { impacts: Some(n), threads: 1, quiet: true, ..Default::default() };
     run_scene(scene, &dir.path().join("a"), &opts(2)).unwrap();
     run_scene(scene, &dir.path().join("b"), &opts(1)).unwrap();
     dembreak::run::extend(&dir.path().join("b/checkpoints/impact-000001.h5"), &dir.path().join("b"), &opts(1)).unwrap();

@@ -12,8 +12,12 @@ fn bin() -> &'static str {
 fn small_checkpoint(dir: &std::path::Path) -> checkpoint::Checkpoint {
     let scene = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/scenes/small-strike.toml"));
     let out = dir.join("run");
-    dembreak::run::run_scene(scene, &out, &dembreak::run::RunOptions { impacts: Some(1), threads: 1, quiet: true })
-        .unwrap();
+    dembreak::run::run_scene(
+        scene,
+        &out,
+        &dembreak::run::RunOptions { impacts: Some(1), threads: 1, quiet: true, ..Default::default() },
+    )
+    .unwrap();
     checkpoint::read(&out.join("final.h5")).unwrap()
 }
 

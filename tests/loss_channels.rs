@@ -29,7 +29,7 @@ fn class_mass_changes_are_the_booked_channels() {
     let scene = dir.path().join("crush.toml");
     std::fs::write(&scene, text).unwrap();
     let out = dir.path().join("out");
-    run_scene(&scene, &out, &RunOptions { impacts: None, threads: 1, quiet: true }).unwrap();
+    run_scene(&scene, &out, &RunOptions { impacts: None, threads: 1, quiet: true, ..Default::default() }).unwrap();
 
     let impacts = table(&out.join("impacts.csv"));
     let losses = table(&out.join("losses.csv"));

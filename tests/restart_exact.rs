@@ -23,7 +23,7 @@ fn scene() -> &'static Path {
 }
 
 fn quiet(impacts: u64) -> RunOptions {
-    RunOptions { impacts: Some(impacts), threads: 2, quiet: true }
+    RunOptions { impacts: Some(impacts), threads: 2, quiet: true, ..Default::default() }
 }
 
 /// The straight run of 2N strikes, computed once per test binary.

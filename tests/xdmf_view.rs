@@ -48,7 +48,7 @@ fn xdmf_references_existing_datasets_with_declared_shapes() {
     let scene = tmp.path().join("scene.toml");
     std::fs::write(&scene, format!("{base}\n[output]\nframe_interval = 0.002\n")).unwrap();
     let dir = tmp.path().join("out");
-    run_scene(&scene, &dir, &RunOptions { impacts: Some(2), threads: 0, quiet: true }).unwrap();
+    run_scene(&scene, &dir, &RunOptions { impacts: Some(2), threads: 0, quiet: true, ..Default::default() }).unwrap();
     let (items, times) = check(&dir, "particles.xdmf");
     // Two strike snapshots (checkpoint_every = 1); final.h5 has the same time as the second.
     // Both collections (particles, ball) list them.
@@ -78,7 +78,7 @@ fn the_ball_is_in_the_view_with_the_checkpoints_values() {
     let tmp = tempfile::tempdir().unwrap();
     let scene = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/scenes/small-strike.toml"));
     let dir = tmp.path().join("out");
-    run_scene(scene, &dir, &RunOptions { impacts: Some(1), threads: 1, quiet: true }).unwrap();
+    run_scene(scene, &dir, &RunOptions { impacts: Some(1), threads: 1, quiet: true, ..Default::default() }).unwrap();
     // final.h5 has the time of the last strike's checkpoint, which the view lists.
     let ck = checkpoint::read(&dir.join("checkpoints/impact-000001.h5")).unwrap();
     // A light frame of that state, written the way the run writes them.

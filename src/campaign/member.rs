@@ -23,7 +23,7 @@ pub struct MemberOptions {
 }
 
 /// How an invocation left the member.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum MemberOutcome {
     /// Finished before: nothing run.
     AlreadyDone,
@@ -31,6 +31,8 @@ pub enum MemberOutcome {
     Done,
     /// Stopped by the wall budget, checkpointed.
     Partial,
+    /// Skipped: another process holds the member's lock (its pid and host, in words).
+    Busy(String),
 }
 
 /// Checkpoints of a member folder, newest first.
@@ -54,22 +56,6 @@ fn prune(mdir: &Path, keep: usize) {
     for (_, p) in checkpoints(mdir).into_iter().skip(keep) {
         let _ = std::fs::remove_file(p);
     }
-}
-
-/// Cut a CSV back to its header and the rows whose first column (the strike) is ≤ `impact`.
-fn cut_csv(path: &Path, impact: u64) -> std::io::Result<()> {
-    let Ok(text) = std::fs::read_to_string(path) else { return Ok(()) };
-    let mut out = String::with_capacity(text.len());
-    for (k, line) in text.lines().enumerate() {
-        let keep = k == 0 || line.split(',').next().and_then(|v| v.parse::<u64>().ok()).is_some_and(|n| n <= impact);
-        if keep {
-            out.push_str(line);
-            out.push('\n');
-        }
-    }
-    let tmp = path.with_extension("csv.tmp");
-    std::fs::write(&tmp, out)?;
-    std::fs::rename(tmp, path)
 }
 
 /// The newest snapshot of the member that reads: `interrupted.h5`, then the checkpoints from
@@ -101,11 +87,31 @@ fn newest_snapshot(mdir: &Path, name: &str) -> Option<(checkpoint::Checkpoint, P
     best
 }
 
+/// Remove the temporary files (`.NAME.tmp-PID`) that a runner killed inside an atomic write
+/// left in the member's folders. Called with the member's lock held: nobody else writes there.
+fn remove_stale_temporaries(mdir: &Path) {
+    for d in [mdir.to_path_buf(), mdir.join("checkpoints"), mdir.join("frames")] {
+        let Ok(rd) = std::fs::read_dir(&d) else { continue };
+        for e in rd.flatten() {
+            let name = e.file_name().to_string_lossy().to_string();
+            if name.starts_with('.') && name.contains(".tmp") {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
 /// Run or continue member `name` of the campaign in `dir`.
 pub fn run_member(dir: &Path, name: &str, opts: &MemberOptions) -> anyhow::Result<MemberOutcome> {
     let manifest = Manifest::read(dir)?;
     let m = manifest.member(dir, name)?.clone();
     let mdir = dir.join(&m.name);
+    // One owner at a time, held until this function returns.
+    let _lock = match super::lock::try_lock(&mdir)? {
+        super::lock::Lock::Held(l) => l,
+        super::lock::Lock::Busy(holder) => return Ok(MemberOutcome::Busy(holder)),
+    };
+    remove_stale_temporaries(&mdir);
     let mut rec = MemberRecord::load(&mdir);
     if finished(&mdir, &m) {
         if rec.state != "done" {
@@ -190,12 +196,17 @@ fn continue_member(
             AfterStrike::Continue
         }
     };
-    let run_opts = |impacts: u64| RunOptions { impacts: Some(impacts), threads: manifest.threads, quiet: opts.quiet };
+    let run_opts = |impacts: u64| RunOptions {
+        impacts: Some(impacts),
+        threads: manifest.threads,
+        quiet: opts.quiet,
+        allow_long: false,
+    };
     match snapshot {
         Some((ck, path)) => {
             let done = ck.state.impact;
-            for csv in ["impacts.csv", "collisions.csv", "losses.csv"] {
-                cut_csv(&mdir.join(csv), done)?;
+            for csv in crate::io::csv::FILES {
+                crate::io::csv::cut(&mdir.join(csv), done)?;
             }
             let n = m.strikes.saturating_sub(done);
             crate::run::extend_from(ck, &path, mdir, &run_opts(n), &mut after)?;

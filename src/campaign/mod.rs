@@ -12,6 +12,7 @@
 //! strike. It is finished when `impacts.csv` holds all its strikes (or, with
 //! `stop = "top-gone"`, ends with the top size empty); a finished member is never run again.
 
+pub mod lock;
 mod member;
 mod runner;
 mod slurm;
@@ -267,7 +268,17 @@ pub fn strikes_done(mdir: &Path) -> (u64, bool) {
     let mut lines = text.lines();
     let Some(header) = lines.next() else { return (0, false) };
     let top = header.split(',').position(|c| c == "top_mass");
-    let rows: Vec<&str> = lines.filter(|l| !l.trim().is_empty()).collect();
+    // Complete rows only: a row cut short by a kill (no newline, fewer fields) is not a strike.
+    let width = header.split(',').count();
+    let complete = text.ends_with('\n');
+    let all: Vec<&str> = lines.collect();
+    let n_all = all.len();
+    let rows: Vec<&str> = all
+        .into_iter()
+        .enumerate()
+        .filter(|(k, l)| !l.trim().is_empty() && l.split(',').count() == width && (complete || *k + 1 < n_all))
+        .map(|(_, l)| l)
+        .collect();
     let gone = rows
         .last()
         .and_then(|l| top.and_then(|t| l.split(',').nth(t)))
@@ -313,8 +324,8 @@ pub fn status(dir: &Path) -> Result<Vec<StatusLine>, InputError> {
                 format!("failed: {}", rec.reason)
             } else if rec.invocations == 0 && done == 0 {
                 "not started".to_string()
-            } else if rec.state == "running" && Path::new(&format!("/proc/{}", rec.pid)).exists() {
-                "running".to_string()
+            } else if let Some(h) = lock::holder(&mdir) {
+                format!("running ({h})")
             } else if rec.state == "interrupted" || rec.state == "running" {
                 "interrupted".to_string()
             } else {

@@ -86,6 +86,10 @@ pub fn run_campaign(file: &Path, opts: &CampaignRunOptions, stop: &dyn Fn() -> b
             let m = &manifest.members[k];
             let mdir = dir.join(&m.name);
             std::fs::create_dir_all(&mdir)?;
+            if let Some(h) = super::lock::holder(&mdir) {
+                reporter.line(&format!("member {}: skipped: already being run by {h}", m.name));
+                continue;
+            }
             let log = std::fs::OpenOptions::new().create(true).append(true).open(mdir.join("member.log"))?;
             let mut cmd = Command::new(&engine);
             cmd.args(["campaign", "member"]).arg(&dir).arg(&m.name).arg("--quiet");
@@ -105,33 +109,7 @@ pub fn run_campaign(file: &Path, opts: &CampaignRunOptions, stop: &dyn Fn() -> b
         if running.is_empty() {
             break;
         }
-        let mut k = 0;
-        while k < running.len() {
-            if let Some(status) = running[k].child.try_wait()? {
-                let r = running.swap_remove(k);
-                let mdir = dir.join(&r.name);
-                let m = manifest.member(&dir, &r.name)?;
-                let rec = MemberRecord::load(&mdir);
-                let (n, _) = strikes_done(&mdir);
-                match status.code() {
-                    Some(0) if finished(&mdir, m) => reporter.line(&format!(
-                        "member {}: done, {n} strikes ({:.1} min over {} invocations)",
-                        r.name,
-                        rec.wall_time_s / 60.0,
-                        rec.invocations
-                    )),
-                    Some(0) => reporter.line(&format!("member {}: stopped at strike {n} (partial)", r.name)),
-                    Some(130) => reporter.line(&format!("member {}: interrupted at strike {n}", r.name)),
-                    code => {
-                        let reason = last_line(&mdir.join("member.log"));
-                        reporter.line(&format!("member {}: failed (exit {code:?}): {reason}", r.name));
-                        failed.push(r.name.clone());
-                    }
-                }
-                continue;
-            }
-            k += 1;
-        }
+        reap(&mut running, &dir, &manifest, &reporter, &mut failed)?;
         if last_poll.elapsed() > Duration::from_secs(2) {
             last_poll = Instant::now();
             let now = done_now(&dir);
@@ -152,6 +130,47 @@ pub fn run_campaign(file: &Path, opts: &CampaignRunOptions, stop: &dyn Fn() -> b
         return Err(SimError(format!("{} member(s) failed: {}", failed.len(), failed.join(", "))).into());
     }
     Ok(dir)
+}
+
+/// Report and remove the members whose processes have ended; failures go to `failed`.
+fn reap(
+    running: &mut Vec<Running>,
+    dir: &Path,
+    manifest: &Manifest,
+    reporter: &Reporter,
+    failed: &mut Vec<String>,
+) -> anyhow::Result<()> {
+    let mut k = 0;
+    while k < running.len() {
+        if let Some(status) = running[k].child.try_wait()? {
+            let r = running.swap_remove(k);
+            let mdir = dir.join(&r.name);
+            let m = manifest.member(dir, &r.name)?;
+            let rec = MemberRecord::load(&mdir);
+            let (n, _) = strikes_done(&mdir);
+            match status.code() {
+                Some(0) if finished(&mdir, m) => reporter.line(&format!(
+                    "member {}: done, {n} strikes ({:.1} min over {} invocations)",
+                    r.name,
+                    rec.wall_time_s / 60.0,
+                    rec.invocations
+                )),
+                Some(0) if last_line(&mdir.join("member.log")).contains("skipped: already being run by") => {
+                    reporter.line(&format!("member {}: {}", r.name, last_line(&mdir.join("member.log"))))
+                }
+                Some(0) => reporter.line(&format!("member {}: stopped at strike {n} (partial)", r.name)),
+                Some(130) => reporter.line(&format!("member {}: interrupted at strike {n}", r.name)),
+                code => {
+                    let reason = last_line(&mdir.join("member.log"));
+                    reporter.line(&format!("member {}: failed (exit {code:?}): {reason}", r.name));
+                    failed.push(r.name.clone());
+                }
+            }
+            continue;
+        }
+        k += 1;
+    }
+    Ok(())
 }
 
 /// The last non-empty line of a log file.

@@ -17,7 +17,7 @@ use crate::state::{
 use crate::state::{StrikeEvent, MAX_SIEVES};
 use anyhow::Context;
 use glam::DVec3;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The `format` attribute of a checkpoint.
 pub const FORMAT: &str = "dembreak-checkpoint";
@@ -78,39 +78,25 @@ impl FieldVisitorMut for Reader<'_> {
 
 /// Write a checkpoint atomically to `path`.
 pub fn write(path: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let name = path.file_name().context("checkpoint path has no file name")?.to_string_lossy().to_string();
-    let tmp: PathBuf = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let result = write_file(&tmp, ck).and_then(|_| {
-        std::fs::File::open(&tmp)?.sync_all()?;
-        std::fs::rename(&tmp, path)?;
-        if let Ok(d) = std::fs::File::open(dir) {
-            let _ = d.sync_all();
-        }
-        Ok(())
-    });
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.with_context(|| format!("cannot write checkpoint {}", path.display()))
+    let bytes = h5::image(|file| write_contents(file, ck))
+        .with_context(|| format!("cannot build checkpoint {} in memory", path.display()))?;
+    crate::io::atomic::write_atomic(path, &bytes).with_context(|| format!("cannot write checkpoint {}", path.display()))
 }
 
-fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
-    let file = h5::create(tmp)?;
+fn write_contents(file: &hdf5::File, ck: &Checkpoint) -> anyhow::Result<()> {
     let s = &ck.state;
-    h5::attr_str(&file, "format", FORMAT)?;
-    h5::attr(&file, "version", VERSION)?;
+    h5::attr_str(file, "format", FORMAT)?;
+    h5::attr(file, "version", VERSION)?;
     for (n, v) in state_f64(s) {
-        h5::attr(&file, n, v)?;
+        h5::attr(file, n, v)?;
     }
     for (n, v) in state_u64(s) {
-        h5::attr(&file, n, v)?;
+        h5::attr(file, n, v)?;
     }
     for (n, v) in state_flags(s) {
-        h5::attr(&file, n, v as u8)?;
+        h5::attr(file, n, v as u8)?;
     }
-    h5::attr(&file, "particle_count", s.particles.len() as u64)?;
+    h5::attr(file, "particle_count", s.particles.len() as u64)?;
     let scene = file.create_group("scene")?;
     h5::attr_str(&scene, "toml", &ck.scene_toml)?;
     let pg = file.create_group("particles")?;
@@ -124,7 +110,7 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     h5::write_vec3(&bg, "fines_momentum", &[s.fines_momentum])?;
     let rg = file.create_group("rng")?;
     rg.new_dataset::<u64>().shape(4).create("state")?.write_raw(&s.rng.words())?;
-    write_contacts(&file, ck)?;
+    write_contacts(file, ck)?;
     if let Some(b) = &s.ball {
         let bg = file.create_group("ball")?;
         h5::attr(&bg, "material", b.material)?;
@@ -181,9 +167,8 @@ fn write_file(tmp: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     let view = file.create_group("view")?;
     u8::write(&view, "size_class", &ck.size_class)?;
     if let Some(b) = &s.ball {
-        crate::io::xdmf::write_ball_view(&file, b)?;
+        crate::io::xdmf::write_ball_view(file, b)?;
     }
-    file.close()?;
     Ok(())
 }
 
@@ -204,6 +189,20 @@ fn write_contacts(file: &hdf5::File, ck: &Checkpoint) -> anyhow::Result<()> {
         ds.write_raw(&offset)?;
     }
     Ok(())
+}
+
+/// Whether a snapshot's datasets carry checksums, and whether they match, in words (for
+/// `inspect`).
+pub fn integrity(path: &Path) -> String {
+    hdf5::silence_errors(true);
+    match h5::open(path).map_err(|e| h5::open_failure(path, &e)) {
+        Err(e) => e,
+        Ok(file) => match h5::verify(&file) {
+            Ok(h5::Integrity::Verified(n)) => format!("all {n} datasets match their CRC-32 checksums"),
+            Ok(h5::Integrity::Unsigned) => "no checksums (written before snapshots carried them)".into(),
+            Err((ds, reason)) => format!("{ds}: {reason}"),
+        },
+    }
 }
 
 /// The scene text stored in a checkpoint (`/scene` attribute `toml`), without reading the rest.
@@ -238,6 +237,10 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     if version < 1 {
         return Err(bad("/ version", format!("unknown format version {version}")));
     }
+    let unsigned = match h5::verify(&file) {
+        Ok(i) => i == h5::Integrity::Unsigned,
+        Err((dataset, reason)) => return Err(bad(&dataset, reason)),
+    };
     let ra = |name: &str| -> Result<f64, InputError> {
         h5::read_attr(&file, name).map_err(|e| bad(&format!("/ {name}"), e.to_string()))
     };
@@ -301,6 +304,13 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     state.losses = losses;
     state.contacts = Contacts::from_ids(&history, &state.particles.id)
         .map_err(|(a, b)| bad("/contacts/ids", format!("names particles {a} and {b}, not both in /particles")))?;
+    if unsigned {
+        // Said once the file has read, so that a refusal stays one line.
+        eprintln!(
+            "dembreak: {}: note: written before snapshots carried checksums; read without an integrity check",
+            path.display()
+        );
+    }
     Ok(Checkpoint { scene_toml, state, size_class: Vec::new() })
 }
 

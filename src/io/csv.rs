@@ -4,7 +4,7 @@
 use crate::scene::Scene;
 use crate::state::StrikeEvent;
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::Path;
 
 /// Size classes by sieve (README, "Analysis"): class k holds `s_k d_feed < d ≤ s_{k−1} d_feed`
@@ -124,6 +124,60 @@ pub struct ImpactRow {
     pub losses: crate::state::Losses,
 }
 
+impl ImpactRow {
+    /// The first column of the row (or of its strike events) holding a non-finite value: the
+    /// strike's books went wrong even if every particle is finite.
+    pub fn first_non_finite(&self, events: &[StrikeEvent]) -> Option<String> {
+        let named = [
+            ("time", self.time),
+            ("total_mass", self.total_mass),
+            ("fines_mass", self.fines_mass),
+            ("top_mass", self.top_mass),
+            ("max_overlap_ratio", self.max_overlap_ratio),
+            ("kinetic_energy", self.kinetic_energy),
+            ("ball_energy_in", self.ball_energy_in),
+            ("ball_energy_out", self.ball_energy_out),
+            ("breakage_energy", self.breakage_energy),
+            ("collision_energy", self.collision_energy),
+            ("max_speed", self.max_speed),
+            ("ball_raised", self.ball_raised),
+            ("crush_energy", self.crush_energy),
+            ("bed_top", self.bed_top),
+            ("ball_speed_at_bed", self.ball_speed_at_bed.unwrap_or(0.0)),
+            ("ball_energy_at_bed", self.ball_energy_at_bed.unwrap_or(0.0)),
+            ("flier_mass_share", self.flier_mass_share),
+        ];
+        if let Some((name, v)) = named.iter().find(|(_, v)| !v.is_finite()) {
+            return Some(format!("impacts.csv column {name} = {v}"));
+        }
+        if let Some(m) = self.class_mass.iter().find(|m| !m.is_finite()) {
+            return Some(format!("impacts.csv: a mass_ column = {m}"));
+        }
+        let ledger: Vec<&str> = LEDGER_COLUMNS.split(',').collect();
+        if let Some((k, v)) = self.ledger.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Some(format!("impacts.csv column {} = {v}", ledger.get(k).unwrap_or(&"ledger")));
+        }
+        if self.losses.mass.iter().any(|m| !m.is_finite()) {
+            return Some("losses.csv: a mass is not finite".into());
+        }
+        for e in events {
+            let cols = [
+                ("normal_speed", e.normal_speed),
+                ("specific_energy", e.specific_energy),
+                ("energy", e.energy),
+                ("injected_energy", e.injected_energy),
+                ("released_energy", e.released_energy),
+                ("diameter", e.diameter),
+                ("time", e.time),
+            ];
+            if let Some((name, v)) = cols.iter().find(|(_, v)| !v.is_finite()) {
+                return Some(format!("collisions.csv column {name} = {v} (particle {})", e.particle_id));
+            }
+        }
+        None
+    }
+}
+
 /// The energy ledger's `impacts.csv` columns (J): current kinetic, potential and elastic
 /// energy; cumulative dissipation by normal damping, tangential friction and damping, rolling
 /// resistance; energy removed with fines; fracture sink; crush energy; injected by commits;
@@ -136,11 +190,49 @@ pub const IMPACT_EXTRA: &str = "ball_energy_in,ball_energy_out,breakage_energy,c
 /// `losses.csv` columns.
 pub const LOSSES_HEADER: &str = "impact,class,channel,count,mass";
 
-/// The run's open CSV files, `impacts.csv`, `collisions.csv` and `losses.csv`.
+/// The three CSV outputs of a run, in the order a strike's rows are appended (`impacts.csv`
+/// last: a strike counts as written once its row there is complete).
+pub const FILES: [&str; 3] = ["collisions.csv", "losses.csv", "impacts.csv"];
+
+/// Cut a CSV back to its header and the complete rows whose first column (the strike) is
+/// ≤ `impact`; a last line without its newline, or a row with another number of fields than
+/// the header, is a half-written row and goes too. Returns the rows removed. A missing file
+/// is left missing.
+pub fn cut(path: &Path, impact: u64) -> std::io::Result<usize> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+        Err(e) => return Err(e),
+    };
+    let fields = |l: &str| l.split(',').count();
+    let mut lines = text.split_inclusive('\n');
+    let Some(header) = lines.next() else { return Ok(0) };
+    let mut out = String::with_capacity(text.len());
+    out.push_str(header);
+    if !header.ends_with('\n') {
+        out.push('\n');
+    }
+    let width = fields(header.trim_end());
+    let mut removed = 0;
+    for line in lines {
+        let complete = line.ends_with('\n') && fields(line.trim_end()) == width;
+        let keep = complete && line.split(',').next().and_then(|v| v.parse::<u64>().ok()).is_some_and(|n| n <= impact);
+        if keep {
+            out.push_str(line);
+        } else {
+            removed += 1;
+        }
+    }
+    if out.len() != text.len() {
+        crate::io::atomic::write_atomic(path, out.as_bytes())?;
+    }
+    Ok(removed)
+}
+
+/// The run's open CSV files, `impacts.csv`, `collisions.csv` and `losses.csv` (in [`FILES`]
+/// order).
 pub struct CsvOut {
-    impacts: BufWriter<File>,
-    collisions: BufWriter<File>,
-    losses: BufWriter<File>,
+    files: [(File, std::path::PathBuf); 3],
     /// Class names for `losses.csv` (the `mass_` columns' suffixes).
     class_names: Vec<String>,
     /// Number of sieves (per-sieve fragment columns).
@@ -148,82 +240,65 @@ pub struct CsvOut {
 }
 
 impl CsvOut {
-    /// Create both files with headers, or (append = true) open them to add rows.
-    pub fn open(dir: &Path, classes: &SizeClasses, append: bool) -> std::io::Result<CsvOut> {
-        let open = |name: &str| -> std::io::Result<(BufWriter<File>, bool)> {
+    /// Create the files with headers, or (append = true) open them to add rows.
+    pub fn open(dir: &Path, classes: &SizeClasses, append: bool) -> anyhow::Result<CsvOut> {
+        use anyhow::Context;
+        let headers = [
+            format!(
+                "impact,time,particle_id,diameter,normal_speed,specific_energy,energy,broke,fragments,injected_energy,released_energy,{}\n",
+                classes.sieves.iter().map(|s| format!("fragments_{s}")).collect::<Vec<_>>().join(",")
+            ),
+            format!("{LOSSES_HEADER}\n"),
+            format!(
+                "impact,time,particles,collisions,breakages,total_mass,fines_mass,top_mass,max_overlap_ratio,kinetic_energy,{},{IMPACT_EXTRA},{LEDGER_COLUMNS}\n",
+                classes.columns().join(",")
+            ),
+        ];
+        let open = |name: &str, header: &str| -> anyhow::Result<(File, std::path::PathBuf)> {
             let path = dir.join(name);
             let fresh = !append || !path.exists();
-            let f = std::fs::OpenOptions::new().create(true).append(!fresh).write(true).truncate(fresh).open(path)?;
-            Ok((BufWriter::new(f), fresh))
+            if fresh {
+                crate::io::atomic::write_atomic(&path, header.as_bytes())
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+            let f = std::fs::OpenOptions::new()
+                .append(true)
+                .open(&path)
+                .with_context(|| format!("cannot open {}", path.display()))?;
+            Ok((f, path))
         };
-        let (mut impacts, fresh_i) = open("impacts.csv")?;
-        let (mut collisions, fresh_c) = open("collisions.csv")?;
-        let (mut losses, fresh_l) = open("losses.csv")?;
-        if fresh_l {
-            writeln!(losses, "{LOSSES_HEADER}")?;
-        }
-        if fresh_i {
-            writeln!(
-                impacts,
-                "impact,time,particles,collisions,breakages,total_mass,fines_mass,top_mass,max_overlap_ratio,kinetic_energy,{},{IMPACT_EXTRA},{LEDGER_COLUMNS}",
-                classes.columns().join(",")
-            )?;
-        }
-        if fresh_c {
-            writeln!(
-                collisions,
-                "impact,time,particle_id,diameter,normal_speed,specific_energy,energy,broke,fragments,injected_energy,released_energy,{}",
-                classes.sieves.iter().map(|s| format!("fragments_{s}")).collect::<Vec<_>>().join(",")
-            )?;
-        }
+        let files = [open(FILES[0], &headers[0])?, open(FILES[1], &headers[1])?, open(FILES[2], &headers[2])?];
         let class_names = classes.columns().iter().map(|c| c.trim_start_matches("mass_").to_string()).collect();
-        Ok(CsvOut { impacts, collisions, losses, class_names, sieves: classes.sieves.len() })
+        Ok(CsvOut { files, class_names, sieves: classes.sieves.len() })
     }
 
-    /// Write one strike's rows and flush both files.
-    pub fn write_strike(&mut self, row: &ImpactRow, events: &[StrikeEvent]) -> std::io::Result<()> {
-        let masses: Vec<String> = row.class_mass.iter().map(|m| format!("{m:e}")).collect();
-        writeln!(
-            self.impacts,
-            "{},{:e},{},{},{},{:e},{:e},{:e},{:e},{:e},{},{:e},{:e},{:e},{:e},{},{:e},{},{},{},{:e},{},{:e},{},{},{:e},{},{},{},{:e},{},{},{}",
-            row.impact,
-            row.time,
-            row.particles,
-            row.collisions,
-            row.breakages,
-            row.total_mass,
-            row.fines_mass,
-            row.top_mass,
-            row.max_overlap_ratio,
-            row.kinetic_energy,
-            masses.join(","),
-            row.ball_energy_in,
-            row.ball_energy_out,
-            row.breakage_energy,
-            row.collision_energy,
-            row.airborne,
-            row.max_speed,
-            row.crushed_placements,
-            row.offset_placements,
-            row.placement_skips,
-            row.ball_raised,
-            row.crushed,
-            row.crush_energy,
-            row.engulfed,
-            row.fines_placements,
-            row.bed_top,
-            row.ball_speed_at_bed.map(|v| format!("{v:e}")).unwrap_or_default(),
-            row.ball_energy_at_bed.map(|v| format!("{v:e}")).unwrap_or_default(),
-            row.flier_strikes,
-            row.flier_mass_share,
-            row.ball_held,
-            row.top_losses.map(|n| n.to_string()).join(","),
-            row.ledger.iter().map(|v| format!("{v:e}")).collect::<Vec<_>>().join(","),
-        )?;
+    /// Append one strike's rows to the three files. Each file's rows go in one write; if any
+    /// write fails (a full disk), every file is cut back to its length before the strike, so
+    /// no half row is left, and the error names the file.
+    pub fn write_strike(&mut self, row: &ImpactRow, events: &[StrikeEvent]) -> anyhow::Result<()> {
+        let texts = [self.collision_rows(events), self.loss_rows(row), impact_row_text(row)];
+        let mut lengths = [0u64; 3];
+        for (k, (f, path)) in self.files.iter().enumerate() {
+            lengths[k] = f.metadata().map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?.len();
+        }
+        for (k, text) in texts.iter().enumerate() {
+            if let Err(e) = append(&mut self.files[k], text) {
+                for (j, (f, _)) in self.files.iter().enumerate().take(k + 1) {
+                    let _ = f.set_len(lengths[j]);
+                }
+                return Err(anyhow::anyhow!("cannot write {}: {e}", self.files[k].1.display()));
+            }
+        }
+        Ok(())
+    }
+
+    fn collision_rows(&self, events: &[StrikeEvent]) -> String {
+        use std::fmt::Write as _;
+        let mut t = String::new();
         for e in events {
             let by_sieve: Vec<String> = e.fragments_by_sieve[..self.sieves].iter().map(|n| n.to_string()).collect();
-            writeln!(
-                self.collisions,
+            let _ = writeln!(
+                t,
                 "{},{:e},{},{:e},{:e},{:e},{:e},{},{},{:e},{:e},{}",
                 e.impact,
                 e.time,
@@ -237,16 +312,70 @@ impl CsvOut {
                 e.injected_energy,
                 e.released_energy,
                 by_sieve.join(",")
-            )?;
+            );
         }
+        t
+    }
+
+    fn loss_rows(&self, row: &ImpactRow) -> String {
+        use std::fmt::Write as _;
+        let mut t = String::new();
         for (class, name) in self.class_names.iter().enumerate() {
             for (channel, channel_name) in crate::state::CHANNELS {
                 let (count, mass) = row.losses.get(class, channel);
-                writeln!(self.losses, "{},{name},{channel_name},{count},{mass:e}", row.impact)?;
+                let _ = writeln!(t, "{},{name},{channel_name},{count},{mass:e}", row.impact);
             }
         }
-        self.impacts.flush()?;
-        self.collisions.flush()?;
-        self.losses.flush()
+        t
     }
+}
+
+/// Append `text` to an open CSV in one write (the test hook of [`crate::io::fault`] can kill
+/// the process half-way through).
+fn append((f, path): &mut (File, std::path::PathBuf), text: &str) -> std::io::Result<()> {
+    let (head, tail) = text.as_bytes().split_at(text.len() / 2);
+    f.write_all(head)?;
+    crate::io::fault::hit("csv", path);
+    f.write_all(tail)
+}
+
+/// One strike's `impacts.csv` row, with its newline.
+fn impact_row_text(row: &ImpactRow) -> String {
+    let masses: Vec<String> = row.class_mass.iter().map(|m| format!("{m:e}")).collect();
+    format!(
+        "{},{:e},{},{},{},{:e},{:e},{:e},{:e},{:e},{},{:e},{:e},{:e},{:e},{},{:e},{},{},{},{:e},{},{:e},{},{},{:e},{},{},{},{:e},{},{},{}\n",
+        row.impact,
+        row.time,
+        row.particles,
+        row.collisions,
+        row.breakages,
+        row.total_mass,
+        row.fines_mass,
+        row.top_mass,
+        row.max_overlap_ratio,
+        row.kinetic_energy,
+        masses.join(","),
+        row.ball_energy_in,
+        row.ball_energy_out,
+        row.breakage_energy,
+        row.collision_energy,
+        row.airborne,
+        row.max_speed,
+        row.crushed_placements,
+        row.offset_placements,
+        row.placement_skips,
+        row.ball_raised,
+        row.crushed,
+        row.crush_energy,
+        row.engulfed,
+        row.fines_placements,
+        row.bed_top,
+        row.ball_speed_at_bed.map(|v| format!("{v:e}")).unwrap_or_default(),
+        row.ball_energy_at_bed.map(|v| format!("{v:e}")).unwrap_or_default(),
+        row.flier_strikes,
+        row.flier_mass_share,
+        row.ball_held,
+        row.top_losses.map(|n| n.to_string()).join(","),
+        row.ledger.iter().map(|v| format!("{v:e}")).collect::<Vec<_>>().join(","),
+    )
 }

@@ -23,6 +23,7 @@ pub fn describe(path: &Path) -> Result<String, InputError> {
     };
     let _ = writeln!(o, "written at t = {:.6} s, step {}, after {} strikes, {phase}", s.time, s.step, s.impact);
     let _ = writeln!(o, "time step dt = {:.6e} s", s.dt);
+    let _ = writeln!(o, "integrity: {}", checkpoint::integrity(path));
     let names = scene.material_names();
     let _ = writeln!(o, "{} particles (ball excluded), ids up to {}:", p.len(), s.next_id.saturating_sub(1));
     for (m, name) in names.iter().enumerate() {

@@ -153,9 +153,7 @@ pub fn update_frames(dir: &Path) -> std::io::Result<()> {
 }
 
 fn write_atomic(dir: &Path, name: &str, text: &str) -> std::io::Result<()> {
-    let tmp = dir.join(format!(".{name}.tmp"));
-    std::fs::write(&tmp, text)?;
-    std::fs::rename(tmp, dir.join(name))
+    crate::io::atomic::write_atomic(&dir.join(name), text.as_bytes())
 }
 
 /// Write a light frame for viewing: `/particles/{position, radius, velocity, id}`,
@@ -170,14 +168,10 @@ pub fn write_frame(
     ball: Option<&crate::state::Ball>,
 ) -> anyhow::Result<()> {
     use crate::h5::H5Field;
-    let dir = path.parent().unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir)?;
-    let tmp = dir.join(format!(".{}.tmp", path.file_name().and_then(|n| n.to_str()).unwrap_or("frame")));
-    {
-        let f = h5::create(&tmp)?;
-        h5::attr_str(&f, "format", "dembreak-frame")?;
-        h5::attr(&f, "time", time)?;
-        h5::attr(&f, "particle_count", p.len() as u64)?;
+    let bytes = h5::image(|f| {
+        h5::attr_str(f, "format", "dembreak-frame")?;
+        h5::attr(f, "time", time)?;
+        h5::attr(f, "particle_count", p.len() as u64)?;
         let g = f.create_group("particles")?;
         glam::DVec3::write(&g, "position", &p.position)?;
         f64::write(&g, "radius", &p.radius)?;
@@ -186,10 +180,10 @@ pub fn write_frame(
         let v = f.create_group("view")?;
         u8::write(&v, "size_class", size_class)?;
         if let Some(b) = ball {
-            write_ball_view(&f, b)?;
+            write_ball_view(f, b)?;
         }
-        f.close()?;
-    }
-    std::fs::rename(&tmp, path)?;
+        Ok(())
+    })?;
+    crate::io::atomic::write_atomic(path, &bytes)?;
     Ok(())
 }

@@ -9,6 +9,53 @@ pub const MIN_PERIOD_STEPS: f64 = 100.0;
 
 type Check = Result<(), InputError>;
 
+/// The ranges a DEM run of this engine can represent (schemas/scene.md, "Ranges"): values
+/// outside them are refused with exit 2 before anything is built.
+pub mod range {
+    /// Sphere and box lengths (m): below a micrometre contact laws without cohesion and the
+    /// step (≲ 1e-10 s) leave the model's range; a kilometre is far beyond any granular scene.
+    pub const LENGTH: (f64, f64) = (1e-6, 1e3);
+    /// Densities (kg/m³): from light foams to well beyond osmium (22,590).
+    pub const DENSITY: (f64, f64) = (1.0, 1e5);
+    /// Young's moduli (Pa): from soft gels to beyond diamond (1.2e12).
+    pub const MODULUS: (f64, f64) = (1e3, 1e13);
+    /// Speeds (m/s): above 10 km/s an impact is hypervelocity (faster than sound in any
+    /// solid), outside contact mechanics; V²/2g then stays below 1e7 m, far inside f64.
+    pub const SPEED: f64 = 1e4;
+    /// Angular speeds (rad/s).
+    pub const SPIN: f64 = 1e8;
+    /// Gravity's components (m/s²): up to a thousand g, as in a centrifuge.
+    pub const GRAVITY: f64 = 1e4;
+    /// Normal damping γ_n (s): a time; the study's is 3e-5 s, and a contact damped over a
+    /// second is no longer a collision.
+    pub const DAMPING: f64 = 1.0;
+    /// Friction coefficients (sliding and rolling): above 1e3 sliding never happens anyway.
+    pub const FRICTION: f64 = 1e3;
+    /// `breakage.f_mat` (kg/(J·m)) and `breakage.d_w_min` (J·m/kg).
+    pub const BREAKAGE: f64 = 1e6;
+    /// `breakage.alpha` = [A, B].
+    pub const ALPHA: f64 = 1e3;
+    /// Times (s): the period, settling, duration, frame interval.
+    pub const TIME: f64 = 1e6;
+    /// The shortest step (s) the engine takes (from `time.step` or the Rayleigh time).
+    pub const MIN_STEP: f64 = 1e-12;
+    /// Settling speed (m/s).
+    pub const SETTLE_SPEED: f64 = 1e3;
+    /// Positions of explicit spheres (m).
+    pub const POSITION: f64 = 1e6;
+    /// Memory a run holds per sphere (bytes): the peak resident size over the spheres at the
+    /// largest bed measured (81,600 spheres: docs/performance.md), rounded up.
+    pub const BYTES_PER_SPHERE: f64 = 6000.0;
+}
+
+/// This machine's memory (bytes), from /proc/meminfo; `None` where it cannot be read.
+pub fn machine_memory() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
 impl Scene {
     /// Check every rule of README, "Commands" that serde cannot express.
     pub fn validate(&self, file: &Path) -> Check {
@@ -21,8 +68,8 @@ impl Scene {
         }
         for (name, m) in &self.materials {
             let k = |f: &str| format!("materials.{name}.{f}");
-            positive(file, &k("density"), m.density)?;
-            positive(file, &k("youngs_modulus"), m.youngs_modulus)?;
+            within(file, &k("density"), m.density, range::DENSITY, "kg/m³")?;
+            within(file, &k("youngs_modulus"), m.youngs_modulus, range::MODULUS, "Pa")?;
             if !(m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5) {
                 return err(&k("poisson_ratio"), format!("must lie in (-1, 0.5), got {}", m.poisson_ratio));
             }
@@ -33,7 +80,48 @@ impl Scene {
         self.check_particles(file)?;
         self.check_table_time_run(file)?;
         self.check_box_and_period(file)?;
+        self.check_step(file)?;
         Ok(())
+    }
+
+    /// The step the scene starts with must not fall below [`range::MIN_STEP`]: the message
+    /// names the sphere and material that set it.
+    fn check_step(&self, file: &Path) -> Check {
+        let dt = self.initial_dt();
+        if dt >= range::MIN_STEP && dt.is_finite() {
+            return Ok(());
+        }
+        let key = match self.time.step {
+            Some(_) => "time.step".to_string(),
+            None => {
+                // The sphere with the shortest Rayleigh time.
+                let mut spheres: Vec<(String, &str, f64)> = self
+                    .particles
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| (format!("particles[{i}].diameter"), p.material.as_str(), p.diameter))
+                    .collect();
+                spheres.extend(self.bed.iter().map(|b| ("bed.diameter".to_string(), b.material.as_str(), b.diameter)));
+                let t = |mat: &str, d: f64| {
+                    self.materials
+                        .get(mat)
+                        .map_or(f64::INFINITY, |m| rayleigh_time(0.5 * d, m.density, m.youngs_modulus, m.poisson_ratio))
+                };
+                match spheres.iter().min_by(|a, b| t(a.1, a.2).total_cmp(&t(b.1, b.2))) {
+                    Some((k, mat, _)) => format!("{k} (with materials.{mat})"),
+                    None => "time".to_string(),
+                }
+            }
+        };
+        Err(InputError::new(
+            file,
+            key,
+            format!(
+                "the time step would be {dt:.3e} s, below the shortest the engine takes ({:e} s): \
+                 a larger sphere, a lower modulus or a higher density",
+                range::MIN_STEP
+            ),
+        ))
     }
 
     /// `key` names a material of the scene.
@@ -51,7 +139,7 @@ impl Scene {
         // Domain.
         if let Some(size) = self.domain.size {
             for (axis, v) in ["x", "y"].iter().zip(size) {
-                positive(file, &format!("domain.size ({axis})"), v)?;
+                within(file, &format!("domain.size ({axis})"), v, range::LENGTH, "m")?;
             }
         }
         if let Some(f) = &self.domain.floor {
@@ -60,14 +148,17 @@ impl Scene {
         if self.domain.gravity.iter().any(|g| !g.is_finite()) {
             return err("domain.gravity", "must be finite".into());
         }
+        if self.domain.gravity.iter().any(|g| g.abs() > range::GRAVITY) {
+            return err("domain.gravity", format!("each component must lie within ±{:e} m/s²", range::GRAVITY));
+        }
         // Pairs.
         for (i, p) in self.pairs.iter().enumerate() {
             let k = |f: &str| format!("pairs[{i}].{f}");
             self.known(file, &k("materials"), &p.materials[0])?;
             self.known(file, &k("materials"), &p.materials[1])?;
-            non_negative(file, &k("friction"), p.friction)?;
-            non_negative(file, &k("rolling_friction"), p.rolling_friction)?;
-            non_negative(file, &k("normal_damping"), p.normal_damping)?;
+            up_to(file, &k("friction"), p.friction, range::FRICTION, "")?;
+            up_to(file, &k("rolling_friction"), p.rolling_friction, range::FRICTION, "")?;
+            up_to(file, &k("normal_damping"), p.normal_damping, range::DAMPING, "s")?;
             if self.pairs[..i].iter().any(|q| same_pair(&q.materials, &p.materials)) {
                 return err(&k("materials"), format!("duplicate pair {:?}", p.materials));
             }
@@ -84,9 +175,21 @@ impl Scene {
             if b.count == 0 {
                 return err("bed.count", "must be at least 1".into());
             }
-            positive(file, "bed.diameter", b.diameter)?;
-            positive(file, "bed.settle_speed", b.settle_speed)?;
-            positive(file, "bed.settle_time", b.settle_time)?;
+            let need = b.count as f64 * range::BYTES_PER_SPHERE;
+            if let Some(have) = machine_memory().filter(|&m| need > m) {
+                return err(
+                    "bed.count",
+                    format!(
+                        "{} spheres need about {:.0} GB; this machine has {:.0} GB",
+                        b.count,
+                        need / 1e9,
+                        have / (1u64 << 30) as f64
+                    ),
+                );
+            }
+            within(file, "bed.diameter", b.diameter, range::LENGTH, "m")?;
+            within(file, "bed.settle_speed", b.settle_speed, (0.0, range::SETTLE_SPEED), "m/s")?;
+            within(file, "bed.settle_time", b.settle_time, (0.0, range::TIME), "s")?;
             if self.domain.size.is_none() {
                 return err("bed", "a bed needs a periodic box: set domain.size".into());
             }
@@ -100,9 +203,9 @@ impl Scene {
         // Ball.
         if let Some(b) = &self.ball {
             self.known(file, "ball.material", &b.material)?;
-            positive(file, "ball.diameter", b.diameter)?;
-            positive(file, "ball.impact_speed", b.impact_speed)?;
-            positive(file, "ball.period", b.period)?;
+            within(file, "ball.diameter", b.diameter, range::LENGTH, "m")?;
+            within(file, "ball.impact_speed", b.impact_speed, (0.0, range::SPEED), "m/s")?;
+            within(file, "ball.period", b.period, (0.0, range::TIME), "s")?;
             if self.bed.is_none() && self.particles.is_empty() {
                 return err("ball", "a ball needs a bed to strike: add [bed] or [[particles]]".into());
             }
@@ -118,10 +221,13 @@ impl Scene {
         let err = |key: &str, reason: String| Err(InputError::new(file, key, reason));
         // Breakage.
         if let Some(b) = &self.breakage {
-            positive(file, "breakage.f_mat", b.f_mat)?;
-            non_negative(file, "breakage.d_w_min", b.d_w_min)?;
+            within(file, "breakage.f_mat", b.f_mat, (0.0, range::BREAKAGE), "kg/(J·m)")?;
+            up_to(file, "breakage.d_w_min", b.d_w_min, range::BREAKAGE, "J·m/kg")?;
             if b.alpha.iter().any(|a| !a.is_finite()) {
                 return err("breakage.alpha", "must be finite".into());
+            }
+            if b.alpha.iter().any(|a| a.abs() > range::ALPHA) {
+                return err("breakage.alpha", format!("each must lie within ±{:e}", range::ALPHA));
             }
             if b.sieves.is_empty() {
                 return err("breakage.sieves", "at least one sieve is required".into());
@@ -138,7 +244,7 @@ impl Scene {
                 }
             }
             match (b.feed_diameter, &self.bed) {
-                (Some(d), _) => positive(file, "breakage.feed_diameter", d)?,
+                (Some(d), _) => within(file, "breakage.feed_diameter", d, range::LENGTH, "m")?,
                 (None, Some(_)) => {}
                 (None, None) => return err("breakage.feed_diameter", "required when there is no [bed]".into()),
             }
@@ -153,12 +259,17 @@ impl Scene {
         for (i, p) in self.particles.iter().enumerate() {
             let k = |f: &str| format!("particles[{i}].{f}");
             self.known(file, &k("material"), &p.material)?;
-            positive(file, &k("diameter"), p.diameter)?;
-            for (name, v) in
-                [("position", p.position), ("velocity", p.velocity), ("angular_velocity", p.angular_velocity)]
-            {
+            within(file, &k("diameter"), p.diameter, range::LENGTH, "m")?;
+            for (name, v, limit) in [
+                ("position", p.position, range::POSITION),
+                ("velocity", p.velocity, range::SPEED),
+                ("angular_velocity", p.angular_velocity, range::SPIN),
+            ] {
                 if v.iter().any(|c| !c.is_finite()) {
                     return err(&k(name), "must be finite".into());
+                }
+                if v.iter().any(|c| c.abs() > limit) {
+                    return err(&k(name), format!("each component must lie within ±{limit:e}"));
                 }
             }
             if let Some(size) = self.domain.size {
@@ -206,19 +317,19 @@ impl Scene {
         // Time.
         match (self.time.step_factor, self.time.step) {
             (Some(_), Some(_)) => return err("time", "give step_factor or step, not both".into()),
-            (Some(f), None) => positive(file, "time.step_factor", f)?,
-            (None, Some(s)) => positive(file, "time.step", s)?,
+            (Some(f), None) => within(file, "time.step_factor", f, (0.0, 1.0), "")?,
+            (None, Some(s)) => within(file, "time.step", s, (range::MIN_STEP, 1.0), "s")?,
             (None, None) => {}
         }
         // Run.
         if let Some(d) = self.run.duration {
-            non_negative(file, "run.duration", d)?;
+            up_to(file, "run.duration", d, range::TIME, "s")?;
         }
         if self.run.checkpoint_every == Some(0) {
             return err("run.checkpoint_every", "must be at least 1".into());
         }
         if let Some(f) = self.output.as_ref().and_then(|o| o.frame_interval) {
-            positive(file, "output.frame_interval", f)?;
+            within(file, "output.frame_interval", f, (0.0, range::TIME), "s")?;
         }
         Ok(())
     }
@@ -313,6 +424,38 @@ fn positive(file: &Path, key: &str, v: f64) -> Check {
         Ok(())
     } else {
         Err(InputError::new(file, key, format!("must be positive and finite, got {v}")))
+    }
+}
+
+/// `v` finite and in `(lo, hi]` when `lo` is 0, else in `[lo, hi]`.
+fn within(file: &Path, key: &str, v: f64, (lo, hi): (f64, f64), unit: &str) -> Check {
+    positive(file, key, v)?;
+    let ok = v <= hi && (lo == 0.0 || v >= lo);
+    if ok {
+        Ok(())
+    } else {
+        let unit = if unit.is_empty() { String::new() } else { format!(" {unit}") };
+        let low = if lo == 0.0 { "0 (excluded)".to_string() } else { format!("{lo:e}") };
+        Err(InputError::new(
+            file,
+            key,
+            format!("{v:e}{unit} is outside the range a run can represent, {low} to {hi:e}{unit} (schemas/scene.md, \"Ranges\")"),
+        ))
+    }
+}
+
+/// `v` finite and in `[0, hi]`.
+fn up_to(file: &Path, key: &str, v: f64, hi: f64, unit: &str) -> Check {
+    non_negative(file, key, v)?;
+    if v <= hi {
+        Ok(())
+    } else {
+        let unit = if unit.is_empty() { String::new() } else { format!(" {unit}") };
+        Err(InputError::new(
+            file,
+            key,
+            format!("{v:e}{unit} is outside the range a run can represent, 0 to {hi:e}{unit} (schemas/scene.md, \"Ranges\")"),
+        ))
     }
 }
 

@@ -81,7 +81,12 @@ fn strike_outputs_are_identical_for_one_and_two_threads() {
     let mut files = Vec::new();
     for threads in [1, 2] {
         let out = dir.path().join(format!("t{threads}"));
-        let info = run_scene(breaking_scene(), &out, &RunOptions { impacts: Some(1), threads, quiet: true, ..Default::default() }).unwrap();
+        let info = run_scene(
+            breaking_scene(),
+            &out,
+            &RunOptions { impacts: Some(1), threads, quiet: true, ..Default::default() },
+        )
+        .unwrap();
         // The stage timers account for the steps' time without counting any twice: each
         // stage took some time, builds are part of the neighbour stage, and together they
         // fit in the invocation's wall time (which also holds loading and output).

@@ -2,11 +2,16 @@
 //!
 //! The top size of a 50-sphere bed falls in whole spheres. Each sphere present at a strike's
 //! start leaves the class during the strike (t_{k−1}, t_k] with probability
-//! `p_k = 1 − exp(−H_k)`, `H_k = ∫ S dt = S₁init [Δt + λ (t_k² − t_{k−1}²)/2]` for the
-//! Bilgili–Scarlett rate `S(t) = S₁init (1 + λt)`, independently; given the count before, the
-//! leavers are binomial. The hazard depends on the strike only, so seeds pool into per-strike
-//! totals (N_k at risk, D_k leaving): `ℓ = Σ_k D_k ln p_k − (N_k − D_k) H_k`. The rate must stay
-//! non-negative over the observed window (λ > −1/t_max). Strikes whose count is zero carry no
+//! `p_k = 1 − exp(−H_k)`, `H_k = ∫ S dt` over the strike, independently; given the count
+//! before, the leavers are binomial. The Bilgili–Scarlett rate is `S(t) = S₁init · max(0,
+//! 1 + λt)` (SPEC §7): for λ < 0 it reaches zero at t₀ = −1/λ and stays there, and a strike
+//! that straddles t₀ integrates the positive part ([`integral`]). λ's range is not tied to the
+//! data's window: the likelihood itself is −∞ once a sphere left in a strike that starts at or
+//! after t₀, so the data bound λ from below at −1/t_e (t_e: the start of the last strike in
+//! which a sphere left); a fit whose zero falls inside the data says so
+//! ([`MleFit::rate_zero`]: spheres that survive past it are outside the model). The hazard
+//! depends on the strike only, so seeds pool into per-strike totals (N_k at risk, D_k
+//! leaving): `ℓ = Σ_k D_k ln p_k − (N_k − D_k) H_k`. Strikes whose count is zero carry no
 //! information, so a top size that runs out needs no special rule (the least-squares fit on
 //! ln m₁ must drop those points, which biases it: [`super::fit`]).
 //!
@@ -16,6 +21,25 @@
 //! ensembles), and the penalty removes that O(1/n) bias. 95 % intervals from the profile of
 //! the penalised likelihood (2Δℓ* = 3.84); the first-order rate is the same fit with λ = 0.
 //! Checked for bias and coverage on synthetic ensembles in the tests below.
+
+/// `∫ max(0, 1 + λt) dt` over (t0, t1], and its derivative in λ (`∫ t dt` over the part where
+/// the rate is positive). The integrand is a line until the rate's zero t₀ = −1/λ (λ < 0).
+pub fn integral(lambda: f64, t0: f64, t1: f64) -> (f64, f64) {
+    let line = |a: f64, b: f64| ((b - a) + 0.5 * lambda * (b * b - a * a), 0.5 * (b * b - a * a));
+    if lambda >= 0.0 {
+        return line(t0, t1);
+    }
+    let zero = -1.0 / lambda;
+    if zero >= t1 {
+        line(t0, t1)
+    } else if zero <= t0 {
+        (0.0, 0.0)
+    } else {
+        // The positive part, (1 + λt0)² / (−2λ), and its λ-derivative (1/λ² − t0²)/2.
+        let a = 1.0 + lambda * t0;
+        (a * a / (-2.0 * lambda), 0.5 * (zero * zero - t0 * t0))
+    }
+}
 
 /// Per-strike totals over seeds: strike k (1-based) spans ((k−1)·period, k·period].
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -54,6 +78,11 @@ impl Counts {
         last as f64 * self.period
     }
 
+    /// Start of the last strike in which a sphere left (s).
+    fn t_last_event(&self) -> f64 {
+        self.left.iter().rposition(|&d| d > 0.0).map_or(0.0, |k| k as f64 * self.period)
+    }
+
     /// The penalised log-likelihood the fits maximise: [`Counts::log_likelihood`] plus Firth's
     /// ½ ln det I(θ) (Jeffreys' prior), which removes the O(1/n) bias of the maximum
     /// likelihood estimate; I is the binomial Fisher information at the observed numbers at
@@ -70,14 +99,14 @@ impl Counts {
                 continue;
             }
             let (t0, t1) = (k as f64 * self.period, (k + 1) as f64 * self.period);
-            let (dt, c) = (t1 - t0, 0.5 * (t1 * t1 - t0 * t0));
-            let h = s0 * (dt + lambda * c);
+            let (a, b) = integral(lambda, t0, t1);
+            let h = s0 * a;
             if h <= 0.0 {
                 continue;
             }
             // dp/dH = e^{−H}; p(1 − p) = (1 − e^{−H}) e^{−H}: weight e^{−H} / (1 − e^{−H}).
             let w = n / (-h).exp_m1().abs() * (-h).exp();
-            let (gs, gl) = (dt + lambda * c, s0 * c);
+            let (gs, gl) = (a, s0 * b);
             i_ss += w * gs * gs;
             i_sl += w * gs * gl;
             i_ll += w * gl * gl;
@@ -101,7 +130,7 @@ impl Counts {
                 continue;
             }
             let (t0, t1) = (k as f64 * self.period, (k + 1) as f64 * self.period);
-            let h = s0 * ((t1 - t0) + 0.5 * lambda * (t1 * t1 - t0 * t0));
+            let h = s0 * integral(lambda, t0, t1).0;
             if h <= 0.0 {
                 if d > 0.0 {
                     return f64::NEG_INFINITY;
@@ -133,6 +162,10 @@ pub struct MleFit {
     pub exposures: f64,
     /// Spheres that left, summed.
     pub events: f64,
+    /// When the fitted rate reaches zero (s), if that falls inside the data's window (the
+    /// end of the last strike with spheres at risk): spheres that survive past it are outside
+    /// the model.
+    pub rate_zero: Option<f64>,
 }
 
 /// Half of χ²₁'s 95 % quantile: the profile's drop at a 95 % interval's ends.
@@ -206,6 +239,7 @@ pub fn first_order(c: &Counts) -> Option<MleFit> {
         lambda_ci: (0.0, 0.0),
         exposures,
         events,
+        rate_zero: None,
     })
 }
 
@@ -216,9 +250,13 @@ pub fn bilgili(c: &Counts) -> Option<MleFit> {
     if c.at_risk.iter().filter(|&&n| n > 0.0).count() < 2 || t_max <= 0.0 {
         return None;
     }
-    // λ's range: the rate stays ≥ 0 over the window; upward, a rate that grows 200-fold over
-    // the window bounds it (far beyond any fit seen).
-    let (l_lo, l_hi) = (-1.0 / t_max * (1.0 - 1e-9), 200.0 / t_max);
+    // λ's range. Downward the data bound it: a rate whose zero −1/λ comes before the start
+    // t_e of the last strike in which a sphere left has likelihood −∞, so the search starts
+    // just inside −1/t_e (with the last departures in strike 1, a zero at a tenth of the
+    // first strike). Upward, a rate that grows 200-fold over the window bounds it (far beyond
+    // any fit seen).
+    let t_e = c.t_last_event().max(0.1 * c.period);
+    let (l_lo, l_hi) = (-1.0 / t_e * (1.0 - 1e-9), 200.0 / t_max);
     let prof = |lambda: f64| profile_s(c, lambda, true).1;
     let (lambda, l_max) = golden(l_lo, l_hi, prof);
     let u = profile_s(c, lambda, true).0;
@@ -227,7 +265,8 @@ pub fn bilgili(c: &Counts) -> Option<MleFit> {
     // S₁init's profile: maximise over λ at each S₁init.
     let prof_s = |u: f64| golden(l_lo, l_hi, |l| c.penalised(u.exp(), l, true)).1;
     let s_init_ci = (crossing(u, u - 8.0, level, prof_s).exp(), crossing(u, u + 8.0, level, prof_s).exp());
-    Some(MleFit { s_init: u.exp(), s_init_ci, lambda, lambda_ci, ..base })
+    let rate_zero = (lambda < 0.0 && -1.0 / lambda < t_max).then(|| -1.0 / lambda);
+    Some(MleFit { s_init: u.exp(), s_init_ci, lambda, lambda_ci, rate_zero, ..base })
 }
 
 #[cfg(test)]
@@ -255,7 +294,7 @@ mod tests {
                     break;
                 }
                 let (t0, t1) = (k as f64 * PERIOD, (k + 1) as f64 * PERIOD);
-                let p = 1.0 - (-s0 * ((t1 - t0) + 0.5 * lambda * (t1 * t1 - t0 * t0))).exp();
+                let p = 1.0 - (-s0 * integral(lambda, t0, t1).0).exp();
                 let d = (0..n).filter(|_| rng.uniform() < p).count() as u32;
                 before.push(n as f64);
                 left.push(d as f64);
@@ -369,6 +408,55 @@ mod tests {
         );
         assert!(s.bias.abs() <= 0.25 * s.half_width && (0.90..=0.97).contains(&s.coverage));
         assert!((s.ls_mean - lambda).abs() > 5.0 * s.bias.abs(), "LS {} vs MLE bias {}", s.ls_mean, s.bias);
+    }
+
+    /// The hazard's integral against a fine midpoint rule of max(0, 1 + λt), and its
+    /// λ-derivative against a central difference, across a strike that straddles the zero.
+    #[test]
+    fn the_hazard_integrates_the_positive_part() {
+        for &(lambda, t0, t1) in
+            &[(-0.065, 15.0, 15.5), (-0.065, 14.9, 15.6), (-0.065, 16.0, 16.5), (-0.03, 0.0, 0.5), (0.05, 3.0, 3.5)]
+        {
+            let n = 200_000;
+            let h = (t1 - t0) / n as f64;
+            let quad: f64 = (0..n).map(|k| (1.0 + lambda * (t0 + (k as f64 + 0.5) * h)).max(0.0) * h).sum();
+            let (a, b) = integral(lambda, t0, t1);
+            assert!((a - quad).abs() <= 1e-9 * (t1 - t0), "λ {lambda} ({t0}, {t1}]: {a} vs {quad}");
+            let e = 1e-7;
+            let fd = (integral(lambda + e, t0, t1).0 - integral(lambda - e, t0, t1).0) / (2.0 * e);
+            assert!((b - fd).abs() <= 1e-6 * (1.0 + b.abs()), "λ {lambda} ({t0}, {t1}]: dA/dλ {b} vs {fd}");
+        }
+        assert_eq!(integral(-0.1, 10.0, 10.5), (0.0, 0.0));
+    }
+
+    /// Decelerating ensembles whose rate reaches zero inside the 20 s window (the issue's
+    /// three cases: zero at 31, 38 and 15 s; the last inside the data): the intervals cover
+    /// the true λ and S₁init at least 90 % of the time (the old fit, bounded at λ = −1/t_max,
+    /// covered the third 0 times in 25), and a fit whose zero falls inside the data says so.
+    #[test]
+    fn a_rate_that_reaches_zero_inside_the_window_is_covered() {
+        for (k, (s1, lambda)) in [(0.26, -0.032), (0.17, -0.026), (0.47, -0.065)].iter().enumerate() {
+            let mut rng = RunRng::seeded(400 + k as u64);
+            let n = 300;
+            let (mut cover, mut s_cover, mut zero_inside, mut bias) = (0, 0, 0, 0.0);
+            for _ in 0..n {
+                let (c, _) = ensemble(*s1, *lambda, &mut rng);
+                let f = bilgili(&c).expect("a fit");
+                cover += (f.lambda_ci.0 <= *lambda && *lambda <= f.lambda_ci.1) as usize;
+                s_cover += (f.s_init_ci.0 <= *s1 && *s1 <= f.s_init_ci.1) as usize;
+                zero_inside += f.rate_zero.is_some() as usize;
+                bias += f.lambda - lambda;
+            }
+            let (c, sc) = (cover as f64 / n as f64, s_cover as f64 / n as f64);
+            eprintln!(
+                "S1 = {s1}, λ = {lambda} (zero at {:.0} s): λ coverage {c:.3}, S₁init coverage {sc:.3}, \
+                 mean bias {:+.4}, zero inside the data in {zero_inside} of {n}",
+                -1.0 / lambda,
+                bias / n as f64
+            );
+            assert!(c >= 0.9, "λ coverage {c}");
+            assert!(sc >= 0.9, "S₁init coverage {sc}");
+        }
     }
 
     /// The first-order fit's S₁ and its interval on first-order data.

@@ -208,12 +208,14 @@ fn write_kinetics(ens: &[Ensemble], out: &Path, report: &mut Report) -> anyhow::
          size's whole-sphere counts (all loss channels; *_struck: strike events alone, other channels \
          censored), lo/hi its 95 % profile-likelihood interval; the unprefixed s1, s1_init, lambda: the \
          study's least-squares fit of ln m1 (biased on 50 spheres: docs/study), lo/hi a 95 % bootstrap \
-         interval over seeds\n\
+         interval over seeds; mle_rate_zero: when the likelihood fit's rate S1_init max(0, 1 + lambda t) \
+         reaches zero (s), if inside the data (spheres that survive past it are outside the model)\n\
          run,impact_speed,strike_energy,seeds,points,dropped_points,s1,s1_init,s1_init_se,s1_init_lo,s1_init_hi,\
          lambda,lambda_se,lambda_lo,lambda_hi,r2,s1_per_min,s1_init_per_min,lambda_per_min,\
          mle_s1,mle_s1_lo,mle_s1_hi,mle_s1_init,mle_s1_init_lo,mle_s1_init_hi,mle_lambda,mle_lambda_lo,mle_lambda_hi,\
          mle_s1_struck,mle_s1_struck_lo,mle_s1_struck_hi,mle_s1_init_struck,mle_s1_init_struck_lo,mle_s1_init_struck_hi,\
-         mle_lambda_struck,mle_lambda_struck_lo,mle_lambda_struck_hi,top_exposures,top_losses,top_struck\n",
+         mle_lambda_struck,mle_lambda_struck_lo,mle_lambda_struck_hi,top_exposures,top_losses,top_struck,\
+         mle_rate_zero\n",
     );
     let mut md = String::from(
         "Primary fit: maximum likelihood on the top size's whole-sphere counts (all loss channels, and \
@@ -265,12 +267,13 @@ fn write_kinetics(ens: &[Ensemble], out: &Path, report: &mut Report) -> anyhow::
         };
         writeln!(
             csv,
-            "{},{},{},{},{}",
+            "{},{},{},{},{},{}",
             fits(k.mle_first_order, k.mle),
             fits(k.mle_first_order_struck, k.mle_struck),
             opt(k.mle_first_order.map(|f| f.exposures)),
             opt(k.mle_first_order.map(|f| f.events)),
             opt(k.mle_first_order_struck.map(|f| f.events)),
+            opt(k.mle.and_then(|f| f.rate_zero)),
         )?;
         let bracket = |v: Option<f64>, lo: Option<f64>, hi: Option<f64>| match (lo, hi) {
             (Some(l), Some(h)) => format!("{} [{}, {}]", short(v, 3), short(Some(l), 3), short(Some(h), 3)),
@@ -303,6 +306,19 @@ fn write_kinetics(ens: &[Ensemble], out: &Path, report: &mut Report) -> anyhow::
     }
     let dropped: usize = ens.iter().map(|e| e.kinetics.dropped).sum();
     writeln!(md, "\nPoints with m₁ = 0 left out of the fits: {dropped}.")?;
+    for e in ens {
+        let fits = [("all loss channels", e.kinetics.mle), ("strike events only", e.kinetics.mle_struck)];
+        for (which, f) in fits {
+            if let Some(t) = f.and_then(|f| f.rate_zero) {
+                writeln!(
+                    md,
+                    "\n{}: the likelihood fit's rate ({which}) reaches zero at t = {t:.1} s, inside the data: \
+                     spheres that survive past it are outside the model (S(t) = S₁init · max(0, 1 + λt)).",
+                    e.name
+                )?;
+            }
+        }
+    }
     put(out.join("kinetics.csv"), &csv, report)?;
     put(out.join("kinetics.md"), &md, report)
 }

@@ -65,7 +65,7 @@ enum Command {
     /// (a dembreak scene) and DIR/case.data (a LAMMPS data file).
     PeerCase {
         /// `polydisperse` (a settled bed of the feed and four fragment classes, one ball) or
-        /// `tiles` (10 x 10 tiles of the study's settled bed, a ball per tile).
+        /// `tiles` (10 x 10 tiles of the study's settled bed, a ball per tile; --tiles K for K x K).
         kind: String,
         /// Output folder.
         #[arg(long)]
@@ -76,6 +76,9 @@ enum Command {
         /// Simulated time of the timed run (s).
         #[arg(long, default_value_t = 0.1)]
         time: f64,
+        /// Tiles along x and y for `tiles` (K x K tiles, 51 K² spheres).
+        #[arg(long, default_value_t = dembreak::peer::TILES)]
+        tiles: usize,
     },
     /// Ensembles of runs (scenes × seeds × strikes) that resume after any stop.
     Campaign {
@@ -235,11 +238,14 @@ fn report(info: &RunInfo, out: &std::path::Path, quiet: bool) {
     }
 }
 
-fn peer_case(kind: &str, out: &std::path::Path, dt: f64, time: f64) -> anyhow::Result<()> {
+fn peer_case(kind: &str, out: &std::path::Path, dt: f64, time: f64, tiles: usize) -> anyhow::Result<()> {
     use dembreak::peer::{write_case, PeerCase};
     let case = match kind {
         "polydisperse" => PeerCase::Polydisperse,
-        "tiles" => PeerCase::Tiles,
+        "tiles" if (1..=200).contains(&tiles) => PeerCase::Tiles(tiles),
+        "tiles" => {
+            return Err(dembreak::error::InputError::new("peer-case", "--tiles", "must be 1 to 200").into());
+        }
         _ => return Err(dembreak::error::InputError::new("peer-case", "kind", "expected polydisperse or tiles").into()),
     };
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -275,7 +281,7 @@ fn main() {
                 .map(|i| report(&i, &out, quiet))
         }
         Command::Inspect { file } => dembreak::io::inspect::describe(&file).map(|s| print!("{s}")).map_err(Into::into),
-        Command::PeerCase { kind, out, dt, time } => peer_case(&kind, &out, dt, time),
+        Command::PeerCase { kind, out, dt, time, tiles } => peer_case(&kind, &out, dt, time, tiles),
         Command::Campaign { action } => campaign(action),
         Command::Analyze { dirs, out } => dembreak::analysis::analyze(&dirs, &out).map(|r| {
             for w in &r.warnings {

@@ -11,7 +11,8 @@
 //!   spheres, the feed and four fragment classes) settled under gravity, and the study's
 //!   76.2 mm ball 1 mm above its top at the centre, falling at 10.8 m/s.
 //! - [`PeerCase::Tiles`]: the study's settled bed (`data/scenes/bed-settle.toml`, 50 spheres of
-//!   25.4 mm) tiled 10 × 10, with a ball above each tile's centre: 5,100 spheres.
+//!   25.4 mm) tiled 10 × 10 (or K × K: `peer-case tiles --tiles K`), with a ball above each tile's centre:
+//!   5,100 spheres at 10 × 10.
 
 use crate::fixtures::polydisperse_bed;
 use crate::run::simulation_from_toml;
@@ -27,16 +28,16 @@ use std::path::Path;
 pub enum PeerCase {
     /// A settled polydisperse bed and one ball.
     Polydisperse,
-    /// 10 × 10 tiles of the study's settled bed, a ball per tile.
-    Tiles,
+    /// K × K tiles of the study's settled bed (10 × 10 in the standard case), a ball per tile.
+    Tiles(usize),
 }
 
 /// The study's ball: diameter (m), density (kg/m³), speed at the bed top (m/s).
 const BALL: (f64, f64, f64) = (0.0762, 7800.0, 10.8);
 /// Gap between a ball's lowest point and the bed top (m).
 const GAP: f64 = 1.0e-3;
-/// Tiles along x and y in [`PeerCase::Tiles`].
-const TILES: usize = 10;
+/// Tiles along x and y in the standard [`PeerCase::Tiles`] case.
+pub const TILES: usize = 10;
 /// Settling ends when every sphere's surface speed is below this (m/s), or after [`SETTLE_MAX`].
 const SETTLE_SPEED: f64 = 1e-3;
 /// Longest settling of the polydisperse bed (s of simulated time).
@@ -110,7 +111,7 @@ fn build(case: PeerCase, threads: usize, root: &Path) -> anyhow::Result<(Vec<Sph
             s.push(ball_above(0.5 * side, 0.5 * side, top, g));
             Ok((s, side))
         }
-        PeerCase::Tiles => {
+        PeerCase::Tiles(tiles) => {
             let scene = root.join("data/scenes/bed-settle.toml");
             let mut sim = crate::run::build_simulation(&scene, threads)?;
             sim.in_pool(|sim| crate::run::settle(sim, &mut crate::progress::Reporter::new(true)))?;
@@ -118,15 +119,15 @@ fn build(case: PeerCase, threads: usize, root: &Path) -> anyhow::Result<(Vec<Sph
             let p = &sim.state.particles;
             let top = (0..p.len()).map(|k| p.position[k].z + p.radius[k]).fold(0.0, f64::max);
             let tile = spheres_of(p);
-            let mut s = Vec::with_capacity(TILES * TILES * (tile.len() + 1));
-            for a in 0..TILES {
-                for b in 0..TILES {
+            let mut s = Vec::with_capacity(tiles * tiles * (tile.len() + 1));
+            for a in 0..tiles {
+                for b in 0..tiles {
                     let shift = DVec3::new(a as f64 * side, b as f64 * side, 0.0);
                     s.extend(tile.iter().map(|t| Sphere { x: t.x + shift, ..*t }));
                     s.push(ball_above(shift.x + 0.5 * side, shift.y + 0.5 * side, top, g));
                 }
             }
-            Ok((s, TILES as f64 * side))
+            Ok((s, tiles as f64 * side))
         }
     }
 }
@@ -181,7 +182,7 @@ pub fn write_case(
 ) -> anyhow::Result<usize> {
     let name = match case {
         PeerCase::Polydisperse => "peer-polydisperse",
-        PeerCase::Tiles => "peer-tiles",
+        PeerCase::Tiles(_) => "peer-tiles",
     };
     let (spheres, side) = build(case, threads, root)?;
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;

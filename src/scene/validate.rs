@@ -91,8 +91,11 @@ impl Scene {
         if dt >= range::MIN_STEP && dt.is_finite() {
             return Ok(());
         }
+        let factor = self.time.step_factor.unwrap_or(DEFAULT_STEP_FACTOR);
         let key = match self.time.step {
             Some(_) => "time.step".to_string(),
+            // The spheres would allow a step at the default factor: the factor is the cause.
+            None if dt / factor * DEFAULT_STEP_FACTOR >= range::MIN_STEP => "time.step_factor".to_string(),
             None => {
                 // The sphere with the shortest Rayleigh time.
                 let mut spheres: Vec<(String, &str, f64)> = self
@@ -113,12 +116,16 @@ impl Scene {
                 }
             }
         };
+        let hint = if self.time.step.is_some() || key == "time.step_factor" {
+            "a larger step"
+        } else {
+            "a larger sphere, a lower modulus or a higher density"
+        };
         Err(InputError::new(
             file,
             key,
             format!(
-                "the time step would be {dt:.3e} s, below the shortest the engine takes ({:e} s): \
-                 a larger sphere, a lower modulus or a higher density",
+                "the time step would be {dt:.3e} s, below the shortest the engine takes ({:e} s): {hint}",
                 range::MIN_STEP
             ),
         ))

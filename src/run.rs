@@ -49,21 +49,24 @@ pub struct RunOptions {
 /// given: at this engine's 1e7–3e7 particle-steps/s, 1e10 steps of even one sphere are hours.
 pub const MAX_STEPS: f64 = 1e10;
 
-/// The steps a run is expected to take, at least (at the step it starts with) and at most
-/// (once fragments of the smallest sieve class set the step), and the key that asks for them.
+/// The steps a run is expected to take: its strikes (or duration) at the step it starts with
+/// (`low`, certain) and once fragments of the smallest sieve class set the step (`high`), and
+/// at most `settle` steps of settling (a bound: settling stops once the bed is at rest).
 pub struct Expected {
-    /// Steps at the starting dt.
+    /// Steps of the strikes or the duration at the starting dt.
     pub low: f64,
-    /// Steps at the smallest fragment's dt.
+    /// The same at the smallest fragment's dt.
     pub high: f64,
-    /// The scene key that sets the count (for the refusal).
+    /// Settling steps at most (`bed.settle_time` / dt), for a bed not yet settled.
+    pub settle: f64,
+    /// The scene key that sets `low` (for the refusal).
     pub key: &'static str,
-    /// How the count was found, in words.
+    /// How `low` was found, in words.
     pub how: String,
 }
 
-/// The steps `sim` will take for `strikes` more strikes (a ball scene) or `duration` s, plus
-/// settling for a bed not yet settled.
+/// The steps `sim` will take for `strikes` more strikes (a ball scene) or `duration` s, and
+/// its settling for a bed not yet settled.
 pub fn expected_steps(sim: &Simulation, strikes: Option<u64>) -> Expected {
     let scene = &sim.setup.scene;
     let dt = sim.state.dt.max(f64::MIN_POSITIVE);
@@ -83,7 +86,7 @@ pub fn expected_steps(sim: &Simulation, strikes: Option<u64>) -> Expected {
         (Some(b), false) => b.settle_time / dt,
         _ => 0.0,
     };
-    let (steps, key, how) = match (strikes, &scene.ball) {
+    let (low, key, how) = match (strikes, &scene.ball) {
         (Some(n), Some(b)) => {
             let per = b.period / dt;
             let key = if per > MAX_STEPS { "ball.period" } else { "run.impacts" };
@@ -94,12 +97,7 @@ pub fn expected_steps(sim: &Simulation, strikes: Option<u64>) -> Expected {
             (d / dt, "run.duration", format!("duration {d} s / dt {dt:.3e} s"))
         }
     };
-    let (key, how) = if settle > steps {
-        ("bed.settle_time", format!("settling up to {} s", scene.bed.as_ref().map_or(0.0, |b| b.settle_time)))
-    } else {
-        (key, how)
-    };
-    Expected { low: steps, high: (steps + settle) * shrink, key, how }
+    Expected { low, high: low * shrink, settle, key, how }
 }
 
 /// Say how many steps the run expects; refuse it (exit 2) above [`MAX_STEPS`] unless asked.
@@ -123,16 +121,13 @@ fn check_expected(
         )
         .into());
     }
-    reporter.line(&format!(
-        "expected steps: {:.2e} ({}){}",
-        e.low,
-        e.how,
-        if e.high > 1.01 * e.low {
-            format!(", up to {:.2e} with settling and once the smallest fragments set dt", e.high)
-        } else {
-            String::new()
-        }
-    ));
+    let later = if e.high > 1.01 * e.low {
+        format!(", up to {:.2e} once fragments of the smallest class set dt", e.high)
+    } else {
+        String::new()
+    };
+    let settle = if e.settle > 0.0 { format!("; settling first, at most {:.2e}", e.settle) } else { String::new() };
+    reporter.line(&format!("expected steps: {:.2e} ({}){later}{settle}", e.low, e.how));
     Ok(())
 }
 

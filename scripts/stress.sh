@@ -2,8 +2,10 @@
 # The stress suite (tests/stress.rs, every case #[ignore]): strikes at 2× and 3× the study's
 # fastest speed, a bed of the smallest fragments struck, fragments inserted into the packed bed,
 # the largest stable step_factor by bisection, and a 40-minute run of run 1. Each case writes a
-# row to target/stress/CASE.md; this script collects them into docs/stability.md.
-# Usage: scripts/stress.sh [TEST-THREADS=1]   (about 1.5 hours on one core)
+# row to target/stress/CASE.md; this script collects them into docs/stability.md. Then the
+# sweep of every numeric key of the study scenes and the other fixtures at 0, -1, 1e-300, 1e300,
+# inf and nan (tests/extremes.rs, ignored: about 15 minutes on 2 cores).
+# Usage: scripts/stress.sh [TEST-THREADS=1]   (about 1.5 hours on one core, then the sweep)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 threads="${1:-1}"
@@ -25,4 +27,5 @@ cargo test --release --test stress -- --ignored --test-threads "$threads" || sta
   done
 } > docs/stability.md
 echo "wrote docs/stability.md"
+cargo test --release --test extremes -- --ignored || status=$?
 exit $status

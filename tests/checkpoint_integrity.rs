@@ -117,14 +117,9 @@ fn an_altered_newest_checkpoint_makes_a_member_resume_from_the_one_before() {
 
 #[test]
 fn a_file_without_checksums_still_reads_with_one_note() {
-    // The committed checkpoints of data/ were written before checksums existed.
-    let old = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/data/checkpoints"));
-    let Some(file) = std::fs::read_dir(&old)
-        .ok()
-        .and_then(|rd| rd.flatten().map(|e| e.path()).find(|p| p.extension().is_some_and(|e| e == "h5")))
-    else {
-        panic!("no committed checkpoint in {}", old.display());
-    };
+    // A checkpoint committed before checksums existed (tests/checkpoint_v1.rs reads it too).
+    let file = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/data/checkpoints/v1-small-strike-1.h5"));
+    assert_eq!(dembreak::io::checkpoint::integrity(&file), "no checksums (written before snapshots carried them)");
     let o = run(&["inspect", s(&file)]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let err = String::from_utf8_lossy(&o.stderr);

@@ -207,42 +207,190 @@ pub fn open_failure(path: &std::path::Path, e: &hdf5::Error) -> String {
 /// A counter that makes each in-memory file's name unique within the process.
 static IMAGE_SEQ: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
+/// An HDF5 file's bytes, in the buffer the core driver built it in (freed on drop).
+pub struct Image {
+    ptr: *mut u8,
+    len: usize,
+}
+
+// SAFETY: the buffer is owned by the Image alone once the driver has closed the file.
+unsafe impl Send for Image {}
+
+impl std::ops::Deref for Image {
+    type Target = [u8];
+    fn deref(&self) -> &[u8] {
+        if self.len == 0 {
+            return &[];
+        }
+        // SAFETY: ptr holds at least len initialised bytes (the file's size), owned by self.
+        unsafe { std::slice::from_raw_parts(self.ptr, self.len) }
+    }
+}
+
+impl Drop for Image {
+    fn drop(&mut self) {
+        // SAFETY: allocated by libc (the callbacks below), freed once.
+        unsafe { libc::free(self.ptr.cast()) };
+    }
+}
+
+/// Where the core driver's buffer is, for the file-image callbacks.
+struct Capture {
+    ptr: *mut std::ffi::c_void,
+    /// Bytes allocated at `ptr`.
+    len: usize,
+    kept: bool,
+}
+
+mod callbacks {
+    //! File-image callbacks (`H5Pset_file_image_callbacks`): the core driver allocates its
+    //! buffer with libc here, and at the file's close hands it over instead of freeing it, so
+    //! the bytes are written from the buffer they were built in (no second copy).
+    use super::Capture;
+    use hdf5_sys::h5fd::H5FD_file_image_op_t::{self, H5FD_FILE_IMAGE_OP_FILE_CLOSE};
+    use std::ffi::c_void;
+
+    pub extern "C" fn malloc(size: usize, _op: H5FD_file_image_op_t, udata: *mut c_void) -> *mut c_void {
+        // SAFETY: udata is the Capture that outlives the file; malloc is libc's.
+        unsafe {
+            let p = libc::malloc(size.max(1));
+            let c = &mut *(udata as *mut Capture);
+            (c.ptr, c.len) = (p, size);
+            p
+        }
+    }
+    pub extern "C" fn memcpy(
+        dest: *mut c_void,
+        src: *const c_void,
+        size: usize,
+        _op: H5FD_file_image_op_t,
+        _udata: *mut c_void,
+    ) -> *mut c_void {
+        // SAFETY: the driver passes valid, non-overlapping buffers of `size` bytes.
+        unsafe { libc::memcpy(dest, src, size) }
+    }
+    pub extern "C" fn realloc(
+        ptr: *mut c_void,
+        size: usize,
+        _op: H5FD_file_image_op_t,
+        udata: *mut c_void,
+    ) -> *mut c_void {
+        // SAFETY: ptr is null or came from these callbacks; udata as above.
+        unsafe {
+            let p = libc::realloc(ptr, size.max(1));
+            if !p.is_null() {
+                let c = &mut *(udata as *mut Capture);
+                (c.ptr, c.len) = (p, size);
+            }
+            p
+        }
+    }
+    pub extern "C" fn free(ptr: *mut c_void, op: H5FD_file_image_op_t, udata: *mut c_void) -> hdf5_sys::h5::herr_t {
+        // SAFETY: as above.
+        unsafe {
+            let c = &mut *(udata as *mut Capture);
+            if op == H5FD_FILE_IMAGE_OP_FILE_CLOSE && ptr == c.ptr {
+                c.kept = true;
+            } else {
+                if ptr == c.ptr {
+                    (c.ptr, c.len) = (std::ptr::null_mut(), 0);
+                }
+                libc::free(ptr);
+            }
+        }
+        0
+    }
+    pub unsafe extern "C" fn udata_copy(udata: *mut c_void) -> *mut c_void {
+        udata
+    }
+    pub unsafe extern "C" fn udata_free(_udata: *mut c_void) -> hdf5_sys::h5::herr_t {
+        0
+    }
+}
+
 /// Build an HDF5 file in memory (the core driver without a backing store) with `build`, sign
 /// every dataset with its checksum ([`sign`]) and return the file's bytes. No byte reaches a
 /// disk inside the HDF5 library, so a full disk or a quota meets the caller's `std::fs` write
 /// as an ordinary `io::Error` (HDF5 does not survive a failed flush at close: it crashed).
-pub fn image(build: impl FnOnce(&hdf5::File) -> anyhow::Result<()>) -> anyhow::Result<Vec<u8>> {
+/// The bytes stay in the driver's own buffer (file-image callbacks), so a snapshot costs its
+/// size in memory once, not twice.
+pub fn image(build: impl FnOnce(&hdf5::File) -> anyhow::Result<()>) -> anyhow::Result<Image> {
     use hdf5::file::FileCloseDegree;
     let seq = IMAGE_SEQ.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let name = format!("dembreak-image-{}-{seq}", std::process::id());
+    let mut capture = Box::new(Capture { ptr: std::ptr::null_mut(), len: 0, kept: false });
+    let fapl = hdf5::plist::FileAccess::build()
+        .core_options(1 << 20, false)
+        .fclose_degree(FileCloseDegree::Strong)
+        .finish()?;
+    let mut cb = hdf5_sys::h5fd::H5FD_file_image_callbacks_t {
+        image_malloc: Some(callbacks::malloc),
+        image_memcpy: Some(callbacks::memcpy),
+        image_realloc: Some(callbacks::realloc),
+        image_free: Some(callbacks::free),
+        udata_copy: Some(callbacks::udata_copy),
+        udata_free: Some(callbacks::udata_free),
+        udata: (&mut *capture as *mut Capture).cast(),
+    };
+    let fapl_id = fapl.id();
+    // SAFETY: a valid property list and callbacks whose udata (the boxed Capture) outlives
+    // every file opened with it.
+    let r = hdf5::sync::sync(|| unsafe { hdf5_sys::h5p::H5Pset_file_image_callbacks(fapl_id, &mut cb) });
+    if r < 0 {
+        anyhow::bail!("cannot set the in-memory file's callbacks");
+    }
+    // Created from the property list itself: hdf5-metno's builder would rebuild the list from
+    // the settings it knows, without the callbacks.
+    let cname = std::ffi::CString::new(name)?;
     let file = {
         let _g = spawn_guard();
-        hdf5::File::with_options()
-            .with_fapl(|p| p.core_options(1 << 20, false).fclose_degree(FileCloseDegree::Strong))
-            .create(&name)?
-    };
-    build(&file)?;
-    sign(&file)?;
-    file.flush()?;
-    let id = file.id();
-    let bytes = hdf5::sync::sync(|| -> hdf5::Result<Vec<u8>> {
-        // SAFETY: `id` is an open file; the first call asks for the size, the second fills a
-        // buffer of exactly that size.
-        unsafe {
-            let n = hdf5_sys::h5f::H5Fget_file_image(id, std::ptr::null_mut(), 0);
-            if n < 0 {
-                return Err("cannot take the in-memory file's image".into());
-            }
-            let mut buf = vec![0u8; n as usize];
-            let m = hdf5_sys::h5f::H5Fget_file_image(id, buf.as_mut_ptr().cast(), buf.len());
-            if m != n {
-                return Err("cannot take the in-memory file's image".into());
-            }
-            Ok(buf)
+        // SAFETY: a NUL-terminated name and valid property lists; the new id is handed to
+        // `from_id`, which takes its one reference.
+        let id = hdf5::sync::sync(|| unsafe {
+            hdf5_sys::h5f::H5Fcreate(cname.as_ptr(), hdf5_sys::h5f::H5F_ACC_TRUNC, hdf5_sys::h5p::H5P_DEFAULT, fapl_id)
+        });
+        if id < 0 {
+            anyhow::bail!("cannot create the in-memory file");
         }
-    })?;
-    file.close()?;
-    Ok(bytes)
+        // SAFETY: as above.
+        unsafe { hdf5::from_id::<hdf5::File>(id)? }
+    };
+    drop(fapl);
+    let result = build(&file).and_then(|_| Ok(sign(&file)?)).and_then(|_| Ok(file.flush()?));
+    let size = result.and_then(|_| {
+        let id = file.id();
+        // The image's size (the end of the allocated address space, not of the driver's
+        // buffer, which grows in steps of the increment): asked without a buffer, nothing is
+        // copied.
+        // SAFETY: an open file; a null buffer of length 0 asks for the size only.
+        let n = hdf5::sync::sync(|| unsafe { hdf5_sys::h5f::H5Fget_file_image(id, std::ptr::null_mut(), 0) });
+        if n < 0 {
+            anyhow::bail!("cannot size the in-memory file");
+        }
+        Ok(n as usize)
+    });
+    let closed = file.close();
+    let mut image = Image { ptr: if capture.kept { capture.ptr.cast() } else { std::ptr::null_mut() }, len: 0 };
+    let size = size?;
+    closed?;
+    if image.ptr.is_null() {
+        anyhow::bail!("the in-memory file's buffer was not handed over at close");
+    }
+    if size > capture.len {
+        // Space allocated but never written lies beyond the driver's buffer: zeros, as
+        // H5Fget_file_image would give.
+        // SAFETY: the buffer is ours now (kept at close); grown and its new tail zeroed.
+        unsafe {
+            let p = libc::realloc(image.ptr.cast(), size).cast::<u8>();
+            if p.is_null() {
+                anyhow::bail!("cannot grow the in-memory file's buffer");
+            }
+            std::ptr::write_bytes(p.add(capture.len), 0, size - capture.len);
+            image.ptr = p;
+        }
+    }
+    image.len = size;
+    Ok(image)
 }
 
 /// Name of the checksum attribute every dataset of a snapshot carries: CRC-32 (IEEE) of the

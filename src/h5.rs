@@ -168,15 +168,6 @@ pub fn open(path: &std::path::Path) -> hdf5::Result<hdf5::File> {
     f
 }
 
-/// Create an HDF5 file (truncating), with a strong close degree, its descriptors sealed.
-pub fn create(path: &std::path::Path) -> hdf5::Result<hdf5::File> {
-    use hdf5::file::FileCloseDegree;
-    let _g = spawn_guard();
-    let f = hdf5::File::with_options().with_fapl(|p| p.fclose_degree(FileCloseDegree::Strong)).create(path);
-    seal_descriptors();
-    f
-}
-
 /// Why an HDF5 file did not open, in words: locked by another process, not an HDF5 file at
 /// all, or an HDF5 file that is truncated or damaged.
 pub fn open_failure(path: &std::path::Path, e: &hdf5::Error) -> String {

@@ -72,10 +72,8 @@ pub fn expected_steps(sim: &Simulation, strikes: Option<u64>) -> Expected {
     let dt = sim.state.dt.max(f64::MIN_POSITIVE);
     // The Rayleigh time is linear in the radius: the smallest class's fragments scale dt down.
     let smallest_now = sim.state.particles.radius.iter().copied().fold(f64::INFINITY, f64::min);
-    let fragment = scene.breakage.as_ref().and_then(|b| {
-        let feed = b.feed_diameter.or(scene.bed.as_ref().map(|b| b.diameter))?;
-        Some(0.5 * b.sieves.last()? * feed)
-    });
+    let classes = &sim.setup.classes;
+    let fragment = scene.breakage.as_ref().and_then(|_| Some(0.5 * classes.sieves.last()? * classes.feed_diameter));
     let shrink = match (scene.step_rule(), fragment) {
         (crate::scene::StepRule::Rayleigh(_), Some(r)) if smallest_now.is_finite() && r < smallest_now => {
             smallest_now / r
@@ -385,13 +383,14 @@ pub fn run_strikes_with(
             ));
         }
         let row = impact_row(sim, &classes);
-        if let Some(what) = row.first_non_finite(&sim.state.events) {
+        let rows = csv.format_strike(&row, &sim.state.events);
+        if let Some(what) = csv.first_non_finite(&rows) {
             // The books are guarded like the particles: never a finished run with inf or NaN.
             let reason = format!("strike {}: {what}: the strike's books are not finite", row.impact);
             sim.guard_tripped = Some(reason.clone());
             return Err(SimError(reason).into());
         }
-        csv.write_strike(&row, &sim.state.events)?;
+        csv.write_strike(&rows)?;
         sim.state.events.clear();
         let scheduled = every.is_some_and(|n| sim.state.impact.is_multiple_of(n));
         if scheduled {

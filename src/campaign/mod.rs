@@ -254,31 +254,17 @@ impl MemberRecord {
 
     /// Write it atomically.
     pub fn save(&self, mdir: &Path) -> anyhow::Result<()> {
-        std::fs::create_dir_all(mdir)?;
-        let tmp = mdir.join(".member.json.tmp");
-        crate::run::write_json(&tmp, self)?;
-        std::fs::rename(&tmp, mdir.join("member.json"))?;
-        Ok(())
+        crate::run::write_json(&mdir.join("member.json"), self)
     }
 }
 
 /// Strikes in a member folder's `impacts.csv`, and whether its last row has an empty top size.
 pub fn strikes_done(mdir: &Path) -> (u64, bool) {
     let Ok(text) = std::fs::read_to_string(mdir.join("impacts.csv")) else { return (0, false) };
-    let mut lines = text.lines();
-    let Some(header) = lines.next() else { return (0, false) };
+    // Complete rows only: a row cut short by a kill is not a strike.
+    let Some((header, rows)) = crate::io::csv::complete_rows(&text) else { return (0, false) };
     let top = header.split(',').position(|c| c == "top_mass");
-    // Complete rows only: a row cut short by a kill (no newline, fewer fields) is not a strike.
-    let width = header.split(',').count();
-    let complete = text.ends_with('\n');
-    let all: Vec<&str> = lines.collect();
-    let n_all = all.len();
-    let rows: Vec<&str> = all
-        .into_iter()
-        .enumerate()
-        .filter(|(k, l)| !l.trim().is_empty() && l.split(',').count() == width && (complete || *k + 1 < n_all))
-        .map(|(_, l)| l)
-        .collect();
+    let rows: Vec<&str> = rows.collect();
     let gone = rows
         .last()
         .and_then(|l| top.and_then(|t| l.split(',').nth(t)))

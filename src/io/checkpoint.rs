@@ -191,15 +191,22 @@ fn write_contacts(file: &hdf5::File, ck: &Checkpoint) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Whether a snapshot's datasets carry checksums, and whether they match, in words (for
-/// `inspect`).
+/// A verified snapshot's integrity, in words (for `inspect`).
+pub fn describe_integrity(i: h5::Integrity) -> String {
+    match i {
+        h5::Integrity::Verified(n) => format!("all {n} datasets match their CRC-32 checksums"),
+        h5::Integrity::Unsigned => "no checksums (written before snapshots carried them)".into(),
+    }
+}
+
+/// Whether a snapshot's datasets carry checksums, and whether they match, in words, without
+/// reading the state.
 pub fn integrity(path: &Path) -> String {
     hdf5::silence_errors(true);
     match h5::open(path).map_err(|e| h5::open_failure(path, &e)) {
         Err(e) => e,
         Ok(file) => match h5::verify(&file) {
-            Ok(h5::Integrity::Verified(n)) => format!("all {n} datasets match their CRC-32 checksums"),
-            Ok(h5::Integrity::Unsigned) => "no checksums (written before snapshots carried them)".into(),
+            Ok(i) => describe_integrity(i),
             Err((ds, reason)) => format!("{ds}: {reason}"),
         },
     }
@@ -216,6 +223,11 @@ pub fn read_scene_toml(path: &Path) -> Result<String, InputError> {
 
 /// Read and check a checkpoint. Any problem is an [`InputError`] naming the file and path.
 pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
+    read_verified(path).map(|(ck, _)| ck)
+}
+
+/// [`read`], and what the checksums said.
+pub fn read_verified(path: &Path) -> Result<(Checkpoint, h5::Integrity), InputError> {
     let bad = |key: &str, reason: String| InputError::new(path, key, reason);
     if !path.exists() {
         return Err(bad("", "no such file".into()));
@@ -237,10 +249,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     if version < 1 {
         return Err(bad("/ version", format!("unknown format version {version}")));
     }
-    let unsigned = match h5::verify(&file) {
-        Ok(i) => i == h5::Integrity::Unsigned,
-        Err((dataset, reason)) => return Err(bad(&dataset, reason)),
-    };
+    let integrity = h5::verify(&file).map_err(|(dataset, reason)| bad(&dataset, reason))?;
     let ra = |name: &str| -> Result<f64, InputError> {
         h5::read_attr(&file, name).map_err(|e| bad(&format!("/ {name}"), e.to_string()))
     };
@@ -304,14 +313,14 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     state.losses = losses;
     state.contacts = Contacts::from_ids(&history, &state.particles.id)
         .map_err(|(a, b)| bad("/contacts/ids", format!("names particles {a} and {b}, not both in /particles")))?;
-    if unsigned {
+    if integrity == h5::Integrity::Unsigned {
         // Said once the file has read, so that a refusal stays one line.
         eprintln!(
             "dembreak: {}: note: written before snapshots carried checksums; read without an integrity check",
             path.display()
         );
     }
-    Ok(Checkpoint { scene_toml, state, size_class: Vec::new() })
+    Ok((Checkpoint { scene_toml, state, size_class: Vec::new() }, integrity))
 }
 
 /// `/contacts`: the touching pairs' histories, keyed by id.

@@ -124,60 +124,6 @@ pub struct ImpactRow {
     pub losses: crate::state::Losses,
 }
 
-impl ImpactRow {
-    /// The first column of the row (or of its strike events) holding a non-finite value: the
-    /// strike's books went wrong even if every particle is finite.
-    pub fn first_non_finite(&self, events: &[StrikeEvent]) -> Option<String> {
-        let named = [
-            ("time", self.time),
-            ("total_mass", self.total_mass),
-            ("fines_mass", self.fines_mass),
-            ("top_mass", self.top_mass),
-            ("max_overlap_ratio", self.max_overlap_ratio),
-            ("kinetic_energy", self.kinetic_energy),
-            ("ball_energy_in", self.ball_energy_in),
-            ("ball_energy_out", self.ball_energy_out),
-            ("breakage_energy", self.breakage_energy),
-            ("collision_energy", self.collision_energy),
-            ("max_speed", self.max_speed),
-            ("ball_raised", self.ball_raised),
-            ("crush_energy", self.crush_energy),
-            ("bed_top", self.bed_top),
-            ("ball_speed_at_bed", self.ball_speed_at_bed.unwrap_or(0.0)),
-            ("ball_energy_at_bed", self.ball_energy_at_bed.unwrap_or(0.0)),
-            ("flier_mass_share", self.flier_mass_share),
-        ];
-        if let Some((name, v)) = named.iter().find(|(_, v)| !v.is_finite()) {
-            return Some(format!("impacts.csv column {name} = {v}"));
-        }
-        if let Some(m) = self.class_mass.iter().find(|m| !m.is_finite()) {
-            return Some(format!("impacts.csv: a mass_ column = {m}"));
-        }
-        let ledger: Vec<&str> = LEDGER_COLUMNS.split(',').collect();
-        if let Some((k, v)) = self.ledger.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Some(format!("impacts.csv column {} = {v}", ledger.get(k).unwrap_or(&"ledger")));
-        }
-        if self.losses.mass.iter().any(|m| !m.is_finite()) {
-            return Some("losses.csv: a mass is not finite".into());
-        }
-        for e in events {
-            let cols = [
-                ("normal_speed", e.normal_speed),
-                ("specific_energy", e.specific_energy),
-                ("energy", e.energy),
-                ("injected_energy", e.injected_energy),
-                ("released_energy", e.released_energy),
-                ("diameter", e.diameter),
-                ("time", e.time),
-            ];
-            if let Some((name, v)) = cols.iter().find(|(_, v)| !v.is_finite()) {
-                return Some(format!("collisions.csv column {name} = {v} (particle {})", e.particle_id));
-            }
-        }
-        None
-    }
-}
-
 /// The energy ledger's `impacts.csv` columns (J): current kinetic, potential and elastic
 /// energy; cumulative dissipation by normal damping, tangential friction and damping, rolling
 /// resistance; energy removed with fines; fracture sink; crush energy; injected by commits;
@@ -204,35 +150,37 @@ pub fn cut(path: &Path, impact: u64) -> std::io::Result<usize> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
         Err(e) => return Err(e),
     };
-    let fields = |l: &str| l.split(',').count();
-    let mut lines = text.split_inclusive('\n');
-    let Some(header) = lines.next() else { return Ok(0) };
-    let mut out = String::with_capacity(text.len());
-    out.push_str(header);
-    if !header.ends_with('\n') {
+    let Some((header, rows)) = complete_rows(&text) else { return Ok(0) };
+    let mut out = format!("{header}\n");
+    let mut kept = 0;
+    for line in rows.filter(|l| l.split(',').next().and_then(|v| v.parse::<u64>().ok()).is_some_and(|n| n <= impact)) {
+        out.push_str(line);
         out.push('\n');
-    }
-    let width = fields(header.trim_end());
-    let mut removed = 0;
-    for line in lines {
-        let complete = line.ends_with('\n') && fields(line.trim_end()) == width;
-        let keep = complete && line.split(',').next().and_then(|v| v.parse::<u64>().ok()).is_some_and(|n| n <= impact);
-        if keep {
-            out.push_str(line);
-        } else {
-            removed += 1;
-        }
+        kept += 1;
     }
     if out.len() != text.len() {
         crate::io::atomic::write_atomic(path, out.as_bytes())?;
     }
-    Ok(removed)
+    Ok(text.lines().count() - 1 - kept)
+}
+
+/// A CSV's header and its complete rows: a row cut short by a kill (a last line without its
+/// newline, or a row with another number of fields than the header) is not one. `None` for an
+/// empty text.
+pub fn complete_rows(text: &str) -> Option<(&str, impl Iterator<Item = &str>)> {
+    let mut lines = text.split_inclusive('\n');
+    let header = lines.next()?.trim_end();
+    let width = header.split(',').count();
+    let rows = lines.filter(move |l| l.ends_with('\n') && l.trim_end().split(',').count() == width).map(str::trim_end);
+    Some((header, rows))
 }
 
 /// The run's open CSV files, `impacts.csv`, `collisions.csv` and `losses.csv` (in [`FILES`]
 /// order).
 pub struct CsvOut {
     files: [(File, std::path::PathBuf); 3],
+    /// Each file's column names (for naming a non-finite value).
+    columns: [Vec<String>; 3],
     /// Class names for `losses.csv` (the `mass_` columns' suffixes).
     class_names: Vec<String>,
     /// Number of sieves (per-sieve fragment columns).
@@ -268,15 +216,36 @@ impl CsvOut {
             Ok((f, path))
         };
         let files = [open(FILES[0], &headers[0])?, open(FILES[1], &headers[1])?, open(FILES[2], &headers[2])?];
+        let columns = headers.map(|h| h.trim_end().split(',').map(str::to_string).collect());
         let class_names = classes.columns().iter().map(|c| c.trim_start_matches("mass_").to_string()).collect();
-        Ok(CsvOut { files, class_names, sieves: classes.sieves.len() })
+        Ok(CsvOut { files, columns, class_names, sieves: classes.sieves.len() })
+    }
+
+    /// One strike's rows, formatted, in [`FILES`] order.
+    pub fn format_strike(&self, row: &ImpactRow, events: &[StrikeEvent]) -> StrikeRows {
+        StrikeRows([self.collision_rows(events), self.loss_rows(row), impact_row_text(row)])
+    }
+
+    /// The first value of a strike's rows that is not finite (`inf`, `NaN`), named by file and
+    /// column: the strike's books went wrong even if every particle is finite.
+    pub fn first_non_finite(&self, rows: &StrikeRows) -> Option<String> {
+        for ((text, columns), file) in rows.0.iter().zip(&self.columns).zip(FILES) {
+            for line in text.lines() {
+                for (cell, column) in line.split(',').zip(columns) {
+                    if cell.parse::<f64>().is_ok_and(|v| !v.is_finite()) {
+                        return Some(format!("{file} column {column} = {cell}"));
+                    }
+                }
+            }
+        }
+        None
     }
 
     /// Append one strike's rows to the three files. Each file's rows go in one write; if any
     /// write fails (a full disk), every file is cut back to its length before the strike, so
     /// no half row is left, and the error names the file.
-    pub fn write_strike(&mut self, row: &ImpactRow, events: &[StrikeEvent]) -> anyhow::Result<()> {
-        let texts = [self.collision_rows(events), self.loss_rows(row), impact_row_text(row)];
+    pub fn write_strike(&mut self, rows: &StrikeRows) -> anyhow::Result<()> {
+        let texts = &rows.0;
         let mut lengths = [0u64; 3];
         for (k, (f, path)) in self.files.iter().enumerate() {
             lengths[k] = f.metadata().map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?.len();
@@ -329,6 +298,9 @@ impl CsvOut {
         t
     }
 }
+
+/// One strike's formatted rows, in [`FILES`] order ([`CsvOut::format_strike`]).
+pub struct StrikeRows([String; 3]);
 
 /// Append `text` to an open CSV in one write (the test hook of [`crate::io::fault`] can kill
 /// the process half-way through).

@@ -8,7 +8,7 @@ use std::path::Path;
 
 /// Describe a checkpoint; bad files give the same [`InputError`]s as `extend`.
 pub fn describe(path: &Path) -> Result<String, InputError> {
-    let ck = checkpoint::read(path)?;
+    let (ck, integrity) = checkpoint::read_verified(path)?;
     let scene = Scene::from_toml(&ck.scene_toml, path)
         .map_err(|e| InputError::new(path, "/scene toml", format!("the stored scene is invalid: {}", e.reason)))?;
     let s = &ck.state;
@@ -23,7 +23,7 @@ pub fn describe(path: &Path) -> Result<String, InputError> {
     };
     let _ = writeln!(o, "written at t = {:.6} s, step {}, after {} strikes, {phase}", s.time, s.step, s.impact);
     let _ = writeln!(o, "time step dt = {:.6e} s", s.dt);
-    let _ = writeln!(o, "integrity: {}", checkpoint::integrity(path));
+    let _ = writeln!(o, "integrity: {}", checkpoint::describe_integrity(integrity));
     let names = scene.material_names();
     let _ = writeln!(o, "{} particles (ball excluded), ids up to {}:", p.len(), s.next_id.saturating_sub(1));
     for (m, name) in names.iter().enumerate() {

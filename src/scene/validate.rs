@@ -437,33 +437,27 @@ fn positive(file: &Path, key: &str, v: f64) -> Check {
 /// `v` finite and in `(lo, hi]` when `lo` is 0, else in `[lo, hi]`.
 fn within(file: &Path, key: &str, v: f64, (lo, hi): (f64, f64), unit: &str) -> Check {
     positive(file, key, v)?;
-    let ok = v <= hi && (lo == 0.0 || v >= lo);
-    if ok {
-        Ok(())
-    } else {
-        let unit = if unit.is_empty() { String::new() } else { format!(" {unit}") };
-        let low = if lo == 0.0 { "0 (excluded)".to_string() } else { format!("{lo:e}") };
-        Err(InputError::new(
-            file,
-            key,
-            format!("{v:e}{unit} is outside the range a run can represent, {low} to {hi:e}{unit} (schemas/scene.md, \"Ranges\")"),
-        ))
-    }
+    let low = if lo == 0.0 { "0 (excluded)".to_string() } else { format!("{lo:e}") };
+    in_range(file, key, v, lo == 0.0 || v >= lo, &low, hi, unit)
 }
 
 /// `v` finite and in `[0, hi]`.
 fn up_to(file: &Path, key: &str, v: f64, hi: f64, unit: &str) -> Check {
     non_negative(file, key, v)?;
-    if v <= hi {
-        Ok(())
-    } else {
-        let unit = if unit.is_empty() { String::new() } else { format!(" {unit}") };
-        Err(InputError::new(
-            file,
-            key,
-            format!("{v:e}{unit} is outside the range a run can represent, 0 to {hi:e}{unit} (schemas/scene.md, \"Ranges\")"),
-        ))
+    in_range(file, key, v, true, "0", hi, unit)
+}
+
+/// Refuse `v` unless it is above its low end (`low_ok`, said as `low`) and at most `hi`.
+fn in_range(file: &Path, key: &str, v: f64, low_ok: bool, low: &str, hi: f64, unit: &str) -> Check {
+    if low_ok && v <= hi {
+        return Ok(());
     }
+    let unit = if unit.is_empty() { String::new() } else { format!(" {unit}") };
+    Err(InputError::new(
+        file,
+        key,
+        format!("{v:e}{unit} is outside the range a run can represent, {low} to {hi:e}{unit} (schemas/scene.md, \"Ranges\")"),
+    ))
 }
 
 fn non_negative(file: &Path, key: &str, v: f64) -> Check {

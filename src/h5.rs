@@ -361,6 +361,11 @@ pub fn image(build: impl FnOnce(&hdf5::File) -> anyhow::Result<()>) -> anyhow::R
         Ok(n as usize)
     });
     let closed = file.close();
+    // HDF5 keeps the blocks it freed in its own free lists (the scene text's global-heap
+    // copies, 2.5 times its size, among them): hand them back, so that a run holds no more
+    // after its first snapshot than before it.
+    // SAFETY: no arguments; the library is initialised (a file was just open).
+    hdf5::sync::sync(|| unsafe { hdf5_sys::h5::H5garbage_collect() });
     let mut image = Image { ptr: if capture.kept { capture.ptr.cast() } else { std::ptr::null_mut() }, len: 0 };
     let size = size?;
     closed?;

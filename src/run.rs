@@ -170,13 +170,18 @@ pub struct RunInfo {
 pub fn build_simulation(scene_path: &Path, threads: usize) -> anyhow::Result<Simulation> {
     let text = std::fs::read_to_string(scene_path)
         .map_err(|e| InputError::new(scene_path, "", format!("cannot read scene: {e}")))?;
-    simulation_from_toml(&text, scene_path, threads)
+    simulation_from_text(text, scene_path, threads)
 }
 
 /// Build a simulation from scene text; `label` names the source in error messages.
 pub fn simulation_from_toml(text: &str, label: &Path, threads: usize) -> anyhow::Result<Simulation> {
-    let scene = Scene::from_toml(text, label)?;
-    let setup = Setup::from_scene(scene, text.to_string());
+    simulation_from_text(text.to_string(), label, threads)
+}
+
+/// [`simulation_from_toml`] keeping the text it is given (the run's one copy, for snapshots).
+fn simulation_from_text(text: String, label: &Path, threads: usize) -> anyhow::Result<Simulation> {
+    let scene = Scene::from_toml(&text, label)?;
+    let setup = Setup::from_scene(scene, text);
     let state = build::initial_state(&setup.scene, &setup, label)?;
     Ok(Simulation::new(setup, state, threads)?)
 }
@@ -200,7 +205,7 @@ fn light_frame(sim: &Simulation, out: &Path, k: u64) -> anyhow::Result<()> {
 fn snapshot(sim: &Simulation, out: &Path, name: &str) -> anyhow::Result<PathBuf> {
     let view = size_class_view(sim);
     let path = out.join(name);
-    checkpoint::write(&path, &sim.checkpoint(view))?;
+    checkpoint::write(&path, sim.snapshot(&view))?;
     xdmf::update(out).with_context(|| format!("cannot write {}", out.join("particles.xdmf").display()))?;
     Ok(path)
 }
@@ -208,7 +213,7 @@ fn snapshot(sim: &Simulation, out: &Path, name: &str) -> anyhow::Result<PathBuf>
 /// Stop now: write `interrupted.h5` and return the [`Interrupted`] error.
 fn interrupt(sim: &Simulation, out: &Path) -> anyhow::Error {
     let path = out.join("interrupted.h5");
-    match checkpoint::write(&path, &sim.checkpoint(size_class_view(sim))) {
+    match checkpoint::write(&path, sim.snapshot(&size_class_view(sim))) {
         Ok(()) => Interrupted { checkpoint: path.display().to_string() }.into(),
         Err(e) => e.context("interrupted, and the checkpoint could not be written"),
     }
@@ -595,7 +600,7 @@ fn diagnose(sim: &Simulation, out: &Path, e: anyhow::Error) -> anyhow::Error {
         return e;
     }
     let path = out.join("diagnostic.h5");
-    match checkpoint::write(&path, &sim.checkpoint(size_class_view(sim))) {
+    match checkpoint::write(&path, sim.snapshot(&size_class_view(sim))) {
         Ok(()) => e.context(format!("unstable step; the state is in {}", path.display())),
         Err(w) => e.context(format!("unstable step, and {} could not be written: {w:#}", path.display())),
     }

@@ -162,6 +162,17 @@ fn spheres_thrown_kilometres_up_are_still_found() {
 
 #[test]
 fn partial_updates_keep_every_touching_pair_listed() {
+    partial_updates(2000, 10);
+}
+
+#[test]
+fn partial_updates_with_many_stale_spheres_search_them_binned() {
+    // 4 rounds of 40 movers: from the fourth round on, more than 128 spheres are stale, and the
+    // movers find them through their own grid instead of a direct scan.
+    partial_updates(4000, 40);
+}
+
+fn partial_updates(n: usize, per_round: usize) {
     // A few spheres move beyond their margins (movers) while the rest stay within theirs. The
     // partial update must re-list the movers from their new positions (found from the grid of
     // the last full build and, for spheres re-listed in earlier rounds, by a direct scan) and
@@ -171,7 +182,7 @@ fn partial_updates_keep_every_touching_pair_listed() {
     let mut rng = RunRng::seeded(21);
     let size = Some([0.2, 0.2]);
     let domain = Domain { size, floor: None, gravity: DVec3::ZERO };
-    let (pos0, rad) = random_box(&mut rng, 2000, size, 0.001, 30.0);
+    let (pos0, rad) = random_box(&mut rng, n, size, 0.001, 30.0);
     let margin0: Vec<f64> = rad.iter().map(|_| 0.0005).collect();
     let mut list = List::default();
     list.build_with_margins(&pos0, &rad, margin0.clone(), &domain).unwrap();
@@ -184,7 +195,7 @@ fn partial_updates_keep_every_touching_pair_listed() {
             let d = DVec3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5);
             pos[k] = domain.wrap(refs[k] + d * (margin[k] / d.length().max(1e-9)) * 0.9 * rng.uniform());
         }
-        let movers: Vec<usize> = (0..10).map(|m| (round * 37 + m * 191) % pos.len()).collect();
+        let movers: Vec<usize> = (0..per_round).map(|m| (round * 37 + m * 191) % pos.len()).collect();
         for &k in &movers {
             pos[k] = domain.wrap(pos[k] + DVec3::new(0.003, -0.002, 0.001));
         }

@@ -40,7 +40,37 @@ pub struct Checkpoint {
 impl Checkpoint {
     /// The touching contacts' histories keyed by particle id, as the file stores them.
     pub fn history(&self) -> Vec<HistoryEntry> {
+        self.view().history()
+    }
+
+    /// The checkpoint borrowed, as [`write`] takes it.
+    pub fn view(&self) -> View<'_> {
+        View { scene_toml: &self.scene_toml, state: &self.state, size_class: &self.size_class }
+    }
+}
+
+/// What [`write`] stores, borrowed from a running simulation: a snapshot copies neither the
+/// state nor the scene text (at 81,600 spheres, 33 MB and 24 MB) before it builds the file.
+#[derive(Debug, Clone, Copy)]
+pub struct View<'a> {
+    /// The scene text the run was started from.
+    pub scene_toml: &'a str,
+    /// The restartable state.
+    pub state: &'a State,
+    /// Size class of each particle (0 = top size), for viewing.
+    pub size_class: &'a [u8],
+}
+
+impl View<'_> {
+    /// The touching contacts' histories keyed by particle id, as the file stores them.
+    pub fn history(&self) -> Vec<HistoryEntry> {
         self.state.contacts.by_id(&self.state.particles.id)
+    }
+}
+
+impl<'a> From<&'a Checkpoint> for View<'a> {
+    fn from(ck: &'a Checkpoint) -> View<'a> {
+        ck.view()
     }
 }
 
@@ -77,13 +107,14 @@ impl FieldVisitorMut for Reader<'_> {
 }
 
 /// Write a checkpoint atomically to `path`.
-pub fn write(path: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
-    let bytes = h5::image(|file| write_contents(file, ck))
+pub fn write<'a>(path: &Path, ck: impl Into<View<'a>>) -> anyhow::Result<()> {
+    let ck = ck.into();
+    let bytes = h5::image(|file| write_contents(file, &ck))
         .with_context(|| format!("cannot build checkpoint {} in memory", path.display()))?;
     crate::io::atomic::write_atomic(path, &bytes).with_context(|| format!("cannot write checkpoint {}", path.display()))
 }
 
-fn write_contents(file: &hdf5::File, ck: &Checkpoint) -> anyhow::Result<()> {
+fn write_contents(file: &hdf5::File, ck: &View) -> anyhow::Result<()> {
     let s = &ck.state;
     h5::attr_str(file, "format", FORMAT)?;
     h5::attr(file, "version", VERSION)?;
@@ -98,7 +129,7 @@ fn write_contents(file: &hdf5::File, ck: &Checkpoint) -> anyhow::Result<()> {
     }
     h5::attr(file, "particle_count", s.particles.len() as u64)?;
     let scene = file.create_group("scene")?;
-    h5::attr_str(&scene, "toml", &ck.scene_toml)?;
+    h5::attr_str(&scene, "toml", ck.scene_toml)?;
     let pg = file.create_group("particles")?;
     let mut w = Writer(&pg, None);
     s.particles.visit(&mut w);
@@ -165,7 +196,7 @@ fn write_contents(file: &hdf5::File, ck: &Checkpoint) -> anyhow::Result<()> {
         ds.write_raw(&by_sieve)?;
     }
     let view = file.create_group("view")?;
-    u8::write(&view, "size_class", &ck.size_class)?;
+    u8::write(&view, "size_class", ck.size_class)?;
     if let Some(b) = &s.ball {
         crate::io::xdmf::write_ball_view(file, b)?;
     }
@@ -173,7 +204,7 @@ fn write_contents(file: &hdf5::File, ck: &Checkpoint) -> anyhow::Result<()> {
 }
 
 /// `/contacts`: the touching pairs' histories keyed by id (read back by [`read_contacts`]).
-fn write_contacts(file: &hdf5::File, ck: &Checkpoint) -> anyhow::Result<()> {
+fn write_contacts(file: &hdf5::File, ck: &View) -> anyhow::Result<()> {
     let cg = file.create_group("contacts")?;
     let history = ck.history();
     let ids: Vec<u64> = history.iter().flat_map(|h| [h.id_i, h.id_j]).collect();

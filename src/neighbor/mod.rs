@@ -71,6 +71,15 @@ pub struct PairList {
     /// holds them at their old place, so they are found by a direct scan of this list.
     stale: Vec<bool>,
     stale_list: Vec<u32>,
+    /// The stale spheres binned by reference (index into `stale_list`), once they are more
+    /// than [`STALE_SCAN`]: a mover's search then costs cells, not the whole stale list (which
+    /// grows with N: at 81,600 spheres the direct scan made a partial update as costly as a
+    /// full build).
+    stale_grid: Grid,
+    stale_binned: bool,
+    /// References and reaches of the stale spheres, in `stale_list` order (workspace).
+    stale_pos: Vec<DVec3>,
+    stale_reach: Vec<f64>,
 }
 
 /// The pair list's reference positions and reaches, for searches around a point.
@@ -80,11 +89,20 @@ struct Refs<'a> {
     reach: &'a [f64],
     stale: &'a [bool],
     stale_list: &'a [u32],
+    /// The stale spheres binned, when they are many (see `PairList::stale_grid`).
+    stale_grid: Option<&'a Grid>,
 }
 
 impl<'a> Refs<'a> {
-    fn new(grid: &'a Grid, ref_pos: &'a [DVec3], reach: &'a [f64], stale: &'a [bool], stale_list: &'a [u32]) -> Self {
-        Refs { grid, ref_pos, reach, stale, stale_list }
+    fn of(list: &'a PairList) -> Self {
+        Refs {
+            grid: &list.grid,
+            ref_pos: &list.ref_pos,
+            reach: &list.reach,
+            stale: &list.stale,
+            stale_list: &list.stale_list,
+            stale_grid: list.stale_binned.then_some(&list.stale_grid),
+        }
     }
 
     /// Call `f(j)` for every sphere j whose reference lies closer than `reach + R_j + s_j` to
@@ -103,8 +121,13 @@ impl<'a> Refs<'a> {
                 test(j)
             }
         });
-        for &j in self.stale_list {
-            test(j as usize);
+        match self.stale_grid {
+            Some(g) => g.for_each_within(p, reach, |s| test(self.stale_list[s] as usize)),
+            None => {
+                for &j in self.stale_list {
+                    test(j as usize);
+                }
+            }
         }
     }
 }
@@ -127,6 +150,9 @@ fn lower_bound(i: &[u32], j: &[u32], mut lo: usize, mut hi: usize, key: (u32, u3
 /// costs O(movers × (cells + stale) + P), a rebuild O(N × cells + P).
 const PARTIAL_MIN: usize = 64;
 const PARTIAL_DIV: usize = 16;
+
+/// Up to this many stale spheres a mover's search scans them directly; above, they are binned.
+const STALE_SCAN: usize = 128;
 
 impl PairList {
     /// Number of spheres the list was built for (0 when it must be built anew).
@@ -291,6 +317,7 @@ impl PairList {
         self.stale.clear();
         self.stale.resize(n, false);
         self.stale_list.clear();
+        self.stale_binned = false;
         self.builds += 1;
         Ok(())
     }
@@ -386,13 +413,15 @@ impl PairList {
                 self.stale_list.push(k as u32);
             }
         }
+        self.bin_stale(domain)?;
         // The movers' pairs: binned spheres from the grid around the mover's new reference,
         // re-referenced (stale) ones by a direct scan; in parallel over chunks of movers.
-        let refs = Refs::new(&self.grid, &self.ref_pos, &self.reach, &self.stale, &self.stale_list);
         const MOVER_CHUNK: usize = 4;
         let chunks = self.movers.len().div_ceil(MOVER_CHUNK);
-        self.chunk_pairs.resize_with(chunks.max(self.chunk_pairs.len()), Vec::new);
-        self.chunk_pairs[..chunks].par_iter_mut().zip(self.movers.par_chunks(MOVER_CHUNK)).for_each(|(buf, ms)| {
+        let mut chunk_pairs = std::mem::take(&mut self.chunk_pairs);
+        chunk_pairs.resize_with(chunks.max(chunk_pairs.len()), Vec::new);
+        let refs = Refs::of(self);
+        chunk_pairs[..chunks].par_iter_mut().zip(self.movers.par_chunks(MOVER_CHUNK)).for_each(|(buf, ms)| {
             buf.clear();
             for &i in ms {
                 let i = i as usize;
@@ -404,9 +433,10 @@ impl PairList {
             }
         });
         self.mover_pairs.clear();
-        for buf in &self.chunk_pairs[..chunks] {
+        for buf in &chunk_pairs[..chunks] {
             self.mover_pairs.extend_from_slice(buf);
         }
+        self.chunk_pairs = chunk_pairs;
         self.mover_pairs.sort_unstable();
         self.mover_pairs.dedup();
         // Merge: old pairs without a mover (kept with their history) and the movers' new pairs
@@ -457,6 +487,22 @@ impl PairList {
         self.affected = affected;
         self.install_new(c, n);
         self.updates += 1;
+        Ok(())
+    }
+
+    /// Bin the stale spheres by reference when they are more than [`STALE_SCAN`] (any order of
+    /// the candidates they give is fine: the movers' pairs are sorted).
+    fn bin_stale(&mut self, domain: &Domain) -> Result<(), SimError> {
+        self.stale_binned = self.stale_list.len() > STALE_SCAN;
+        if self.stale_binned {
+            self.stale_pos.clear();
+            self.stale_reach.clear();
+            for &k in &self.stale_list {
+                self.stale_pos.push(self.ref_pos[k as usize]);
+                self.stale_reach.push(self.reach[k as usize]);
+            }
+            self.stale_grid.build(&self.stale_pos, &self.stale_reach, domain, 0.0)?;
+        }
         Ok(())
     }
 
@@ -521,6 +567,7 @@ impl PairList {
     /// the next update builds the list anew.
     pub fn invalidate(&mut self) {
         self.ref_pos.clear();
+        self.stale_binned = false;
         // The CSR index belongs to the old slots: gone until the next build.
         self.start.clear();
         self.entries.clear();
@@ -534,7 +581,7 @@ impl PairList {
     /// ([`update_found`](PairList::update_found) or a build since the last change of particles).
     pub fn near(&self, p: DVec3, radius: f64, skin: f64, domain: &Domain, out: &mut Vec<u32>) {
         out.clear();
-        let refs = Refs::new(&self.grid, &self.ref_pos, &self.reach, &self.stale, &self.stale_list);
+        let refs = Refs::of(self);
         refs.for_each_near(p, radius + skin, domain, |j| out.push(j as u32));
         out.sort_unstable();
         out.dedup();

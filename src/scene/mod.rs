@@ -5,6 +5,7 @@
 //! each failure an [`InputError`] naming the file and the dotted key. Building the initial
 //! state from a valid scene is [`crate::setup::build::initial_state`].
 
+mod split;
 mod validate;
 
 use crate::error::InputError;
@@ -311,21 +312,66 @@ impl StepRule {
     }
 }
 
+/// Parse TOML text whose first line is line `first + 1` of `file`.
+fn parse_table(text: &str, first: usize, file: &Path) -> Result<toml::Table, InputError> {
+    text.parse().map_err(|e: toml::de::Error| {
+        let line = e.span().map(|s| first + 1 + text[..s.start.min(text.len())].matches('\n').count());
+        let key = line.map(|l| format!("line {l}")).unwrap_or_default();
+        InputError::new(file, key, e.message().to_string())
+    })
+}
+
+/// Deserialize a table of `file` at key `prefix` (empty for the document), errors naming the key.
+fn deserialize<T: serde::de::DeserializeOwned>(table: toml::Table, file: &Path, prefix: &str) -> Result<T, InputError> {
+    serde_path_to_error::deserialize(table).map_err(|e| {
+        let path = e.path().to_string();
+        let key = match (prefix, path.as_str()) {
+            (p, ".") => p.to_string(),
+            ("", _) => path,
+            (p, _) => format!("{p}.{path}"),
+        };
+        InputError::new(file, key, e.inner().message().to_string())
+    })
+}
+
 impl Scene {
     /// Parse and validate scene text. `file` names the source in error messages.
+    ///
+    /// The `[[particles]]` blocks are parsed one at a time ([`split`]), so a scene of many
+    /// explicit spheres costs the memory of one block to parse, not several times its text.
     pub fn from_toml(text: &str, file: &Path) -> Result<Scene, InputError> {
-        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
-            let line = e.span().map(|s| 1 + text[..s.start.min(text.len())].matches('\n').count());
-            let key = line.map(|l| format!("line {l}")).unwrap_or_default();
-            InputError::new(file, key, e.message().to_string())
-        })?;
-        let scene: Scene = serde_path_to_error::deserialize(table).map_err(|e| {
-            let path = e.path().to_string();
-            let key = if path == "." { String::new() } else { path };
-            InputError::new(file, key, e.inner().message().to_string())
-        })?;
+        let scene = Scene::parse(text, file)?;
         scene.validate(file)?;
         Ok(scene)
+    }
+
+    /// Parse scene text, block by block where it can ([`split`]), without validating.
+    fn parse(text: &str, file: &Path) -> Result<Scene, InputError> {
+        Ok(match split::split(text) {
+            Some((head, blocks)) => {
+                let table = parse_table(&head, 0, file)?;
+                if table.contains_key("particles") {
+                    // `particles` also given in the head: the whole text says what is wrong.
+                    Scene::parse_whole(text, file)?
+                } else {
+                    let mut scene: Scene = deserialize(table, file, "")?;
+                    scene.particles = blocks
+                        .iter()
+                        .enumerate()
+                        .map(|(k, b)| {
+                            deserialize(parse_table(b.body, b.line + 1, file)?, file, &format!("particles[{k}]"))
+                        })
+                        .collect::<Result<_, _>>()?;
+                    scene
+                }
+            }
+            None => Scene::parse_whole(text, file)?,
+        })
+    }
+
+    /// Parse scene text as one document, without validating.
+    fn parse_whole(text: &str, file: &Path) -> Result<Scene, InputError> {
+        deserialize(parse_table(text, 0, file)?, file, "")
     }
 
     /// Read, parse and validate a scene file.
@@ -350,5 +396,54 @@ impl Scene {
         self.pairs
             .iter()
             .find(|p| (p.materials[0] == a && p.materials[1] == b) || (p.materials[0] == b && p.materials[1] == a))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Block by block or whole, a scene parses to the same value or the same error.
+    fn same(text: &str) {
+        let file = Path::new("t.toml");
+        let (a, b) = (Scene::parse(text, file), Scene::parse_whole(text, file));
+        match (a, b) {
+            (Ok(a), Ok(b)) => assert_eq!(a, b),
+            (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string()),
+            (a, b) => panic!("block by block {a:?}, whole {b:?}"),
+        }
+    }
+
+    #[test]
+    fn block_by_block_parse_is_the_whole_parse() {
+        let mut n = 0;
+        for dir in ["data/scenes", "data/bad"] {
+            let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
+            for e in std::fs::read_dir(&dir).unwrap() {
+                let path = e.unwrap().path();
+                if path.extension().is_some_and(|x| x == "toml") {
+                    same(&std::fs::read_to_string(&path).unwrap());
+                    n += 1;
+                }
+            }
+        }
+        assert!(n > 20, "{n} scene files");
+        let text =
+            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("data/bad/particles-overlap.toml"))
+                .unwrap();
+        assert!(split::split(&text).is_some(), "the fixture has particle blocks");
+        // Errors inside blocks: a syntax error (its line), an unknown key, a wrong type, a
+        // missing key, each in the second of three spheres; and particles given twice.
+        let sphere = "[[particles]]\nmaterial = \"m\"\ndiameter = 0.01\nposition = [0.1, 0.1, 0.1]\n";
+        let head = "name = \"t\"\n[materials.m]\ndensity = 2500.0\nyoungs_modulus = 1e7\npoisson_ratio = 0.3\n";
+        for bad in ["diameter = = 1\n", "colour = 1\n", "velocity = \"fast\"\n", ""] {
+            let second =
+                if bad.is_empty() { "[[particles]]\nmaterial = \"m\"\n".to_string() } else { format!("{sphere}{bad}") };
+            let text = format!("{head}{sphere}{second}[time]\nstep = 1e-6\n{sphere}");
+            assert!(split::split(&text).is_some());
+            same(&text);
+        }
+        same(&format!("{head}particles = []\n{sphere}"));
+        same(&format!("{head}{sphere}velocity = [\n  1.0,\n  2.0, 3.0]\n{sphere}"));
     }
 }

@@ -280,7 +280,14 @@ impl Simulation {
         self.state.contacts.by_id(&self.state.particles.id)
     }
 
-    /// The checkpoint of this simulation; `size_class` is the per-particle view for ParaView.
+    /// This simulation as a checkpoint writes it, borrowed (nothing is copied); `size_class`
+    /// is the per-particle view for ParaView.
+    pub fn snapshot<'a>(&'a self, size_class: &'a [u8]) -> crate::io::checkpoint::View<'a> {
+        crate::io::checkpoint::View { scene_toml: &self.setup.scene_toml, state: &self.state, size_class }
+    }
+
+    /// The checkpoint of this simulation, owned (a copy of the state); `size_class` is the
+    /// per-particle view for ParaView.
     pub fn checkpoint(&self, size_class: Vec<u8>) -> crate::io::checkpoint::Checkpoint {
         crate::io::checkpoint::Checkpoint {
             scene_toml: self.setup.scene_toml.clone(),

@@ -357,19 +357,41 @@ fn decide(sim: &mut Ctx, law: &BreakageLaw, cand: &Candidate, keep: &[bool]) -> 
     if !law.can_break(d) {
         return Decision::Stays;
     }
-    if !cand.decided() && !draws_break(law, &mut sim.state.rng, d, cand.w_m) {
+    let u = sim.state.particles.strength[cand.index];
+    if !cand.decided() && !draws_break(law, &mut sim.state.rng, d, u, cand.w_m) {
         return Decision::Stays;
     }
     Decision::Breaks(law.fragments(d, cand.w_m))
 }
 
-/// The breakage draw of a sphere of diameter `d` struck with `w_m` (J/kg): one uniform u from
-/// the run's stream when S > 0, and it breaks if u < S. Every draw of the engine is this one:
-/// the commit's and the doom of strike events at peak compression
+/// The breakage decision for a sphere of diameter `d` and strength quantile `u` struck with
+/// `w_m` (J/kg). By default a draw: one uniform from the run's stream when S > 0, and it
+/// breaks if that is below S. With `breakage.strength = "sphere"` no draw: it breaks when
+/// S ≥ u, its own quantile drawn at birth ([`draw_strengths`]). Every decision of the engine is
+/// this one: the commit's and the doom of strike events at peak compression
 /// ([`crate::sim::Simulation`]'s `doom`).
-pub fn draws_break(law: &BreakageLaw, rng: &mut crate::state::RunRng, d: f64, w_m: f64) -> bool {
+pub fn draws_break(law: &BreakageLaw, rng: &mut crate::state::RunRng, d: f64, u: f64, w_m: f64) -> bool {
     let s = law.probability(d, w_m);
-    s > 0.0 && rng.uniform() < s
+    if law.per_sphere {
+        s > 0.0 && s >= u
+    } else {
+        s > 0.0 && rng.uniform() < s
+    }
+}
+
+/// Strength quantiles for spheres born now, one uniform each from the run's stream in the
+/// order given, when the law reads S per sphere (otherwise nothing is drawn, and the stream
+/// is what it always was).
+pub fn draw_strengths<'a>(
+    law: Option<&BreakageLaw>,
+    rng: &mut crate::state::RunRng,
+    u: impl Iterator<Item = &'a mut f64>,
+) {
+    if law.is_some_and(|l| l.per_sphere) {
+        for u in u {
+            *u = rng.uniform();
+        }
+    }
 }
 
 /// Apply the step's breakage candidates, in particle-id order, stage by stage: decide, place
@@ -398,7 +420,9 @@ pub fn apply(sim: &mut Ctx, law: &BreakageLaw, candidates: &mut [Candidate]) -> 
                     sim.state.stats.placement_skips += 1;
                     continue;
                 };
-                let cluster = fragment(sim, cand.index, &placed);
+                let mut cluster = fragment(sim, cand.index, &placed);
+                // Fragments are born here: their strengths, in placement order.
+                draw_strengths(Some(law), &mut sim.state.rng, cluster.records.iter_mut().map(|r| &mut r.strength));
                 account(sim, law, cand, &frag.classes, placed, cluster, &mut books);
             }
         }

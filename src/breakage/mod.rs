@@ -24,6 +24,8 @@ pub struct BreakageLaw {
     pub sieves: Vec<f64>,
     /// d_feed (m).
     pub feed_diameter: f64,
+    /// Each sphere carries its strength quantile (`breakage.strength = "sphere"`).
+    pub per_sphere: bool,
 }
 
 /// Size class of a sphere of diameter `d` by the sieves `sieves` (fractions of `feed`,
@@ -62,6 +64,7 @@ impl BreakageLaw {
             alpha: cfg.alpha,
             sieves: cfg.sieves.clone(),
             feed_diameter: cfg.feed_diameter.unwrap_or(feed_diameter),
+            per_sphere: cfg.strength == crate::scene::Strength::Sphere,
         }
     }
 
@@ -134,6 +137,7 @@ mod tests {
             alpha: [-0.353, 1.93],
             sieves: vec![0.5, 0.25, 0.16, 0.1],
             feed_diameter: 0.0254,
+            per_sphere: false,
         }
     }
 

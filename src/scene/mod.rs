@@ -206,6 +206,31 @@ pub struct BreakageCfg {
     /// Crush spheres pressed deeper than their own radius (docs/physics.md, "Breakage").
     #[serde(default = "default_true")]
     pub crush: bool,
+    /// How S is read (docs/physics.md, "Strength"): a draw per strike event, or a strength
+    /// quantile each sphere draws once. Left out of written scenes at its default, so that the
+    /// scenes of earlier members read the same.
+    #[serde(default, skip_serializing_if = "Strength::is_event")]
+    pub strength: Strength,
+}
+
+/// `breakage.strength`: how the breakage probability S(W_m) decides a strike event.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Strength {
+    /// A fresh uniform u from the run's stream at every strike event; it breaks if u < S. A
+    /// sphere that survived is as breakable at the next event as before.
+    #[default]
+    Event,
+    /// Each sphere draws its strength quantile u once, when it is born (feed or fragment); a
+    /// strike event breaks it when S(W_m) ≥ u, with no draw. The weakest break first.
+    Sphere,
+}
+
+impl Strength {
+    /// The default, a draw per event.
+    pub fn is_event(&self) -> bool {
+        *self == Strength::Event
+    }
 }
 
 fn default_true() -> bool {

@@ -49,6 +49,12 @@ pub fn initial_state(scene: &Scene, setup: &Setup, file: &Path) -> Result<State,
     }
     let dt = setup.dt_for(&p.radius, &p.material);
     let mut state = State::new(p, dt, scene.run.seed);
+    // The feed is born here: its strengths first from the run's stream, in index order.
+    crate::breakage::commit::draw_strengths(
+        setup.breakage.as_ref(),
+        &mut state.rng,
+        state.particles.strength.iter_mut(),
+    );
     state.next_id = next_id;
     state.settled = scene.bed.is_none();
     if let Some(bc) = &scene.ball {

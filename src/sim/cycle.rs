@@ -77,7 +77,8 @@ impl Simulation {
             if !self.setup.materials[p.material[c.index] as usize].breakable || !law.can_break(d) {
                 continue;
             }
-            if crate::breakage::commit::draws_break(law, &mut self.state.rng, d, c.w_m) {
+            let u = p.strength[c.index];
+            if crate::breakage::commit::draws_break(law, &mut self.state.rng, d, u, c.w_m) {
                 let event = c.event().expect("a strike event") as u64;
                 self.state.doomed.push(crate::state::Doomed { id: c.id, w_m: c.w_m, event, delta });
             }

@@ -144,11 +144,14 @@ particle_fields! {
     /// Energy ledger (J): the work the next opening half-kick will do with the last forces'
     /// normal damping (x), tangential (y) and rolling (z) parts, already booked.
     open_work: DVec3, "J";
+    /// Strength quantile u in [0, 1), drawn once at birth when `breakage.strength = "sphere"`
+    /// (a strike event breaks the sphere when S(W_m) ≥ u); 0 otherwise, and unused.
+    strength: f64, "-";
 }
 
 /// Fields added to format version 1 after its first release: a file without them is read with
 /// zeros (no offsets), which is what the older engine simulated.
-pub const OPTIONAL_FIELDS: &[&str] = &["ball_offset", "floor_offset", "open_work"];
+pub const OPTIONAL_FIELDS: &[&str] = &["ball_offset", "floor_offset", "open_work", "strength"];
 
 impl Particles {
     /// Number of particles.

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Stage the small results of the λ campaign's finished members for a commit: for each member of
+# Stage the small results of a campaign's finished members for a commit (the λ campaign's,
+# data/study, by default; or DIR, e.g. data/sensitivity/strength): for each member of
 # data/study that `campaign status` calls done, gzip collisions.csv to collisions.csv.gz and
 # `git add` impacts.csv, losses.csv, collisions.csv.gz, scene.toml, run.json and member.json
 # (HDF5 snapshots and the raw collisions.csv stay out of git: .gitignore).
@@ -14,6 +15,9 @@ git add -f "$dir/campaign.json"
   git add -f "$d/impacts.csv" "$d/losses.csv" "$d/collisions.csv.gz" "$d/scene.toml" "$d/run.json" "$d/member.json"
   echo "staged $m"
 done
+
+# Other campaign folders (data/sensitivity/*): staged only, analysed when complete.
+[ "$dir" = data/study ] || exit 0
 
 # Analyse the finished members into docs/study (the write-up's tables and figures), and record
 # which members it used: tests/study_reproduces.rs re-runs exactly this and compares kinetics.csv.

@@ -143,6 +143,10 @@ pub fn first_touch(radius: f64, x: f64, y: f64, p: &Particles, bed: &[bool], dom
 /// spins; the work its holder does is booked as ball energy added), until its centre is the
 /// gap above the first touch, where it is released into free fall and reaches the bed at
 /// exactly `impact_speed`.
+///
+/// With `at_bed` (`ball.start = "at-bed"`) the ball is not raised: it starts the gap above
+/// the first touch whatever flies there, and the spheres it overlaps there are returned, for
+/// the caller to give them force-free offsets ([`overlapped_at_start`]).
 #[allow(clippy::too_many_arguments)]
 pub fn place(
     ball: &mut Ball,
@@ -153,30 +157,34 @@ pub fn place(
     g: f64,
     p: &Particles,
     domain: &Domain,
+    at_bed: bool,
 ) -> Placement {
     let touch_z = first_touch(ball.radius, x, y, p, bed, domain);
     let v2 = impact_speed * impact_speed;
     // The gap, or half the fall that gives the speed when that is shorter (a slow ball).
     let gap = GAP.min(0.25 * v2 / g);
     let mut z = touch_z + gap;
-    // Raise the ball just above every sphere it would overlap; repeat, as the raised ball
-    // may meet spheres higher up (a few passes at most: each pass clears at least one sphere).
-    loop {
-        let centre = DVec3::new(x, y, z);
-        let mut clear = z;
-        for k in 0..p.len() {
-            let d = domain.separation(centre, p.position[k]);
-            let reach = ball.radius + p.radius[k];
-            if d.length_squared() < reach * reach {
-                let rho2 = d.x * d.x + d.y * d.y;
-                let z_clear = p.position[k].z + (reach * reach - rho2).max(0.0).sqrt();
-                clear = clear.max(z_clear * (1.0 + 1e-12) + 1e-12);
+    // Raise the ball just above every sphere it would overlap (not at the bed); repeat, as the
+    // raised ball may meet spheres higher up (a few passes at most: each pass clears at least
+    // one sphere).
+    if !at_bed {
+        loop {
+            let centre = DVec3::new(x, y, z);
+            let mut clear = z;
+            for k in 0..p.len() {
+                let d = domain.separation(centre, p.position[k]);
+                let reach = ball.radius + p.radius[k];
+                if d.length_squared() < reach * reach {
+                    let rho2 = d.x * d.x + d.y * d.y;
+                    let z_clear = p.position[k].z + (reach * reach - rho2).max(0.0).sqrt();
+                    clear = clear.max(z_clear * (1.0 + 1e-12) + 1e-12);
+                }
             }
+            if clear == z {
+                break;
+            }
+            z = clear;
         }
-        if clear == z {
-            break;
-        }
-        z = clear;
     }
     let raised = z - (touch_z + gap);
     ball.position = domain.wrap(DVec3::new(x, y, z));
@@ -197,6 +205,18 @@ pub fn place(
     ball.floor_xi = DVec3::ZERO;
     ball.floor_touch = 0;
     Placement { raised, held }
+}
+
+/// The spheres a ball just placed overlaps, with their geometric overlaps (m), in index order
+/// (`ball.start = "at-bed"`: they start touching it with that much force-free offset, as
+/// fragments placed into a contact do, so the placement adds no energy).
+pub fn overlapped_at_start(ball: &Ball, p: &Particles, domain: &Domain) -> Vec<(usize, f64)> {
+    (0..p.len())
+        .filter_map(|k| {
+            let overlap = ball.radius + p.radius[k] - domain.separation(ball.position, p.position[k]).length();
+            (overlap > 0.0).then_some((k, overlap))
+        })
+        .collect()
 }
 
 /// The ball's force and torque at the last evaluation, with its mass and inertia, for a kick.

@@ -6,6 +6,7 @@
 //! the checkpoint); and that the default scene draws nothing for strengths (its stream is the
 //! one it always was: the zeros of the field, and the same outputs as without the key).
 
+mod common;
 use dembreak::breakage::commit::draws_break;
 use dembreak::breakage::BreakageLaw;
 use dembreak::io::checkpoint;
@@ -22,6 +23,7 @@ fn law(per_sphere: bool) -> BreakageLaw {
         sieves: vec![0.5, 0.25, 0.16, 0.1],
         feed_diameter: 0.0254,
         per_sphere,
+        fines_spheres: false,
     }
 }
 
@@ -47,12 +49,7 @@ fn a_sphere_breaks_when_s_reaches_its_quantile_and_nothing_is_drawn() {
 }
 
 fn scene_with(dir: &Path, extra: &str) -> PathBuf {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/data/scenes/small-strike.toml")).unwrap();
-    let text = text.replace("[breakage]\n", &format!("[breakage]\n{extra}"));
-    assert!(text.contains(extra));
-    let path = dir.join("scene.toml");
-    std::fs::write(&path, text).unwrap();
-    path
+    common::small_strike_with(dir, "breakage", extra, "scene")
 }
 
 fn opts(impacts: u64) -> RunOptions {
@@ -62,7 +59,7 @@ fn opts(impacts: u64) -> RunOptions {
 #[test]
 fn strengths_are_drawn_at_birth_kept_and_restart_exactly() {
     let tmp = tempfile::tempdir().unwrap();
-    let scene = scene_with(tmp.path(), "strength = \"sphere\"\n");
+    let scene = scene_with(tmp.path(), "strength = \"sphere\"");
     let full = tmp.path().join("full");
     run_scene(&scene, &full, &opts(6)).unwrap();
     let ck = checkpoint::read(&full.join("final.h5")).unwrap();
@@ -117,7 +114,7 @@ fn survivors_of_an_event_survive_weaker_ones() {
 fn the_default_draws_no_strengths() {
     let tmp = tempfile::tempdir().unwrap();
     let plain = concat!(env!("CARGO_MANIFEST_DIR"), "/data/scenes/small-strike.toml");
-    let keyed = scene_with(tmp.path(), "strength = \"event\"\n");
+    let keyed = scene_with(tmp.path(), "strength = \"event\"");
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
     run_scene(Path::new(plain), &a, &opts(2)).unwrap();
     run_scene(&keyed, &b, &opts(2)).unwrap();

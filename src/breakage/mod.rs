@@ -26,6 +26,9 @@ pub struct BreakageLaw {
     pub feed_diameter: f64,
     /// Each sphere carries its strength quantile (`breakage.strength = "sphere"`).
     pub per_sphere: bool,
+    /// The mass passing the smallest sieve stays in play as spheres of that sieve's size
+    /// (`breakage.fines = "spheres"`).
+    pub fines_spheres: bool,
 }
 
 /// Size class of a sphere of diameter `d` by the sieves `sieves` (fractions of `feed`,
@@ -65,6 +68,7 @@ impl BreakageLaw {
             sieves: cfg.sieves.clone(),
             feed_diameter: cfg.feed_diameter.unwrap_or(feed_diameter),
             per_sphere: cfg.strength == crate::scene::Strength::Sphere,
+            fines_spheres: cfg.fines == crate::scene::Fines::Spheres,
         }
     }
 
@@ -106,7 +110,9 @@ impl BreakageLaw {
     /// on the next `B(x_{k−1}) − B(x_k)`; a sphere of sieve size x_k has mass fraction
     /// `(x_k/d)³`. Counts go largest first, `n_k = ⌊(M_k + carry)/m_k⌋`, the remainder carrying
     /// to the next smaller class; what is left after the last class joins the fines (the mass
-    /// passing the last sieve).
+    /// passing the last sieve). With `fines_spheres` that mass becomes spheres of the last
+    /// sieve's size too, `⌊fines/m_last⌋` more of them, and only the remainder, less than one
+    /// such sphere, joins the fines.
     pub fn fragments(&self, d: f64, w_m: f64) -> Fragments {
         let xs = self.sieves_below(d);
         let (alpha, clamped) = self.alpha(d, w_m);
@@ -122,7 +128,14 @@ impl BreakageLaw {
             carry = retained + carry - n * unit;
             classes.push((x, n as u32));
         }
-        Fragments { classes, fines_fraction: above + carry, alpha, clamped }
+        let mut fines_fraction = above + carry;
+        if let (true, Some((x, n))) = (self.fines_spheres, classes.last_mut()) {
+            let unit = (*x / d).powi(3);
+            let extra = (fines_fraction / unit).floor().max(0.0);
+            *n += extra as u32;
+            fines_fraction -= extra * unit;
+        }
+        Fragments { classes, fines_fraction, alpha, clamped }
     }
 }
 
@@ -138,6 +151,7 @@ mod tests {
             sieves: vec![0.5, 0.25, 0.16, 0.1],
             feed_diameter: 0.0254,
             per_sphere: false,
+            fines_spheres: false,
         }
     }
 
@@ -206,6 +220,25 @@ mod tests {
             // Every fragment is smaller than its parent.
             assert!(f.classes.iter().all(|&(x, _)| x < d));
         }
+    }
+
+    #[test]
+    fn fines_kept_as_spheres_leave_less_than_one_sphere_to_the_ledger() {
+        let (ledger, spheres) = (study(), BreakageLaw { fines_spheres: true, ..study() });
+        let mut kept = 0;
+        for &(d, v) in &[(0.0254, 10.8), (0.0254, 3.5), (0.0127, 7.7), (0.00635, 10.8), (0.004064, 4.7)] {
+            let (a, b) = (ledger.fragments(d, 0.5 * v * v), spheres.fragments(d, 0.5 * v * v));
+            let (x, unit) = (b.classes.last().unwrap().0, (b.classes.last().unwrap().0 / d).powi(3));
+            assert_eq!(x, 0.1 * 0.0254, "the smallest class's size");
+            let extra = b.classes.last().unwrap().1 - a.classes.last().unwrap().1;
+            assert_eq!(extra as f64, (a.fines_fraction / unit).floor(), "d {d}, v {v}");
+            kept += extra;
+            assert_eq!(a.classes[..a.classes.len() - 1], b.classes[..b.classes.len() - 1]);
+            assert!(b.fines_fraction >= 0.0 && b.fines_fraction < unit, "d {d}, v {v}: {}", b.fines_fraction);
+            let frag: f64 = b.classes.iter().map(|&(x, n)| n as f64 * (x / d).powi(3)).sum();
+            assert!((frag + b.fines_fraction - 1.0).abs() < 1e-12);
+        }
+        assert!(kept > 0, "some fines became spheres");
     }
 
     #[test]

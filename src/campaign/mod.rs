@@ -92,16 +92,38 @@ pub struct Manifest {
 pub const MANIFEST: &str = "campaign.json";
 
 /// Set `key` (dotted, e.g. `breakage.crush`) to `value` in `table`, creating tables on the way.
+/// A part that is a number indexes an array of tables: `pairs.1.normal_damping` is the second
+/// `[[pairs]]` entry's damping.
 fn set_key(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), String> {
-    let mut parts: Vec<&str> = key.split('.').collect();
-    let last = parts.pop().ok_or("empty key")?;
-    let mut t = table;
-    for p in parts {
-        let entry = t.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        t = entry.as_table_mut().ok_or_else(|| format!("{p} is not a table in the scene"))?;
+    let parts: Vec<&str> = key.split('.').collect();
+    set_parts(table, &parts, value)
+}
+
+fn set_parts(t: &mut toml::Table, parts: &[&str], value: toml::Value) -> Result<(), String> {
+    let (&p, rest) = parts.split_first().ok_or("empty key")?;
+    if rest.is_empty() {
+        t.insert(p.to_string(), value);
+        return Ok(());
     }
-    t.insert(last.to_string(), value);
-    Ok(())
+    match t.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new())) {
+        toml::Value::Table(inner) => set_parts(inner, rest, value),
+        toml::Value::Array(a) => {
+            let (&index, rest) = rest.split_first().expect("rest is not empty");
+            let k: usize =
+                index.parse().map_err(|_| format!("{p} is an array: `{index}` is not an index ({p}.0.KEY)"))?;
+            let n = a.len();
+            match a.get_mut(k) {
+                Some(toml::Value::Table(inner)) if !rest.is_empty() => set_parts(inner, rest, value),
+                Some(_) if rest.is_empty() => {
+                    a[k] = value;
+                    Ok(())
+                }
+                Some(_) => Err(format!("{p}.{k} is not a table in the scene")),
+                None => Err(format!("{p} has {n} entries: no index {k}")),
+            }
+        }
+        _ => Err(format!("{p} is not a table in the scene")),
+    }
 }
 
 impl Manifest {
@@ -334,4 +356,22 @@ pub fn status_table(lines: &[StatusLine]) -> String {
     let finished = lines.iter().filter(|l| l.state == "done").count();
     s += &format!("{finished} of {} members done, {done} of {asked} strikes\n", lines.len());
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::set_key;
+
+    #[test]
+    fn set_reaches_into_arrays_of_tables() {
+        let mut t: toml::Table = "[a]\nb = 1\n[[pairs]]\nx = 1\n[[pairs]]\nx = 2\n".parse().unwrap();
+        set_key(&mut t, "pairs.1.x", toml::Value::Integer(5)).unwrap();
+        set_key(&mut t, "a.c.d", toml::Value::Integer(7)).unwrap();
+        let want: toml::Table = "[a]\nb = 1\n[a.c]\nd = 7\n[[pairs]]\nx = 1\n[[pairs]]\nx = 5\n".parse().unwrap();
+        assert_eq!(t, want);
+        let e = |k: &str| set_key(&mut t.clone(), k, toml::Value::Integer(0)).unwrap_err();
+        assert_eq!(e("pairs.2.x"), "pairs has 2 entries: no index 2");
+        assert_eq!(e("pairs.one.x"), "pairs is an array: `one` is not an index (pairs.0.KEY)");
+        assert_eq!(e("a.b.c"), "b is not a table in the scene");
+    }
 }

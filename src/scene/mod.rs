@@ -169,6 +169,30 @@ pub struct BallCfg {
     /// `ball.position`: `centre` or `random`.
     #[serde(default)]
     pub position: BallPosition,
+    /// `ball.start`: where a strike starts (docs/physics.md, "The bed and the strike speed").
+    /// Left out of written scenes at its default.
+    #[serde(default, skip_serializing_if = "BallStart::is_clear")]
+    pub start: BallStart,
+}
+
+/// `ball.start`: where the ball starts a strike.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum BallStart {
+    /// The gap above the first bed sphere on its path, raised clear of every sphere in flight
+    /// there; it falls through the fliers above the bed, which may slow it.
+    #[default]
+    Clear,
+    /// The gap above the first bed sphere on its path whatever flies there, at a speed that
+    /// meets the bed at `impact_speed`; fliers it overlaps start with force-free offsets.
+    AtBed,
+}
+
+impl BallStart {
+    /// The default, raised clear of the fliers.
+    pub fn is_clear(&self) -> bool {
+        *self == BallStart::Clear
+    }
 }
 
 /// Which contact openings are tested for breakage.
@@ -211,6 +235,29 @@ pub struct BreakageCfg {
     /// scenes of earlier members read the same.
     #[serde(default, skip_serializing_if = "Strength::is_event")]
     pub strength: Strength,
+    /// What becomes of the mass passing the smallest sieve (docs/physics.md, "Fines"): the
+    /// fines ledger, or spheres of the smallest class diameter.
+    #[serde(default, skip_serializing_if = "Fines::is_ledger")]
+    pub fines: Fines,
+}
+
+/// `breakage.fines`: where the mass below the smallest sieve class goes.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Fines {
+    /// It leaves the simulation: its mass and momentum join the fines ledger.
+    #[default]
+    Ledger,
+    /// It stays in play as spheres of the smallest class diameter, placed as the other
+    /// fragments are; a remainder smaller than one such sphere goes to the ledger.
+    Spheres,
+}
+
+impl Fines {
+    /// The default, to the ledger.
+    pub fn is_ledger(&self) -> bool {
+        *self == Fines::Ledger
+    }
 }
 
 /// `breakage.strength`: how the breakage probability S(W_m) decides a strike event.

@@ -172,7 +172,15 @@ impl Simulation {
         }
         let p = &self.state.particles;
         let ball = self.state.ball.as_mut().expect("a scene with [ball] has a ball");
-        let placed = strike::place(ball, x, y, &bed, cfg.impact_speed, g, p, &self.setup.domain);
+        let at_bed = cfg.start == crate::scene::BallStart::AtBed;
+        let placed = strike::place(ball, x, y, &bed, cfg.impact_speed, g, p, &self.setup.domain, at_bed);
+        if at_bed {
+            for (k, overlap) in strike::overlapped_at_start(ball, p, &self.setup.domain) {
+                let q = &mut self.state.particles;
+                (q.ball_touch[k], q.ball_offset[k], q.ball_xi[k]) = (1, overlap, DVec3::ZERO);
+            }
+        }
+        let (p, ball) = (&self.state.particles, self.state.ball.as_mut().expect("a scene with [ball] has a ball"));
         self.state.cycle_start = self.state.time;
         self.state.in_cycle = true;
         self.state.events.clear();

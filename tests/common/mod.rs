@@ -6,7 +6,7 @@ use dembreak::error::SimError;
 use dembreak::run::simulation_from_toml;
 use dembreak::sim::Simulation;
 use glam::DVec3;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Build a simulation from scene text (panics with the error message on bad input).
 pub fn sim(text: &str, threads: usize) -> Simulation {
@@ -210,4 +210,15 @@ pub fn brute_force_pairs(pos: &[DVec3], radius: &[f64], domain: &Domain, skin: f
         }
     }
     out
+}
+
+/// The 8-sphere fixture `data/scenes/small-strike.toml` with `line` added at the top of its
+/// `[section]`, written to `dir/NAME.toml`.
+pub fn small_strike_with(dir: &Path, section: &str, line: &str, name: &str) -> PathBuf {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/data/scenes/small-strike.toml")).unwrap();
+    let header = format!("[{section}]\n");
+    assert!(text.contains(&header), "the fixture has [{section}]");
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text.replacen(&header, &format!("{header}{line}\n"), 1)).unwrap();
+    path
 }

@@ -128,30 +128,48 @@ impl Work {
 /// Opening half-kick and drift of velocity Verlet: `v += dt/2 · F/m`, `ω += dt/2 · T/I`,
 /// `x += dt · v`, wrapped into the box. Fused with the pair list's skin check: the indices k
 /// whose new position x has `moved(k, x)` are appended to `movers`, in ascending order (one
-/// pass over the particles and one parallel region for both).
+/// pass over the particles and one parallel region for both). Parallel over chunks of
+/// [`PARTICLE_CHUNK`] particles, each with a plain loop over its slices; each chunk notes its
+/// movers in its own buffer of `scratch` (kept between steps, so a step allocates nothing),
+/// appended in chunk order.
 pub fn kick_drift(
     p: &mut Particles,
     domain: &Domain,
     dt: f64,
     moved: impl Fn(usize, DVec3) -> bool + Sync,
     movers: &mut Vec<u32>,
+    scratch: &mut Vec<Vec<u32>>,
 ) {
     let Particles { position, velocity, angular_velocity, force, torque, mass, radius, .. } = p;
-    movers.par_extend(
-        position
-            .par_iter_mut()
-            .zip(velocity.par_iter_mut())
-            .zip(angular_velocity.par_iter_mut())
-            .zip(force.par_iter().zip(torque.par_iter()))
-            .zip(mass.par_iter().zip(radius.par_iter()))
-            .enumerate()
-            .with_min_len(PARTICLE_CHUNK)
-            .filter_map(|(k, ((((x, v), w), (f, t)), (m, r)))| {
-                let load = Load { force: *f, torque: *t, mass: *m, inertia: sphere_inertia(*m, *r) };
-                open_kick_drift(x, v, w, &load, domain, dt);
-                moved(k, *x).then_some(k as u32)
-            }),
-    );
+    let chunks = position.len().div_ceil(PARTICLE_CHUNK);
+    if scratch.len() < chunks {
+        scratch.resize_with(chunks, Vec::new);
+    }
+    let (force, torque, mass, radius) = (&force[..], &torque[..], &mass[..], &radius[..]);
+    position
+        .par_chunks_mut(PARTICLE_CHUNK)
+        .zip(velocity.par_chunks_mut(PARTICLE_CHUNK))
+        .zip(angular_velocity.par_chunks_mut(PARTICLE_CHUNK))
+        .zip(scratch[..chunks].par_iter_mut())
+        .enumerate()
+        .for_each(|(c, (((xs, vs), ws), found))| {
+            found.clear();
+            let k0 = c * PARTICLE_CHUNK;
+            let len = xs.len();
+            let (fs, ts) = (&force[k0..k0 + len], &torque[k0..k0 + len]);
+            let (ms, rs) = (&mass[k0..k0 + len], &radius[k0..k0 + len]);
+            for q in 0..len {
+                let m = ms[q];
+                let load = Load { force: fs[q], torque: ts[q], mass: m, inertia: sphere_inertia(m, rs[q]) };
+                open_kick_drift(&mut xs[q], &mut vs[q], &mut ws[q], &load, domain, dt);
+                if moved(k0 + q, xs[q]) {
+                    found.push((k0 + q) as u32);
+                }
+            }
+        });
+    for found in &scratch[..chunks] {
+        movers.extend_from_slice(found);
+    }
 }
 
 #[cfg(test)]

@@ -33,8 +33,6 @@ const EMPTY: u64 = u64::MAX;
 /// key, so rows far apart may share a key; they only cost a few extra candidate tests, which
 /// the distance test rejects.
 const MAX_CELL: f64 = (1u64 << 50) as f64;
-/// Rows of at most this many spheres are handed out whole, without finding their x span.
-const SHORT_ROW: usize = 8;
 /// Levels with at most this many spheres are scanned directly instead of by cells.
 const DIRECT_SCAN: usize = 48;
 /// A level's rows are indexed densely (8 bytes a row) while its occupied (y, z) range has at
@@ -366,9 +364,9 @@ impl Grid {
 
     /// Call `f(run)` for runs of consecutive slots, at or after `first`, that together hold
     /// every sphere of level l whose cell lies in the box of half-width `cut` around `p`: one
-    /// run per row of the box (two where the box wraps around a periodic x axis; a short row
-    /// whole, so runs may hold spheres outside the box). Scans the
-    /// level directly when it is sparse or the box has more rows than the level has spheres.
+    /// run per row of the box (two where the box wraps around a periodic x axis). Scans the
+    /// level directly when it is sparse or the box has more rows than the level has spheres
+    /// (then runs hold spheres outside the box).
     #[inline]
     fn for_each_run(&self, l: usize, p: DVec3, cut: f64, first: usize, mut f: impl FnMut(std::ops::Range<usize>)) {
         let count = self.level_count[l] as usize;
@@ -428,13 +426,10 @@ impl Grid {
                 if end <= first {
                     continue; // the whole row lies before the first slot wanted (or is empty)
                 }
-                if end - start <= SHORT_ROW {
-                    // A short row is handed out whole: finding its x span would cost more than
-                    // the distance tests it saves.
-                    emit(start, end);
-                    continue;
-                }
-                // The row's spheres are sorted by x cell: the first slot with x cell ≥ c.
+                // The row's spheres are sorted by x cell: the first slot with x cell ≥ c. Short
+                // rows too: handed out whole they cost more in distance tests than the span
+                // costs to find (in the study's beds a row of the finest level holds a few
+                // fragments spread over 32 cells, of which a search box spans 2 or 3).
                 let from = |c: i64| {
                     let cells = &self.cx[start..end];
                     if cells.len() <= 16 {

@@ -113,6 +113,8 @@ pub struct Simulation {
     threads: usize,
     /// Per-chunk results of the particle pass (reused).
     summaries: Vec<PassSummary>,
+    /// The kick and drift's movers, per chunk of particles (workspace).
+    mover_chunks: Vec<Vec<u32>>,
     /// Speed above which a step counts as unstable (m/s).
     speed_limit: f64,
     /// Why a guard stopped the run, if one did.
@@ -343,6 +345,7 @@ impl Simulation {
             pool: std::sync::Arc::new(pool),
             threads,
             summaries: Vec::new(),
+            mover_chunks: Vec::new(),
             speed_limit: 0.0,
             guard_tripped: None,
             times: StageTimes::default(),

@@ -31,11 +31,11 @@ impl Simulation {
         let skin = self.skin();
         let mut openings = std::mem::take(&mut self.spare_openings);
         openings.clear();
-        let Simulation { pool, pairs, state, setup, external, summaries, ball_search, times, .. } = self;
+        let Simulation { pool, pairs, state, setup, external, summaries, ball_search, times, mover_chunks, .. } = self;
         let dt = state.dt;
         let (summary, deep_pairs, deep_ball) = pool.install(|| -> Result<_, SimError> {
             let mut clock = Clock::start();
-            let movers = kick_drift(state, pairs, setup, dt);
+            let movers = kick_drift(state, pairs, setup, dt, mover_chunks);
             times.kick_drift += clock.lap();
             let builds = pairs.builds();
             update_neighbours(pairs, state, &setup.domain, skin, dt, movers)?;
@@ -169,11 +169,18 @@ impl Clock {
 
 /// Stage 1: opening half-kick and drift of the particles and of the ball in play. Returns the
 /// spheres that left their pair-list margin (found as they drift).
-fn kick_drift(state: &mut State, pairs: &mut PairList, setup: &Setup, dt: f64) -> Vec<u32> {
+fn kick_drift(
+    state: &mut State,
+    pairs: &mut PairList,
+    setup: &Setup,
+    dt: f64,
+    scratch: &mut Vec<Vec<u32>>,
+) -> Vec<u32> {
     let mut movers = pairs.take_movers();
     let (n, domain) = (state.particles.len(), &setup.domain);
     let pairs = &*pairs;
-    crate::integrate::kick_drift(&mut state.particles, domain, dt, |k, x| pairs.moved(k, x, n, domain), &mut movers);
+    let moved = |k, x| pairs.moved(k, x, n, domain);
+    crate::integrate::kick_drift(&mut state.particles, domain, dt, moved, &mut movers, scratch);
     if let Some(ball) = state.ball.as_mut().filter(|b| b.active) {
         state.ledger.ball_added += strike::kick_drift(ball, &setup.domain, dt);
     }

@@ -331,3 +331,40 @@ fn spheres_listed_ahead_on_their_flight_paths_are_never_missed() {
     // sphere is) or every step.
     assert!((5..=10).contains(&changes), "the list was renewed {changes} times in 300 steps");
 }
+
+#[test]
+fn a_lone_mover_is_relisted_whether_its_pairs_change_or_stay() {
+    // Three spheres of 1 mm radius and 0.5 mm margins on a line (cut-off 3 mm): A at 0 lists B
+    // at +2.5 mm, not C at −5 mm. A partial update whose movers find exactly the pairs they had
+    // keeps the list as it is (history included); one whose mover trades a partner for another
+    // of the same count must list the new one and drop the old.
+    let domain = Domain { size: None, floor: None, gravity: DVec3::ZERO };
+    let mm = 1e-3;
+    let rad = vec![mm; 3];
+    let mut pos = vec![DVec3::ZERO, DVec3::new(2.5 * mm, 0.0, 0.0), DVec3::new(-5.0 * mm, 0.0, 0.0)];
+    let mut list = List::default();
+    list.build_with_margins(&pos, &rad, vec![0.5 * mm; 3], &domain).unwrap();
+    let pairs = |l: &List| l.c.i.iter().copied().zip(l.c.j.iter().copied()).collect::<Vec<_>>();
+    assert_eq!(pairs(&list), vec![(0, 1)]);
+    list.c.xi[0] = DVec3::new(7.0, 0.0, 0.0);
+    let refer = |p: &[DVec3]| {
+        let p = p.to_vec();
+        move |k: usize, _| (p[k], 0.5 * mm)
+    };
+    // A moves 0.6 mm towards B: beyond its margin, the same partner.
+    pos[0].x = 0.6 * mm;
+    let (builds, updates) = (list.builds(), list.updates());
+    list.update(&pos, &rad, refer(&pos), &domain).unwrap();
+    assert_eq!((list.builds(), list.updates()), (builds, updates + 1), "a partial update");
+    assert_eq!(pairs(&list), vec![(0, 1)]);
+    assert_eq!(list.c.xi[0], DVec3::new(7.0, 0.0, 0.0), "history kept");
+    assert!(!list.needs_rebuild(&pos, &domain));
+    // A jumps to −2.6 mm: B (5.1 mm away) leaves its cut-off, C (2.4 mm) enters; one pair each.
+    pos[0].x = -2.6 * mm;
+    list.update(&pos, &rad, refer(&pos), &domain).unwrap();
+    assert_eq!((list.builds(), list.updates()), (builds, updates + 2), "a partial update");
+    assert_eq!(pairs(&list), vec![(0, 2)]);
+    assert_eq!(list.c.xi[0], DVec3::ZERO, "a new pair starts without history");
+    let entries = |k: usize| list.entries[list.start[k] as usize..list.start[k + 1] as usize].to_vec();
+    assert_eq!((entries(0), entries(1), entries(2)), (vec![0], vec![], vec![1]), "the CSR index follows");
+}

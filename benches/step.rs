@@ -8,6 +8,9 @@
 //! `strike/N` times one step while the study's 76.2 mm steel ball presses into the same beds at
 //! 10.8 m/s (from its first contact on): the ball's contacts, on top of the step. Each timed
 //! run of 200 steps restarts from the same state (the restore is not timed).
+//!
+//! `dense/N` times one step of the study's dense state (run 1 after 6 strikes, from the
+//! committed checkpoint), 200 steps into strike 7.
 
 use criterion::{criterion_group, Criterion, Throughput};
 use dembreak::fixtures::{polydisperse_bed, polydisperse_bed_with};
@@ -81,7 +84,48 @@ fn strike(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, step, strike);
+/// `dense/threads=N`: one step of the study's own dense state, run 1 after 6 strikes
+/// (`data/checkpoints/paper-run1-strike6.h5`, 6,857 particles, most of them fragments, a third
+/// of the mass in flight), from the start of strike 7 on: the workload of the λ ensemble's
+/// later strikes. Each timed run of 200 steps restarts from the same state, 200 steps into the
+/// strike (the restore is not timed).
+fn dense(c: &mut Criterion) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/checkpoints/paper-run1-strike6.h5");
+    let mut group = c.benchmark_group("dense");
+    group.sample_size(10).measurement_time(Duration::from_secs(20));
+    for threads in [1usize, 2] {
+        let ck = dembreak::io::checkpoint::read(&path).expect("the committed dense checkpoint");
+        let mut sim = Simulation::from_checkpoint(ck, &path, threads).expect("restore");
+        group.throughput(Throughput::Elements(sim.state.particles.len() as u64));
+        sim.in_pool(|sim| {
+            sim.start_cycle().expect("start a cycle");
+            for _ in 0..200 {
+                sim.step().expect("step");
+            }
+        });
+        let ck = sim.checkpoint(Vec::new());
+        let setup = sim.setup.clone();
+        let fresh = || Simulation::restore(setup.clone(), ck.state.clone(), threads).expect("restore");
+        group.bench_function(format!("threads={threads}"), |b| {
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                let mut s = fresh();
+                for i in 0..iters {
+                    if i > 0 && i % STRIKE_STEPS == 0 {
+                        s = fresh();
+                    }
+                    let t = Instant::now();
+                    s.step().expect("step");
+                    total += t.elapsed();
+                }
+                total
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, step, strike, dense);
 /// criterion's plots go through plotters' ab_glyph text (enabled by the analysis plots), which
 /// needs the bundled font registered first.
 fn main() {

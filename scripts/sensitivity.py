@@ -99,7 +99,7 @@ def metrics(dirs):
                 else:
                     speed.append(float(v) / v_nom)
         at = rows[min(5, len(rows)) - 1]
-        small5.append(float(at["mass_0.1"]) / feed)
+        small5.append(float(at["mass_0"]) / feed)
         fines5.append(float(at["fines_mass"]) / feed)
         cpath = f"{d}/collisions.csv.gz" if os.path.exists(f"{d}/collisions.csv.gz") else f"{d}/collisions.csv"
         opener = gzip.open if cpath.endswith(".gz") else open
@@ -185,8 +185,9 @@ print("bed sphere, and those that reached none. *Largest deviation*: the largest
 print("|`ball_speed_at_bed` − V| / V over every strike that reached a bed sphere (the at-bed")
 print("variant's check: within 1 %). *Events per sphere*: strike events on the top size per")
 print("top-size sphere present at a strike's start, over all strikes, and the share of them that")
-print("broke it. *Smallest class* and *fines ledger*: mass in the smallest sieve class")
-print("(`mass_0.1`) and in the fines ledger (`fines_mass`) after strike 5 (or the member's last),")
+print("broke it. *Smallest class* and *fines ledger*: mass in the smallest size class, d ≤ 0.1")
+print("d_feed (`mass_0`: the fragments of the smallest sieve size, and the fines variant's kept")
+print("spheres), and in the fines ledger (`fines_mass`) after strike 5 (or the member's last),")
 print("as shares of the feed, medians over members.\n")
 print("| run | variant | members | strikes (median) | in flight | speed at the bed / V | strikes reaching no bed sphere | largest deviation at the bed | events per sphere-strike | P(break \\| event) | smallest class | fines ledger |")
 print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")

@@ -25,6 +25,26 @@ normal_damping = 1.8e-5\n";
 /// Steps timed per restart of a strike bench.
 const STRIKE_STEPS: u64 = 200;
 
+/// Time single steps from `sim`'s state, restarting from it every [`STRIKE_STEPS`] steps (the
+/// restore is not timed).
+fn steps_from(b: &mut criterion::Bencher, sim: &Simulation, threads: usize) {
+    let ck = sim.checkpoint(Vec::new());
+    let fresh = || Simulation::restore(sim.setup.clone(), ck.state.clone(), threads).expect("restore");
+    b.iter_custom(|iters| {
+        let mut total = Duration::ZERO;
+        let mut s = fresh();
+        for i in 0..iters {
+            if i > 0 && i % STRIKE_STEPS == 0 {
+                s = fresh();
+            }
+            let t = Instant::now();
+            s.step().expect("step");
+            total += t.elapsed();
+        }
+        total
+    });
+}
+
 fn step(c: &mut Criterion) {
     for (n, samples) in [(2_500usize, 50usize), (50_000, 10)] {
         let mut group = c.benchmark_group(format!("step/{n}"));
@@ -61,24 +81,7 @@ fn strike(c: &mut Criterion) {
                 sim.ball_visits(),
                 sim.state.particles.len()
             );
-            let ck = sim.checkpoint(Vec::new());
-            let setup = sim.setup.clone();
-            let fresh = || Simulation::restore(setup.clone(), ck.state.clone(), threads).expect("restore");
-            group.bench_function(format!("threads={threads}"), |b| {
-                b.iter_custom(|iters| {
-                    let mut total = Duration::ZERO;
-                    let mut s = fresh();
-                    for i in 0..iters {
-                        if i > 0 && i % STRIKE_STEPS == 0 {
-                            s = fresh();
-                        }
-                        let t = Instant::now();
-                        s.step().expect("step");
-                        total += t.elapsed();
-                    }
-                    total
-                })
-            });
+            group.bench_function(format!("threads={threads}"), |b| steps_from(b, &sim, threads));
         }
         group.finish();
     }
@@ -103,24 +106,7 @@ fn dense(c: &mut Criterion) {
                 sim.step().expect("step");
             }
         });
-        let ck = sim.checkpoint(Vec::new());
-        let setup = sim.setup.clone();
-        let fresh = || Simulation::restore(setup.clone(), ck.state.clone(), threads).expect("restore");
-        group.bench_function(format!("threads={threads}"), |b| {
-            b.iter_custom(|iters| {
-                let mut total = Duration::ZERO;
-                let mut s = fresh();
-                for i in 0..iters {
-                    if i > 0 && i % STRIKE_STEPS == 0 {
-                        s = fresh();
-                    }
-                    let t = Instant::now();
-                    s.step().expect("step");
-                    total += t.elapsed();
-                }
-                total
-            })
-        });
+        group.bench_function(format!("threads={threads}"), |b| steps_from(b, &sim, threads));
     }
     group.finish();
 }

@@ -6,6 +6,21 @@ use crate::state::RunRng;
 use std::fmt::Write;
 use std::path::Path;
 
+/// The reference study's breakage law (f_Mat 9.24 kg/(J·m), d·W_min 0.0214 J·m/kg,
+/// α = −0.353 ln(d·W_m) + 1.93, sieves 0.5, 0.25, 0.16, 0.1 of the 25.4 mm feed), drawn per
+/// event, fines to the ledger: the scenes' defaults.
+pub fn study_law() -> crate::breakage::BreakageLaw {
+    crate::breakage::BreakageLaw {
+        f_mat: 9.24,
+        d_w_min: 0.0214,
+        alpha: [-0.353, 1.93],
+        sieves: vec![0.5, 0.25, 0.16, 0.1],
+        feed_diameter: 0.0254,
+        per_sphere: false,
+        fines_spheres: false,
+    }
+}
+
 /// A polydisperse bed of `n` limestone spheres (the study's materials), diameters 2.54 mm
 /// (fragments) to 25.4 mm (feed) with 80 % of the count in the two smallest classes,
 /// in layers of jittered square lattices spaced at 0.995 d so that neighbours touch, on a

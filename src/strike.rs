@@ -145,8 +145,8 @@ pub fn first_touch(radius: f64, x: f64, y: f64, p: &Particles, bed: &[bool], dom
 /// exactly `impact_speed`.
 ///
 /// With `at_bed` (`ball.start = "at-bed"`) the ball is not raised: it starts the gap above
-/// the first touch whatever flies there, and the spheres it overlaps there are returned, for
-/// the caller to give them force-free offsets ([`overlapped_at_start`]).
+/// the first touch whatever flies there, and the caller gives the spheres it overlaps there
+/// force-free offsets ([`overlapped_at_start`]).
 #[allow(clippy::too_many_arguments)]
 pub fn place(
     ball: &mut Ball,

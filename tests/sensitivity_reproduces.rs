@@ -3,6 +3,8 @@
 //! the members its `members.txt` lists gives its `kinetics.csv` and `lambda_sensitivity.csv`
 //! byte for byte; and `scripts/sensitivity.py` gives the committed `docs/study/sensitivity.md`.
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
 
@@ -17,23 +19,7 @@ fn analyze_reproduces_every_committed_sensitivity_analysis() {
         .collect();
     dirs.sort();
     for dir in dirs {
-        let list = std::fs::read_to_string(dir.join("members.txt")).unwrap();
-        let members: Vec<_> = list.lines().filter(|l| !l.trim().is_empty()).map(|l| root.join(l)).collect();
-        assert!(!members.is_empty(), "{}: no member listed", dir.display());
-        let out = tempfile::tempdir().unwrap();
-        let o = Command::new(env!("CARGO_BIN_EXE_dembreak"))
-            .arg("analyze")
-            .args(&members)
-            .arg("--out")
-            .arg(out.path())
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}: {}", dir.display(), String::from_utf8_lossy(&o.stderr));
-        for name in ["kinetics.csv", "lambda_sensitivity.csv"] {
-            let fresh = std::fs::read(out.path().join(name)).unwrap();
-            let committed = std::fs::read(dir.join(name)).unwrap();
-            assert!(fresh == committed, "analyze no longer reproduces {}/{name}", dir.display());
-        }
+        common::assert_analysis_reproduces(&dir);
         checked += 1;
     }
     // The run-1 extension's analysis is committed from its first finished members on.

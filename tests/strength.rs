@@ -16,15 +16,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 fn law(per_sphere: bool) -> BreakageLaw {
-    BreakageLaw {
-        f_mat: 9.24,
-        d_w_min: 0.0214,
-        alpha: [-0.353, 1.93],
-        sieves: vec![0.5, 0.25, 0.16, 0.1],
-        feed_diameter: 0.0254,
-        per_sphere,
-        fines_spheres: false,
-    }
+    BreakageLaw { per_sphere, ..dembreak::fixtures::study_law() }
 }
 
 #[test]

@@ -3,29 +3,14 @@
 //! `scripts/study-results.sh`) gives `docs/study/kinetics.csv` and `lambda_sensitivity.csv` byte
 //! for byte.
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
 
 #[test]
 fn analyze_reproduces_the_committed_kinetics() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let list = std::fs::read_to_string(root.join("docs/study/members.txt")).expect("docs/study/members.txt");
-    let members: Vec<_> = list.lines().filter(|l| !l.trim().is_empty()).map(|l| root.join(l)).collect();
-    assert!(!members.is_empty(), "no member listed");
-    let out = tempfile::tempdir().unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_dembreak"))
-        .arg("analyze")
-        .args(&members)
-        .arg("--out")
-        .arg(out.path())
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for name in ["kinetics.csv", "lambda_sensitivity.csv"] {
-        let fresh = std::fs::read(out.path().join(name)).unwrap();
-        let committed = std::fs::read(root.join("docs/study").join(name)).unwrap();
-        assert!(fresh == committed, "analyze no longer reproduces docs/study/{name}");
-    }
+    common::assert_analysis_reproduces(&Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/study"));
 }
 
 /// The write-up's other tables reproduce too: `scripts/exposure.py` and `scripts/lambda-trend.py`

@@ -144,15 +144,7 @@ mod tests {
     use super::*;
 
     fn study() -> BreakageLaw {
-        BreakageLaw {
-            f_mat: 9.24,
-            d_w_min: 0.0214,
-            alpha: [-0.353, 1.93],
-            sieves: vec![0.5, 0.25, 0.16, 0.1],
-            feed_diameter: 0.0254,
-            per_sphere: false,
-            fines_spheres: false,
-        }
+        crate::fixtures::study_law()
     }
 
     #[test]

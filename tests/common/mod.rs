@@ -222,3 +222,26 @@ pub fn small_strike_with(dir: &Path, section: &str, line: &str, name: &str) -> P
     std::fs::write(&path, text.replacen(&header, &format!("{header}{line}\n"), 1)).unwrap();
     path
 }
+
+/// `dembreak analyze` on the members that `dir/members.txt` lists (paths from the repository
+/// root) reproduces `dir`'s committed `kinetics.csv` and `lambda_sensitivity.csv` byte for byte.
+pub fn assert_analysis_reproduces(dir: &Path) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let list = std::fs::read_to_string(dir.join("members.txt")).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+    let members: Vec<_> = list.lines().filter(|l| !l.trim().is_empty()).map(|l| root.join(l)).collect();
+    assert!(!members.is_empty(), "{}: no member listed", dir.display());
+    let out = tempfile::tempdir().unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_dembreak"))
+        .arg("analyze")
+        .args(&members)
+        .arg("--out")
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}: {}", dir.display(), String::from_utf8_lossy(&o.stderr));
+    for name in ["kinetics.csv", "lambda_sensitivity.csv"] {
+        let fresh = std::fs::read(out.path().join(name)).unwrap();
+        let committed = std::fs::read(dir.join(name)).unwrap();
+        assert!(fresh == committed, "analyze no longer reproduces {}/{name}", dir.display());
+    }
+}

@@ -17,29 +17,11 @@ use crate::domain::Domain;
 use crate::integrate::{close_kick, KickParts, Load, Work, PARTICLE_CHUNK};
 use crate::neighbor::PairList;
 use crate::state::{sphere_inertia, Contacts, Particles};
+use crate::team::Disjoint;
 use glam::DVec3;
-use rayon::prelude::*;
 
 /// Pair slots per rayon task.
 pub const PAIR_CHUNK: usize = 512;
-
-/// A raw pointer shared by tasks that write disjoint indices.
-#[derive(Clone, Copy)]
-pub(crate) struct Disjoint<T>(*mut T);
-unsafe impl<T: Send> Send for Disjoint<T> {}
-unsafe impl<T: Send> Sync for Disjoint<T> {}
-impl<T> Disjoint<T> {
-    pub(crate) fn new(v: &mut [T]) -> Self {
-        Disjoint(v.as_mut_ptr())
-    }
-    /// # Safety
-    /// `k` is in bounds and no other task touches index `k` meanwhile.
-    #[inline(always)]
-    #[allow(clippy::mut_from_ref)]
-    pub(crate) unsafe fn at(&self, k: usize) -> &mut T {
-        &mut *self.0.add(k)
-    }
-}
 
 #[inline(always)]
 fn body(p: &Particles, k: usize) -> Body {
@@ -88,56 +70,65 @@ fn pair_pass_impl<K: Kernel>(
     dt: f64,
 ) -> f64 {
     let Contacts { i, j, xi, offset, touch } = c;
-    let PairList { out, opened, .. } = pairs;
+    let PairList { out, opened, chunk_deepest: deepest_of, .. } = pairs;
     let (i, j) = (&*i, &*j);
     if K::OPENINGS {
         opened.resize(out.len(), 0.0);
     }
     let opened = Disjoint::new(opened);
-    out.par_chunks_mut(PAIR_CHUNK)
-        .zip(xi.par_chunks_mut(PAIR_CHUNK))
-        .zip(offset.par_chunks_mut(PAIR_CHUNK))
-        .zip(touch.par_chunks_mut(PAIR_CHUNK))
-        .enumerate()
-        .map(|(c, (((out, xi), offset), touch))| {
-            let base = c * PAIR_CHUNK;
-            let mut deepest = 0.0f64;
-            for s in 0..out.len() {
-                let (a, b) = (i[base + s] as usize, j[base + s] as usize);
-                let d = domain.separation(p.position[a], p.position[b]);
-                // Apart (the common case among listed pairs): decided from the positions and
-                // radii alone, before the velocities are read.
-                let sum = p.radius[a] + p.radius[b];
-                let near = d.length_squared() < sum * sum;
-                let mut geometry = if near { Geometry::spheres(d, &body(p, a), &body(p, b)) } else { None };
-                if geometry.is_none() && touch[s] == 0 {
-                    // Apart and not touching before: the slot holds zeros already.
-                    if K::OPENINGS {
-                        // SAFETY: slot base + s belongs to this chunk only.
-                        unsafe { *opened.at(base + s) = 0.0 };
-                    }
-                    continue;
-                }
-                let history = History { xi: &mut xi[s], offset: &mut offset[s], touch: &mut touch[s] };
-                let (new, phase) = advance(history, geometry.as_mut(), K::OFFSETS);
+    let total = out.len();
+    let chunks = total.div_ceil(PAIR_CHUNK);
+    let (outs, xis, offsets, touches) =
+        (Disjoint::new(out), Disjoint::new(xi), Disjoint::new(offset), Disjoint::new(touch));
+    crate::team::map_chunks(chunks, deepest_of, |c| {
+        let base = c * PAIR_CHUNK;
+        let len = PAIR_CHUNK.min(total - base);
+        // SAFETY: chunk c owns slots base..base + len of every per-slot array.
+        let (out, xi, offset, touch) = unsafe {
+            (
+                std::slice::from_raw_parts_mut(outs.at(base), len),
+                std::slice::from_raw_parts_mut(xis.at(base), len),
+                std::slice::from_raw_parts_mut(offsets.at(base), len),
+                std::slice::from_raw_parts_mut(touches.at(base), len),
+            )
+        };
+        let mut deepest = 0.0f64;
+        for s in 0..len {
+            let (a, b) = (i[base + s] as usize, j[base + s] as usize);
+            let d = domain.separation(p.position[a], p.position[b]);
+            // Apart (the common case among listed pairs): decided from the positions and
+            // radii alone, before the velocities are read.
+            let sum = p.radius[a] + p.radius[b];
+            let near = d.length_squared() < sum * sum;
+            let mut geometry = if near { Geometry::spheres(d, &body(p, a), &body(p, b)) } else { None };
+            if geometry.is_none() && touch[s] == 0 {
+                // Apart and not touching before: the slot holds zeros already.
                 if K::OPENINGS {
-                    let v_n = if new { geometry.map_or(0.0, |g| g.v_c.dot(g.n).abs()) } else { 0.0 };
-                    // SAFETY: as above.
-                    unsafe { *opened.at(base + s) = v_n };
+                    // SAFETY: slot base + s belongs to this chunk only.
+                    unsafe { *opened.at(base + s) = 0.0 };
                 }
-                match (phase, &geometry) {
-                    (Phase::Bearing, Some(g)) => {
-                        let params = table.get(p.material[a], p.material[b]);
-                        out[s] = evaluate::<K>(params, g, &mut xi[s], dt);
-                        deepest = deepest.max(g.delta / p.radius[a].min(p.radius[b]));
-                    }
-                    // At or inside the rest overlap, or just closed: no force.
-                    _ => out[s] = ContactOut::default(),
-                }
+                continue;
             }
-            deepest
-        })
-        .reduce(|| 0.0, f64::max)
+            let history = History { xi: &mut xi[s], offset: &mut offset[s], touch: &mut touch[s] };
+            let (new, phase) = advance(history, geometry.as_mut(), K::OFFSETS);
+            if K::OPENINGS {
+                let v_n = if new { geometry.map_or(0.0, |g| g.v_c.dot(g.n).abs()) } else { 0.0 };
+                // SAFETY: as above.
+                unsafe { *opened.at(base + s) = v_n };
+            }
+            match (phase, &geometry) {
+                (Phase::Bearing, Some(g)) => {
+                    let params = table.get(p.material[a], p.material[b]);
+                    out[s] = evaluate::<K>(params, g, &mut xi[s], dt);
+                    deepest = deepest.max(g.delta / p.radius[a].min(p.radius[b]));
+                }
+                // At or inside the rest overlap, or just closed: no force.
+                _ => out[s] = ContactOut::default(),
+            }
+        }
+        deepest
+    });
+    deepest_of.iter().fold(0.0, |a, &b| a.max(b))
 }
 
 /// Wall and body inputs of pass 2.
@@ -308,98 +299,94 @@ fn particle_pass_impl<K: Kernel>(
     let offsets = K::OFFSETS;
     let (radius, mass, material, position) = (&p.radius, &p.mass, &p.material, &p.position);
     let touch = &ctx.contacts.touch[..];
-    (0..n.div_ceil(PARTICLE_CHUNK))
-        .into_par_iter()
-        .map(|c| {
-            let mut sum = PassSummary::default();
-            for k in c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(n) {
-                // SAFETY: particle k is handled by this task only.
-                let (fk, tk, vk, wk) = unsafe { (force.at(k), torque.at(k), vel.at(k), omega.at(k)) };
-                let r = radius[k];
-                let m = mass[k];
-                // The sums of the touching slots, in slot order.
-                let Sums { mut f, mut t, mut roll, mut f_damp, mut f_tang, touched } =
-                    slot_sums::<K>(pairs, touch, k, r, m * gravity);
-                // In flight (touching no sphere, off the floor, no ball sum): gravity alone, on a
-                // path of its own that gives the same bits as the general one below with every
-                // contact term zero (see `close_kick_free`).
-                let free = !touched
-                    && (!K::FLOOR || position[k].z > r)
-                    && ctx.external.is_none_or(|ext| ext[k] == ExternalSum::default());
-                if free {
-                    // Gravity alone: the closing kick with zero torque and zero parts, to the bit.
-                    if K::FLOOR {
-                        // Off the floor: its contact state is cleared, as the general path does.
-                        // SAFETY: as above.
-                        let h = unsafe {
-                            History { xi: floor_xi.at(k), offset: floor_offset.at(k), touch: floor_touch.at(k) }
-                        };
-                        advance(h, None, offsets);
-                    }
-                    *fk = f;
-                    *tk = DVec3::ZERO;
-                    let (mut v_b, mut w_b) = (*vk, *wk);
-                    let open = crate::integrate::close_kick_free(&mut v_b, &mut w_b, f, m, ctx.dt);
-                    (*vk, *wk) = (v_b, w_b);
-                    // SAFETY: as above.
-                    unsafe { *open_work.at(k) = open.to_vec3() };
-                    // Off the floor (z > r), so not below it.
-                    sum.watch(k, v_b, w_b, &position[k], || false);
-                    continue;
-                }
+    crate::team::map_chunks(n.div_ceil(PARTICLE_CHUNK), scratch, |c| {
+        let mut sum = PassSummary::default();
+        for k in c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(n) {
+            // SAFETY: particle k is handled by this task only.
+            let (fk, tk, vk, wk) = unsafe { (force.at(k), torque.at(k), vel.at(k), omega.at(k)) };
+            let r = radius[k];
+            let m = mass[k];
+            // The sums of the touching slots, in slot order.
+            let Sums { mut f, mut t, mut roll, mut f_damp, mut f_tang, touched } =
+                slot_sums::<K>(pairs, touch, k, r, m * gravity);
+            // In flight (touching no sphere, off the floor, no ball sum): gravity alone, on a
+            // path of its own that gives the same bits as the general one below with every
+            // contact term zero (see `close_kick_free`).
+            let free = !touched
+                && (!K::FLOOR || position[k].z > r)
+                && ctx.external.is_none_or(|ext| ext[k] == ExternalSum::default());
+            if free {
+                // Gravity alone: the closing kick with zero torque and zero parts, to the bit.
                 if K::FLOOR {
-                    let b = Body { radius: r, velocity: *vk, angular_velocity: *wk };
+                    // Off the floor: its contact state is cleared, as the general path does.
                     // SAFETY: as above.
-                    let (xi, off, touch) = unsafe { (floor_xi.at(k), floor_offset.at(k), floor_touch.at(k)) };
-                    let h = History { xi: &mut *xi, offset: off, touch };
-                    let mut geometry = Geometry::floor(position[k].z, &b);
-                    if let ((_, Phase::Bearing), Some(g)) = (advance(h, geometry.as_mut(), offsets), &geometry) {
-                        let params: &PairParams = ctx.table.get(material[k], floor_mat);
-                        let o = evaluate::<K>(params, g, xi, ctx.dt);
-                        f += o.force;
-                        f_damp += o.damping;
-                        if K::TANGENTIAL {
-                            f_tang += o.tangential;
-                            t += r * o.n_cross_ft;
-                        }
-                        if K::ROLLING {
-                            roll += r * o.rolling;
-                        }
-                        sum.deepest = sum.deepest.max(g.delta / r);
-                    }
-                }
-                if let Some(ext) = ctx.external {
-                    let e = &ext[k];
-                    f += e.force;
-                    t += e.torque;
-                    roll += e.rolling;
-                    f_damp += e.damping;
-                    f_tang += e.tangential;
-                }
-                let t_tang = t;
-                let inertia = sphere_inertia(m, r);
-                let mut t_roll = DVec3::ZERO;
-                if K::ROLLING && roll > 0.0 {
-                    t_roll = crate::contact::rolling::torque(roll, *wk, t, inertia, ctx.dt);
-                    t += t_roll;
+                    let h =
+                        unsafe { History { xi: floor_xi.at(k), offset: floor_offset.at(k), touch: floor_touch.at(k) } };
+                    advance(h, None, offsets);
                 }
                 *fk = f;
-                *tk = t;
-                let load = Load { force: f, torque: t, mass: m, inertia };
-                let parts = KickParts { damping: f_damp, tangential: f_tang, t_tang, t_roll };
-                // Kicked in registers and stored once: reading the new velocity back through
-                // the pointer would stall on the store (the 16 + 8 byte halves of a DVec3).
+                *tk = DVec3::ZERO;
                 let (mut v_b, mut w_b) = (*vk, *wk);
-                let (close, open) = close_kick(&mut v_b, &mut w_b, &load, &parts, ctx.dt);
+                let open = crate::integrate::close_kick_free(&mut v_b, &mut w_b, f, m, ctx.dt);
                 (*vk, *wk) = (v_b, w_b);
-                sum.work += close;
-                sum.work += open;
                 // SAFETY: as above.
                 unsafe { *open_work.at(k) = open.to_vec3() };
-                sum.watch(k, v_b, w_b, &position[k], || K::FLOOR && position[k].z + r < 0.0);
+                // Off the floor (z > r), so not below it.
+                sum.watch(k, v_b, w_b, &position[k], || false);
+                continue;
             }
-            sum
-        })
-        .collect_into_vec(scratch);
+            if K::FLOOR {
+                let b = Body { radius: r, velocity: *vk, angular_velocity: *wk };
+                // SAFETY: as above.
+                let (xi, off, touch) = unsafe { (floor_xi.at(k), floor_offset.at(k), floor_touch.at(k)) };
+                let h = History { xi: &mut *xi, offset: off, touch };
+                let mut geometry = Geometry::floor(position[k].z, &b);
+                if let ((_, Phase::Bearing), Some(g)) = (advance(h, geometry.as_mut(), offsets), &geometry) {
+                    let params: &PairParams = ctx.table.get(material[k], floor_mat);
+                    let o = evaluate::<K>(params, g, xi, ctx.dt);
+                    f += o.force;
+                    f_damp += o.damping;
+                    if K::TANGENTIAL {
+                        f_tang += o.tangential;
+                        t += r * o.n_cross_ft;
+                    }
+                    if K::ROLLING {
+                        roll += r * o.rolling;
+                    }
+                    sum.deepest = sum.deepest.max(g.delta / r);
+                }
+            }
+            if let Some(ext) = ctx.external {
+                let e = &ext[k];
+                f += e.force;
+                t += e.torque;
+                roll += e.rolling;
+                f_damp += e.damping;
+                f_tang += e.tangential;
+            }
+            let t_tang = t;
+            let inertia = sphere_inertia(m, r);
+            let mut t_roll = DVec3::ZERO;
+            if K::ROLLING && roll > 0.0 {
+                t_roll = crate::contact::rolling::torque(roll, *wk, t, inertia, ctx.dt);
+                t += t_roll;
+            }
+            *fk = f;
+            *tk = t;
+            let load = Load { force: f, torque: t, mass: m, inertia };
+            let parts = KickParts { damping: f_damp, tangential: f_tang, t_tang, t_roll };
+            // Kicked in registers and stored once: reading the new velocity back through
+            // the pointer would stall on the store (the 16 + 8 byte halves of a DVec3).
+            let (mut v_b, mut w_b) = (*vk, *wk);
+            let (close, open) = close_kick(&mut v_b, &mut w_b, &load, &parts, ctx.dt);
+            (*vk, *wk) = (v_b, w_b);
+            sum.work += close;
+            sum.work += open;
+            // SAFETY: as above.
+            unsafe { *open_work.at(k) = open.to_vec3() };
+            sum.watch(k, v_b, w_b, &position[k], || K::FLOOR && position[k].z + r < 0.0);
+        }
+        sum
+    });
     scratch.iter().fold(PassSummary::default(), |a, b| a.combine(b))
 }

@@ -12,8 +12,8 @@
 
 use crate::domain::Domain;
 use crate::state::{sphere_inertia, Particles};
+use crate::team::Disjoint;
 use glam::DVec3;
-use rayon::prelude::*;
 
 /// Particles per rayon task in per-particle loops (the kicks here and the particle pass).
 pub const PARTICLE_CHUNK: usize = 256;
@@ -141,32 +141,29 @@ pub fn kick_drift(
     scratch: &mut Vec<Vec<u32>>,
 ) {
     let Particles { position, velocity, angular_velocity, force, torque, mass, radius, .. } = p;
-    let chunks = position.len().div_ceil(PARTICLE_CHUNK);
+    let n = position.len();
+    let chunks = n.div_ceil(PARTICLE_CHUNK);
     if scratch.len() < chunks {
         scratch.resize_with(chunks, Vec::new);
     }
     let (force, torque, mass, radius) = (&force[..], &torque[..], &mass[..], &radius[..]);
-    position
-        .par_chunks_mut(PARTICLE_CHUNK)
-        .zip(velocity.par_chunks_mut(PARTICLE_CHUNK))
-        .zip(angular_velocity.par_chunks_mut(PARTICLE_CHUNK))
-        .zip(scratch[..chunks].par_iter_mut())
-        .enumerate()
-        .for_each(|(c, (((xs, vs), ws), found))| {
-            found.clear();
-            let k0 = c * PARTICLE_CHUNK;
-            let len = xs.len();
-            let (fs, ts) = (&force[k0..k0 + len], &torque[k0..k0 + len]);
-            let (ms, rs) = (&mass[k0..k0 + len], &radius[k0..k0 + len]);
-            for q in 0..len {
-                let m = ms[q];
-                let load = Load { force: fs[q], torque: ts[q], mass: m, inertia: sphere_inertia(m, rs[q]) };
-                open_kick_drift(&mut xs[q], &mut vs[q], &mut ws[q], &load, domain, dt);
-                if moved(k0 + q, xs[q]) {
-                    found.push((k0 + q) as u32);
-                }
+    let (xs, vs, ws) = (Disjoint::new(position), Disjoint::new(velocity), Disjoint::new(angular_velocity));
+    let found = Disjoint::new(scratch);
+    crate::team::for_chunks(chunks, |c| {
+        // SAFETY: chunk c owns particles c·PARTICLE_CHUNK.. and its movers' buffer.
+        let found = unsafe { found.at(c) };
+        found.clear();
+        for k in c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(n) {
+            let m = mass[k];
+            let load = Load { force: force[k], torque: torque[k], mass: m, inertia: sphere_inertia(m, radius[k]) };
+            // SAFETY: as above.
+            let (x, v, w) = unsafe { (xs.at(k), vs.at(k), ws.at(k)) };
+            open_kick_drift(x, v, w, &load, domain, dt);
+            if moved(k, *x) {
+                found.push(k as u32);
             }
-        });
+        }
+    });
     for found in &scratch[..chunks] {
         movers.extend_from_slice(found);
     }

@@ -61,3 +61,4 @@ pub mod setup;
 pub mod sim;
 pub mod state;
 pub mod strike;
+pub mod team;

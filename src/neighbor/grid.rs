@@ -22,7 +22,6 @@
 use crate::domain::Domain;
 use crate::error::SimError;
 use glam::DVec3;
-use rayon::slice::ParallelSliceMut;
 
 const COORD_BITS: u32 = 19;
 const COORD_OFFSET: i64 = 1 << (COORD_BITS - 1);
@@ -220,7 +219,7 @@ impl Grid {
             self.sorted.push((pack(l, c), k as u32));
         }
         // (key, index) pairs are distinct, so any sort gives the same order.
-        self.sorted.par_sort_unstable();
+        self.sorted.sort_unstable();
         self.body.clear();
         self.id.clear();
         self.cx.clear();

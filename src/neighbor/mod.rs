@@ -20,11 +20,11 @@ use crate::contact::ContactOut;
 use crate::domain::Domain;
 use crate::error::SimError;
 use crate::state::Contacts;
+use crate::team::Disjoint;
 use glam::DVec3;
 use grid::Grid;
-use rayon::prelude::*;
 
-/// Particles per rayon task when building the list.
+/// Particles per chunk when building the list.
 const BUILD_CHUNK: usize = 64;
 
 /// The workspace of the pair contacts: grid, reference positions and margins, the
@@ -36,6 +36,8 @@ pub struct PairList {
     /// Normal speed of contacts that opened in the last evaluation, 0 otherwise (only filled
     /// when the scene tests particle–particle openings for breakage).
     pub opened: Vec<f64>,
+    /// Deepest overlap ratio of each chunk of the last pair pass (workspace).
+    pub(crate) chunk_deepest: Vec<f64>,
     /// CSR: particle k's entries are `entries[start[k]..start[k+1]]`, each `slot << 1 | side`
     /// with side 0 when k is the pair's i, 1 when it is j.
     pub start: Vec<u32>,
@@ -231,7 +233,10 @@ impl PairList {
         let chunks = n.div_ceil(BUILD_CHUNK).max(1);
         self.chunk_pairs.resize_with(chunks, Vec::new);
         let grid = &self.grid;
-        self.chunk_pairs.par_iter_mut().enumerate().for_each(|(c, buf)| {
+        let bufs = Disjoint::new(&mut self.chunk_pairs);
+        crate::team::for_chunks(chunks, |c| {
+            // SAFETY: chunk c owns its buffer.
+            let buf = unsafe { bufs.at(c) };
             buf.clear();
             for i in c * BUILD_CHUNK..((c + 1) * BUILD_CHUNK).min(n) {
                 grid.neighbours_into(i, domain, buf);
@@ -280,9 +285,12 @@ impl PairList {
                 rest = tail;
             }
             let bucket = &self.bucket;
-            parts.into_par_iter().for_each(|(k0, part)| {
-                let base = bucket[k0] as usize;
-                for k in k0..(k0 + BUILD_CHUNK).min(n) {
+            let parts = Disjoint::new(&mut parts);
+            crate::team::for_chunks(chunks, |c| {
+                // SAFETY: chunk c owns its part (a slice of its own particles' buckets).
+                let (k0, part) = unsafe { parts.at(c) };
+                let base = bucket[*k0] as usize;
+                for k in *k0..(*k0 + BUILD_CHUNK).min(n) {
                     part[bucket[k] as usize - base..bucket[k + 1] as usize - base].sort_unstable();
                 }
             });
@@ -382,11 +390,7 @@ impl PairList {
             {
                 let list = &*list;
                 let known = list.start.len() == n + 1;
-                (0..n)
-                    .into_par_iter()
-                    .with_min_len(4096)
-                    .map(|k| refer(k, !known || list.touches(c, k)))
-                    .unzip_into_vecs(&mut refs, &mut margin);
+                refer_all(n, &refer, |k| !known || list.touches(c, k), &mut refs, &mut margin);
             }
             let r = list.build_with_margins(c, &refs, radius, margin, domain);
             list.new_ref = refs;
@@ -421,9 +425,12 @@ impl PairList {
         let mut chunk_pairs = std::mem::take(&mut self.chunk_pairs);
         chunk_pairs.resize_with(chunks.max(chunk_pairs.len()), Vec::new);
         let refs = Refs::of(self);
-        chunk_pairs[..chunks].par_iter_mut().zip(self.movers.par_chunks(MOVER_CHUNK)).for_each(|(buf, ms)| {
+        let (bufs, movers) = (Disjoint::new(&mut chunk_pairs), &self.movers);
+        crate::team::for_chunks(chunks, |c| {
+            // SAFETY: chunk c owns its buffer.
+            let buf = unsafe { bufs.at(c) };
             buf.clear();
-            for &i in ms {
+            for &i in &movers[c * MOVER_CHUNK..((c + 1) * MOVER_CHUNK).min(movers.len())] {
                 let i = i as usize;
                 refs.for_each_near(refs.ref_pos[i], refs.reach[i], domain, |j| {
                     if j != i {
@@ -606,6 +613,27 @@ impl PairList {
     pub fn grid(&self) -> &Grid {
         &self.grid
     }
+}
+
+/// Every sphere's reference and margin, `refer(k, touching(k))` for k in 0..n, into `refs` and
+/// `margin` (in parallel over chunks of spheres).
+fn refer_all(
+    n: usize,
+    refer: &(impl Fn(usize, bool) -> (DVec3, f64) + Sync),
+    touching: impl Fn(usize) -> bool + Sync,
+    refs: &mut Vec<DVec3>,
+    margin: &mut Vec<f64>,
+) {
+    const REFER_CHUNK: usize = 4096;
+    refs.resize(n, DVec3::ZERO);
+    margin.resize(n, 0.0);
+    let (rs, ms) = (Disjoint::new(refs), Disjoint::new(margin));
+    crate::team::for_chunks(n.div_ceil(REFER_CHUNK), |ch| {
+        for k in ch * REFER_CHUNK..((ch + 1) * REFER_CHUNK).min(n) {
+            // SAFETY: chunk ch owns indices ch·REFER_CHUNK.. of both.
+            unsafe { (*rs.at(k), *ms.at(k)) = refer(k, touching(k)) };
+        }
+    });
 }
 
 /// Where to list a body in ballistic flight (position `x`, velocity `v`, acceleration `g`), and

@@ -110,6 +110,9 @@ pub struct Simulation {
     /// The openings buffer, reused step after step (see [`Advanced::openings`]).
     spare_openings: Vec<strike::Opening>,
     pool: std::sync::Arc<rayon::ThreadPool>,
+    /// The step's parallel loops run on this team (see [`crate::team`]); the pool serves the
+    /// rest (commits, rebuilds, guards).
+    team: crate::team::Team,
     threads: usize,
     /// Per-chunk results of the particle pass (reused).
     summaries: Vec<PassSummary>,
@@ -334,6 +337,8 @@ impl Simulation {
             .build()
             .map_err(|e| SimError(format!("cannot start the thread pool: {e}")))?;
         let threads = pool.current_num_threads();
+        let team =
+            crate::team::Team::new(threads).map_err(|e| SimError(format!("cannot start the worker team: {e}")))?;
         let pairs = PairList::default();
         let mut sim = Simulation {
             setup,
@@ -343,6 +348,7 @@ impl Simulation {
             ball_search: strike::BallSearch::default(),
             spare_openings: Vec::new(),
             pool: std::sync::Arc::new(pool),
+            team,
             threads,
             summaries: Vec::new(),
             mover_chunks: Vec::new(),

@@ -87,7 +87,8 @@ fn strike(c: &mut Criterion) {
     }
 }
 
-/// `dense/threads=N`: one step of the study's own dense state, run 1 after 6 strikes
+/// `dense/threads=N` (and `dense/threads=1/baseline`, the hot loops without AVX2): one step of
+/// the study's own dense state, run 1 after 6 strikes
 /// (`data/checkpoints/paper-run1-strike6.h5`, 6,857 particles, most of them fragments, a third
 /// of the mass in flight), from the start of strike 7 on: the workload of the λ ensemble's
 /// later strikes. Each timed run of 200 steps restarts from the same state, 200 steps into the
@@ -107,6 +108,12 @@ fn dense(c: &mut Criterion) {
             }
         });
         group.bench_function(format!("threads={threads}"), |b| steps_from(b, &sim, threads));
+        if threads == 1 && dembreak::simd::avx2() {
+            // The hot loops' baseline (SSE2) version beside their AVX2 one: the same bits.
+            dembreak::simd::force_baseline(true);
+            group.bench_function("threads=1/baseline", |b| steps_from(b, &sim, threads));
+            dembreak::simd::force_baseline(false);
+        }
     }
     group.finish();
 }

@@ -149,7 +149,7 @@ pub fn kick_drift(
     let (force, torque, mass, radius) = (&force[..], &torque[..], &mass[..], &radius[..]);
     let (xs, vs, ws) = (Disjoint::new(position), Disjoint::new(velocity), Disjoint::new(angular_velocity));
     let found = Disjoint::new(scratch);
-    crate::team::for_chunks(chunks, |c| {
+    crate::team::for_chunks_simd(chunks, |c| {
         // SAFETY: chunk c owns particles c·PARTICLE_CHUNK.. and its movers' buffer.
         let found = unsafe { found.at(c) };
         found.clear();

@@ -59,6 +59,7 @@ pub mod run;
 pub mod scene;
 pub mod setup;
 pub mod sim;
+pub mod simd;
 pub mod state;
 pub mod strike;
 pub mod team;

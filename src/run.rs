@@ -164,6 +164,9 @@ pub struct RunInfo {
     pub breakage_commits: u64,
     /// Wall time of each stage of the step over this invocation, settling included (s).
     pub stage_seconds: crate::sim::StageTimes,
+    /// Which version of the hot loops ran: `avx2` or `baseline` ([`crate::simd`]; the same
+    /// bits either way).
+    pub vector_path: &'static str,
 }
 
 /// Build a scene's simulation (bed placed, not yet settled).
@@ -636,6 +639,7 @@ fn finish(
         neighbour_updates: sim.pairs().updates(),
         breakage_commits: sim.commits,
         stage_seconds: sim.times,
+        vector_path: crate::simd::path_name(),
     };
     write_json(&out.join("run.json"), &info)?;
     Ok(info)

@@ -312,13 +312,21 @@ pub fn for_chunks(chunks: usize, f: impl Fn(usize) + Sync) {
     }
 }
 
-/// [`for_chunks`] with one result per chunk, stored in `out[c]` (resized to `chunks`).
+/// [`for_chunks`] with each chunk's body in its AVX2 version when the CPU has it
+/// ([`crate::simd::call`]).
+#[inline]
+pub fn for_chunks_simd(chunks: usize, f: impl Fn(usize) + Sync) {
+    for_chunks(chunks, |c| crate::simd::call(&f, c));
+}
+
+/// [`for_chunks`] with one result per chunk, stored in `out[c]` (resized to `chunks`), each
+/// chunk's body in its AVX2 version when the CPU has it ([`crate::simd::call`]).
 pub fn map_chunks<T: Send + Default>(chunks: usize, out: &mut Vec<T>, f: impl Fn(usize) -> T + Sync) {
     out.clear();
     out.resize_with(chunks, T::default);
     let slots = Disjoint::new(out);
     // SAFETY: chunk c writes out[c] only.
-    for_chunks(chunks, |c| unsafe { *slots.at(c) = f(c) });
+    for_chunks(chunks, |c| unsafe { *slots.at(c) = crate::simd::call(&f, c) });
 }
 
 #[cfg(test)]

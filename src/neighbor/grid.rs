@@ -456,7 +456,7 @@ impl Grid {
     /// covers the cells within `r_i + (h_l + skin)/2` of i, which holds every partner: a sphere
     /// at level l has `2 r_j + skin ≤ h_l`. The distance test does not branch: every candidate
     /// is written and kept by advancing the length.
-    #[inline]
+    #[inline(always)]
     pub fn neighbours_into(&self, i: usize, domain: &Domain, out: &mut Vec<(u32, u32)>) {
         let li = self.level_of[i] as usize;
         let slot = self.slot_of[i] as usize;

@@ -234,7 +234,7 @@ impl PairList {
         self.chunk_pairs.resize_with(chunks, Vec::new);
         let grid = &self.grid;
         let bufs = Disjoint::new(&mut self.chunk_pairs);
-        crate::team::for_chunks(chunks, |c| {
+        crate::team::for_chunks_simd(chunks, |c| {
             // SAFETY: chunk c owns its buffer.
             let buf = unsafe { bufs.at(c) };
             buf.clear();
@@ -426,7 +426,7 @@ impl PairList {
         chunk_pairs.resize_with(chunks.max(chunk_pairs.len()), Vec::new);
         let refs = Refs::of(self);
         let (bufs, movers) = (Disjoint::new(&mut chunk_pairs), &self.movers);
-        crate::team::for_chunks(chunks, |c| {
+        crate::team::for_chunks_simd(chunks, |c| {
             // SAFETY: chunk c owns its buffer.
             let buf = unsafe { bufs.at(c) };
             buf.clear();
@@ -628,7 +628,7 @@ fn refer_all(
     refs.resize(n, DVec3::ZERO);
     margin.resize(n, 0.0);
     let (rs, ms) = (Disjoint::new(refs), Disjoint::new(margin));
-    crate::team::for_chunks(n.div_ceil(REFER_CHUNK), |ch| {
+    crate::team::for_chunks_simd(n.div_ceil(REFER_CHUNK), |ch| {
         for k in ch * REFER_CHUNK..((ch + 1) * REFER_CHUNK).min(n) {
             // SAFETY: chunk ch owns indices ch·REFER_CHUNK.. of both.
             unsafe { (*rs.at(k), *ms.at(k)) = refer(k, touching(k)) };

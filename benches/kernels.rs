@@ -2,7 +2,9 @@
 //! classes, diameters 2.54–25.4 mm) at 2,551 and 50,000 spheres, on 1 and 2 threads: a full
 //! neighbour build (`build`), the force loop (pair pass, ball contacts, particle sums and the
 //! closing kick: `forces`) and a whole step (`step`); and a breakage commit of 100 events on
-//! the 2,551-sphere bed (`commit/100`, each from the same state; the restore is not timed).
+//! the 2,551-sphere bed (`commit/100`, each from the same state; the restore is not timed);
+//! and the cost of handing a stage's chunks to the threads (`dispatch/…`: the worker team
+//! against a rayon region).
 //! Each bed is warmed up 200 steps first (contacts with history, a rebuilt pair list).
 //!
 //! Run: `cargo bench --bench kernels`; compare with a baseline by
@@ -70,7 +72,38 @@ fn commit(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, kernels, commit);
+/// `dispatch/…`: what handing one stage's chunks to the workers costs, 2 threads, 16 chunks of
+/// a few hundred nanoseconds each (a small stage): the simulation's worker team
+/// (`dembreak::team`) against a rayon region in a pool of the same size, as a step's stages
+/// were run before the team, and the same chunks on one thread (`serial`). Over a step of
+/// 0.1–0.5 ms there are five such stages.
+fn dispatch(c: &mut Criterion) {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    let mut group = c.benchmark_group("dispatch");
+    group.sample_size(30).measurement_time(Duration::from_secs(4));
+    let work = |sum: &AtomicU64, c: usize| {
+        let mut x = c as u64;
+        for _ in 0..200 {
+            x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407));
+        }
+        sum.fetch_add(x, Ordering::Relaxed);
+    };
+    let sum = AtomicU64::new(0);
+    group.bench_function("serial", |b| b.iter(|| (0..16usize).for_each(|c| work(&sum, c))));
+    let team = dembreak::team::Team::new(2).expect("a team");
+    group.bench_function("team/threads=2", |b| {
+        b.iter(|| dembreak::team::install(&team, || dembreak::team::for_chunks(16, |c| work(&sum, c))))
+    });
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("a pool");
+    group.bench_function("rayon/threads=2", |b| {
+        use rayon::prelude::*;
+        // Timed from inside the pool, as the run's driver loop steps (`Simulation::in_pool`).
+        pool.install(|| b.iter(|| (0..16usize).into_par_iter().for_each(|c| work(&sum, c))))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, kernels, commit, dispatch);
 /// criterion's plots go through plotters' ab_glyph text (enabled by the analysis plots), which
 /// needs the bundled font registered first.
 fn main() {

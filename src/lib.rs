@@ -10,6 +10,7 @@
 //! | module | role |
 //! | --- | --- |
 //! | [`error`], [`domain`], [`h5`], [`progress`] | errors naming file and key; the periodic box and floor; typed HDF5 datasets; progress lines |
+//! | [`simd`], [`team`] | the hot loops' AVX2 compilation beside the baseline, chosen at run time; the worker team that runs a step's chunked loops |
 //! | [`contact`] | materials, the pair table, shared geometry, the one contact lifecycle, the kernel configuration, the contact law's slots (normal, damping, tangential, rolling) |
 //! | [`state`] | the restartable state: SoA particle store (one field list), the pair contacts (keys and histories), the ball, the cycle's events and stats, RNG, ledger |
 //! | [`scene`] | the scene file: parsing and validation (errors name the key) |
@@ -34,7 +35,9 @@
 //! then the guards (non-finite, below the floor, speed, energy residual).
 //!
 //! Determinism: every floating-point sum has a fixed order (per-particle sums over the CSR
-//! index in slot order), so results are bit-identical for any thread count.
+//! index in slot order; per-chunk results combined in chunk order, with chunk boundaries that
+//! do not depend on the thread count), so results are bit-identical for any thread count and
+//! for either compilation of the hot loops.
 
 #![warn(clippy::too_many_lines)]
 #![warn(missing_docs)]

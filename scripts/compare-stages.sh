@@ -2,7 +2,8 @@
 # Builds of dembreak side by side on both LAMMPS peer cases, by the run's own stage times
 # (`run.json` `stage_seconds`): less noisy on a VM than whole-process wall time, which also
 # counts the scene read and the output writes. Binaries alternated within every repetition;
-# prints per case and binary the median of each hot stage and of the stage sum.
+# prints per case and binary the median of each hot stage and of the stage sum (the shares
+# `full_builds` and `commits` are inside `neighbours` and `end_step`, so not added again).
 #
 #   scripts/compare-stages.sh THREADS REPS BINARY...
 #
@@ -29,7 +30,7 @@ for rep in $(seq "$reps"); do
 import json, sys
 s = json.load(open('$OUT/$c/run-stages/run.json'))['stage_seconds']
 print('$b', '$c', s['kick_drift'], s['neighbours'], s['pair_pass'], s['particle_pass'],
-      sum(v for k, v in s.items() if k != 'full_builds'), sep=',')" >> "$csv"
+      sum(v for k, v in s.items() if k not in ('full_builds', 'commits')), sep=',')" >> "$csv"
     done
   done
 done

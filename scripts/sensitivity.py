@@ -158,6 +158,10 @@ print("## The fits\n")
 print("| run | variant | members finished / asked | S₁init [95 %] | λ [95 %] | sign of λ at 95 % | rate reaches 0 at | default S₁init [95 %] | default λ [95 %] |")
 print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
 for campaign, variant, _ in VARIANTS:
+    if not os.path.exists(f"docs/study/sensitivity/{campaign}/members.txt"):
+        # Not staged yet (scripts/sensitivity-results.sh): a campaign started on this machine
+        # since the last staging must not change the committed page.
+        continue
     k = kinetics(f"docs/study/sensitivity/{campaign}/kinetics.csv")
     members = listed(f"docs/study/sensitivity/{campaign}/members.txt")
     for run in RUNS:

@@ -85,12 +85,7 @@ fn pair_pass_impl<K: Kernel>(
         let len = PAIR_CHUNK.min(total - base);
         // SAFETY: chunk c owns slots base..base + len of every per-slot array.
         let (out, xi, offset, touch) = unsafe {
-            (
-                std::slice::from_raw_parts_mut(outs.at(base), len),
-                std::slice::from_raw_parts_mut(xis.at(base), len),
-                std::slice::from_raw_parts_mut(offsets.at(base), len),
-                std::slice::from_raw_parts_mut(touches.at(base), len),
-            )
+            (outs.slice(base, len), xis.slice(base, len), offsets.slice(base, len), touches.slice(base, len))
         };
         let mut deepest = 0.0f64;
         for s in 0..len {

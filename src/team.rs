@@ -277,6 +277,14 @@ impl<T> Disjoint<T> {
     pub unsafe fn at(&self, k: usize) -> &mut T {
         &mut *self.0.add(k)
     }
+    /// Elements `start..start + len`.
+    /// # Safety
+    /// The range is in bounds and no other task touches it meanwhile.
+    #[inline(always)]
+    #[allow(clippy::mut_from_ref)]
+    pub unsafe fn slice(&self, start: usize, len: usize) -> &mut [T] {
+        std::slice::from_raw_parts_mut(self.0.add(start), len)
+    }
 }
 
 thread_local! {

@@ -35,26 +35,24 @@ impl Simulation {
             pool, team, pairs, state, setup, external, summaries, ball_search, times, mover_chunks, ..
         } = self;
         let dt = state.dt;
-        let (summary, deep_pairs, deep_ball) = pool.install(|| {
-            crate::team::install(team, || -> Result<_, SimError> {
-                let mut clock = Clock::start();
-                let movers = kick_drift(state, pairs, setup, dt, mover_chunks);
-                times.kick_drift += clock.lap();
-                let builds = pairs.builds();
-                update_neighbours(pairs, state, &setup.domain, skin, dt, movers)?;
-                let t = clock.lap();
-                times.neighbours += t;
-                if pairs.builds() > builds {
-                    times.full_builds += t;
-                }
-                let deep_pairs = pair_pass(pairs, state, setup, dt);
-                times.pair_pass += clock.lap();
-                let ball = ball_contacts(state, pairs, ball_search, external, &mut openings, setup, dt);
-                times.ball += clock.lap();
-                let summary = particle_sums(state, pairs, external, summaries, ball, setup, dt);
-                times.particle_pass += clock.lap();
-                Ok((summary, deep_pairs, ball.map_or(0.0, |b| b.deepest)))
-            })
+        let (summary, deep_pairs, deep_ball) = on_team(pool, team, || -> Result<_, SimError> {
+            let mut clock = Clock::start();
+            let movers = kick_drift(state, pairs, setup, dt, mover_chunks);
+            times.kick_drift += clock.lap();
+            let builds = pairs.builds();
+            update_neighbours(pairs, state, &setup.domain, skin, dt, movers)?;
+            let t = clock.lap();
+            times.neighbours += t;
+            if pairs.builds() > builds {
+                times.full_builds += t;
+            }
+            let deep_pairs = pair_pass(pairs, state, setup, dt);
+            times.pair_pass += clock.lap();
+            let ball = ball_contacts(state, pairs, ball_search, external, &mut openings, setup, dt);
+            times.ball += clock.lap();
+            let summary = particle_sums(state, pairs, external, summaries, ball, setup, dt);
+            times.particle_pass += clock.lap();
+            Ok((summary, deep_pairs, ball.map_or(0.0, |b| b.deepest)))
         })?;
         let ledger = &mut state.ledger;
         ledger.work_damping += summary.work.damping;
@@ -73,12 +71,10 @@ impl Simulation {
     pub fn force_loop(&mut self) {
         let Simulation { pool, team, pairs, state, setup, external, spare_openings, summaries, ball_search, .. } = self;
         let (dt, new_contacts) = (state.dt, spare_openings);
-        pool.install(|| {
-            crate::team::install(team, || {
-                pair_pass(pairs, state, setup, dt);
-                let ball = ball_contacts(state, pairs, ball_search, external, new_contacts, setup, dt);
-                particle_sums(state, pairs, external, summaries, ball, setup, dt);
-            })
+        on_team(pool, team, || {
+            pair_pass(pairs, state, setup, dt);
+            let ball = ball_contacts(state, pairs, ball_search, external, new_contacts, setup, dt);
+            particle_sums(state, pairs, external, summaries, ball, setup, dt);
         });
         new_contacts.clear();
     }
@@ -154,6 +150,12 @@ impl Simulation {
         }
         self.guard(&advanced.summary)
     }
+}
+
+/// Run a step's stages `f` on one of the pool's threads (in place when already on one) with
+/// the simulation's team installed for their chunked loops.
+fn on_team<R: Send>(pool: &rayon::ThreadPool, team: &crate::team::Team, f: impl FnOnce() -> R + Send) -> R {
+    pool.install(|| crate::team::install(team, f))
 }
 
 /// Wall time between laps.

@@ -39,7 +39,13 @@ fn main() -> anyhow::Result<()> {
         }
     }
     println!("steps {n} (to step {steps}), {} particles, wall {wall:.3} s", p.len());
-    println!("pair list: {} builds, {} partial updates", sim.pairs().builds(), sim.pairs().updates());
+    println!(
+        "pair list: {} builds, {} partial updates, {} slots ({} touching)",
+        sim.pairs().builds(),
+        sim.pairs().updates(),
+        sim.state.contacts.len(),
+        sim.state.contacts.touch.iter().filter(|&&t| t != 0).count()
+    );
     println!("stages (s): {:?}", sim.times);
     println!("digest {digest:016x}");
     Ok(())

@@ -184,14 +184,15 @@ pub fn simulation_from_toml(text: &str, label: &Path, threads: usize) -> anyhow:
 /// [`simulation_from_toml`] keeping the text it is given (the run's one copy, for snapshots).
 fn simulation_from_text(text: String, label: &Path, threads: usize) -> anyhow::Result<Simulation> {
     let scene = Scene::from_toml(&text, label)?;
-    let setup = Setup::from_scene(scene, text);
+    let mut setup = Setup::from_scene(scene, text);
     let state = build::initial_state(&setup.scene, &setup, label)?;
+    setup.forget_particles();
     Ok(Simulation::new(setup, state, threads)?)
 }
 
 /// Size class of each particle (0 = top size).
 fn size_class_view(sim: &Simulation) -> Vec<u8> {
-    let classes = SizeClasses::of_scene(&sim.setup.scene);
+    let classes = &sim.setup.classes;
     sim.state.particles.radius.iter().map(|r| classes.class_of(2.0 * r) as u8).collect()
 }
 
@@ -333,7 +334,7 @@ pub fn run_strikes_with(
     reporter: &mut Reporter,
     after: &mut (dyn FnMut(&Simulation, &Path) -> AfterStrike + Send),
 ) -> anyhow::Result<()> {
-    let classes = SizeClasses::of_scene(&sim.setup.scene);
+    let classes = sim.setup.classes.clone();
     let mut csv = CsvOut::open(out, &classes, append)?;
     let period = sim.setup.scene.ball.as_ref().expect("scene has a ball").period;
     let every = sim.setup.scene.run.checkpoint_every;

@@ -47,6 +47,13 @@ pub struct Setup {
 }
 
 impl Setup {
+    /// Drop the scene's parsed particle list once the state holds the particles: nothing reads
+    /// it again (the size classes and the feed diameter were derived in [`Setup::from_scene`];
+    /// snapshots store the scene's text). At 81,600 spheres it held 14 MB.
+    pub fn forget_particles(&mut self) {
+        self.scene.particles = Vec::new();
+    }
+
     /// Derive everything from a valid scene and its text.
     pub fn from_scene(scene: Scene, scene_toml: String) -> Setup {
         let table = pair_table(&scene);

@@ -310,9 +310,11 @@ impl Simulation {
         let scene = Scene::from_toml(&ck.scene_toml, path).map_err(|e| {
             crate::error::InputError::new(path, "/scene toml", format!("the stored scene is invalid: {}", e.reason))
         })?;
-        let setup = Setup::from_scene(scene, ck.scene_toml.clone());
+        let crate::io::checkpoint::Checkpoint { scene_toml, state, .. } = ck;
+        let mut setup = Setup::from_scene(scene, scene_toml);
+        setup.forget_particles();
         let n_mat = setup.materials.len() as u32;
-        if ck.state.particles.material.iter().any(|&m| m >= n_mat) {
+        if state.particles.material.iter().any(|&m| m >= n_mat) {
             return Err(crate::error::InputError::new(
                 path,
                 "/particles/material",
@@ -320,7 +322,7 @@ impl Simulation {
             )
             .into());
         }
-        let sim = Simulation::restore(setup, ck.state, threads)?;
+        let sim = Simulation::restore(setup, state, threads)?;
         Ok(sim)
     }
 

@@ -16,6 +16,11 @@ pub struct Reporter {
     total: Option<u64>,
     last: Instant,
     started: Instant,
+    /// The position at the phase's first `set` (work done before this invocation), so that
+    /// the ETA comes from this invocation's rate.
+    base: Option<u64>,
+    /// An ETA given by the caller ([`Reporter::set_eta`]), used instead of the reporter's own.
+    eta: Option<f64>,
 }
 
 impl Reporter {
@@ -30,6 +35,8 @@ impl Reporter {
             total: None,
             last: Instant::now(),
             started: Instant::now(),
+            base: None,
+            eta: None,
         }
     }
 
@@ -39,6 +46,7 @@ impl Reporter {
         self.total = total;
         self.started = Instant::now();
         self.last = Instant::now();
+        (self.base, self.eta) = (None, None);
         if self.quiet {
             return;
         }
@@ -64,19 +72,31 @@ impl Reporter {
         if self.quiet {
             return;
         }
+        let base = *self.base.get_or_insert(pos);
         if let Some(b) = &self.bar {
             b.set_position(pos);
+            if pos == base {
+                // Work done before this invocation (a resumed run): not part of the rate.
+                b.reset_eta();
+            }
         } else if self.plain && self.last.elapsed() >= PLAIN_INTERVAL {
             self.last = Instant::now();
+            let el = self.started.elapsed().as_secs_f64();
             match self.total {
-                Some(t) if pos > 0 => {
-                    let el = self.started.elapsed().as_secs_f64();
-                    let eta = el * (t.saturating_sub(pos)) as f64 / pos as f64;
+                Some(t) if pos > base || self.eta.is_some() => {
+                    let eta = self.eta.unwrap_or(el * (t.saturating_sub(pos)) as f64 / (pos - base) as f64);
                     eprintln!("{}: {pos}/{t} ({:.0} %), ETA {:.0} s", self.label, 100.0 * pos as f64 / t as f64, eta);
                 }
-                _ => eprintln!("{}: {pos}", self.label),
+                Some(t) => eprintln!("{}: {pos}/{t}", self.label),
+                None => eprintln!("{}: {pos}", self.label),
             }
         }
+    }
+
+    /// Progress with the caller's own estimate of the time left (s).
+    pub fn set_eta(&mut self, pos: u64, eta_s: f64) {
+        self.eta = Some(eta_s);
+        self.set(pos);
     }
 
     /// A status message (spinner text, or a plain line at most every interval).

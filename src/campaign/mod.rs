@@ -301,6 +301,35 @@ pub fn finished(mdir: &Path, m: &Member) -> bool {
     n >= m.strikes || (m.stop == Stop::TopGone && gone && n > 0)
 }
 
+/// Where a campaign stands, for its progress line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Tally {
+    /// Strikes run (complete rows), each member's counted up to its limit.
+    pub done: u64,
+    /// Strikes still possible: every unfinished member's up to its limit. An upper bound on
+    /// the work left, since a member under `stop = "top-gone"` may end sooner; a finished
+    /// member leaves none, however early its top size went.
+    pub left: u64,
+    /// Members finished.
+    pub members_done: usize,
+}
+
+/// The campaign in `dir` by its members' outputs.
+pub fn tally(dir: &Path, manifest: &Manifest) -> Tally {
+    let mut t = Tally { done: 0, left: 0, members_done: 0 };
+    for m in &manifest.members {
+        let (n, gone) = strikes_done(&dir.join(&m.name));
+        let n = n.min(m.strikes);
+        t.done += n;
+        if n >= m.strikes || (m.stop == Stop::TopGone && gone && n > 0) {
+            t.members_done += 1;
+        } else {
+            t.left += m.strikes - n;
+        }
+    }
+    t
+}
+
 /// One line of `campaign status`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StatusLine {
@@ -360,7 +389,38 @@ pub fn status_table(lines: &[StatusLine]) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::set_key;
+    use super::{set_key, tally, Manifest, Member, Stop, Tally};
+
+    /// A member whose top size went after 3 of 40 strikes leaves nothing to do; one stopped
+    /// after 2 leaves 38, whatever its stop rule; one not started leaves all 40.
+    #[test]
+    fn the_tally_counts_work_left_only_for_unfinished_members() {
+        let dir = tempfile::tempdir().unwrap();
+        let member = |name: &str, stop| Member { name: name.into(), scene_toml: String::new(), strikes: 40, stop };
+        let manifest = Manifest {
+            name: "t".into(),
+            source: "t.toml".into(),
+            threads: 1,
+            keep_checkpoints: 1,
+            members: vec![
+                member("gone", Stop::TopGone),
+                member("partial", Stop::TopGone),
+                member("new", Stop::Strikes),
+            ],
+        };
+        let rows = |tops: &[f64]| {
+            let mut s = String::from("impact,top_mass\n");
+            for (k, m) in tops.iter().enumerate() {
+                s += &format!("{},{m}\n", k + 1);
+            }
+            s
+        };
+        for (name, tops) in [("gone", &[0.5, 0.2, 0.0][..]), ("partial", &[0.5, 0.3][..])] {
+            std::fs::create_dir_all(dir.path().join(name)).unwrap();
+            std::fs::write(dir.path().join(name).join("impacts.csv"), rows(tops)).unwrap();
+        }
+        assert_eq!(tally(dir.path(), &manifest), Tally { done: 5, left: 38 + 40, members_done: 1 });
+    }
 
     #[test]
     fn set_reaches_into_arrays_of_tables() {

@@ -53,19 +53,18 @@ pub fn run_campaign(file: &Path, opts: &CampaignRunOptions, stop: &dyn Fn() -> b
     queue.sort_by(|a, b| b.0.cmp(&a.0).then(b.1.cmp(&a.1)).then(a.2.cmp(&b.2)));
     let mut queue: std::collections::VecDeque<usize> = queue.into_iter().map(|(_, _, k)| k).collect();
     let asked: u64 = manifest.members.iter().map(|m| m.strikes).sum();
-    let done_now = |dir: &Path| -> u64 {
-        manifest.members.iter().map(|m| strikes_done(&dir.join(&m.name)).0.min(m.strikes)).sum()
-    };
     let mut reporter = Reporter::new(opts.quiet);
-    let first = done_now(&dir);
+    let first = super::tally(&dir, &manifest).done;
     reporter.line(&format!(
         "campaign {}: {} members, {} to run, {jobs} at a time; {first} of {asked} strikes done before",
         manifest.name,
         manifest.members.len(),
         queue.len()
     ));
+    // The bar counts a finished member as all its strikes (one whose top size went early
+    // leaves nothing to do): its position is the asked strikes less the work left.
     reporter.start("campaign", Some(asked));
-    reporter.set(first);
+    reporter.set(asked - super::tally(&dir, &manifest).left);
     let t0 = Instant::now();
     let mut running: Vec<Running> = Vec::new();
     let (mut failed, mut interrupted) = (Vec::new(), false);
@@ -112,17 +111,35 @@ pub fn run_campaign(file: &Path, opts: &CampaignRunOptions, stop: &dyn Fn() -> b
         reap(&mut running, &dir, &manifest, &reporter, &mut failed)?;
         if last_poll.elapsed() > Duration::from_secs(2) {
             last_poll = Instant::now();
-            let now = done_now(&dir);
-            reporter.set(now);
-            if now > first {
-                let per = t0.elapsed().as_secs_f64() / (now - first) as f64;
-                let left = asked.saturating_sub(now) as f64 * per / jobs.min(running.len().max(1)) as f64;
-                reporter.message(&format!("{now}/{asked} strikes, ETA {:.0} min", left / 60.0));
+            let t = super::tally(&dir, &manifest);
+            let members = manifest.members.len();
+            if t.done > first {
+                // Time per strike run so far, over the strikes still possible (an upper bound:
+                // a member may lose its top size sooner), shared by the members running.
+                let per = t0.elapsed().as_secs_f64() / (t.done - first) as f64;
+                let eta = t.left as f64 * per / jobs.min(running.len().max(1)) as f64;
+                reporter.set_eta(asked - t.left, eta);
+                reporter.message(&format!(
+                    "{}/{members} members done, {} strikes run, at most {} left, ETA ≤ {:.0} min",
+                    t.members_done,
+                    t.done,
+                    t.left,
+                    eta / 60.0
+                ));
+            } else {
+                reporter.set(asked - t.left);
             }
         }
         std::thread::sleep(Duration::from_millis(100));
     }
-    reporter.finish(&format!("campaign {}: {} of {asked} strikes done", manifest.name, done_now(&dir)));
+    let t = super::tally(&dir, &manifest);
+    reporter.finish(&format!(
+        "campaign {}: {} of {} members done, {} strikes run",
+        manifest.name,
+        t.members_done,
+        manifest.members.len(),
+        t.done
+    ));
     if interrupted {
         return Err(CampaignInterrupted { file: file.display().to_string() }.into());
     }

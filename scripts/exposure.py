@@ -18,7 +18,7 @@ bins = [(1, 1), (2, 3), (4, 6), (7, 10), (11, 15), (16, 25), (26, 40)]
 speeds = {}  # run -> (nominal, first-strike speeds, later speeds, later strikes missing the bed, flier shares)
 runs = sorted({os.path.basename(d).rsplit("-seed", 1)[0] for d in glob.glob(f"{root}/*-seed*")})
 print("# Exposure of the top size, strike by strike\n")
-print("Made by `scripts/exposure.py` from the finished members in `data/study` (`member.json`")
+print(f"Made by `scripts/exposure.py {root}` from the finished members in `{root}` (`member.json`")
 print("state done). Per range of strikes: the top-size spheres present at the strikes' starts,")
 print("summed over seeds (sphere-strikes); the strike events on them per sphere, and the distinct")
 print("spheres struck per sphere (a sphere may open contact with the ball more than once); the share of those")

@@ -31,6 +31,8 @@ for c in run1-extension strength fines at-bed stiff; do
   # The tables, and the two figures the comparison reads; the per-run PSD, PBM and energy
   # figures stay out of git (analyze writes them again from members.txt).
   find "$out" -name '*.png' ! -name topsize.png ! -name lambda_energy.png -delete
+  # The top size's exposure strike by strike (its finished members).
+  python3 scripts/exposure.py "$dir" > "$out/exposure.md"
   echo "analysed $c: $(echo "$members" | wc -l) members"
 done
 python3 scripts/sensitivity.py > docs/study/sensitivity.md

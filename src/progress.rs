@@ -19,7 +19,8 @@ pub struct Reporter {
     /// The position at the phase's first `set` (work done before this invocation), so that
     /// the ETA comes from this invocation's rate.
     base: Option<u64>,
-    /// An ETA given by the caller ([`Reporter::set_eta`]), used instead of the reporter's own.
+    /// An ETA given by the caller ([`Reporter::set_eta`]), printed instead of the reporter's
+    /// own on plain lines (a terminal's bar keeps its own estimate).
     eta: Option<f64>,
 }
 

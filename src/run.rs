@@ -184,9 +184,8 @@ pub fn simulation_from_toml(text: &str, label: &Path, threads: usize) -> anyhow:
 /// [`simulation_from_toml`] keeping the text it is given (the run's one copy, for snapshots).
 fn simulation_from_text(text: String, label: &Path, threads: usize) -> anyhow::Result<Simulation> {
     let scene = Scene::from_toml(&text, label)?;
-    let mut setup = Setup::from_scene(scene, text);
+    let setup = Setup::from_scene(scene, text);
     let state = build::initial_state(&setup.scene, &setup, label)?;
-    setup.forget_particles();
     Ok(Simulation::new(setup, state, threads)?)
 }
 

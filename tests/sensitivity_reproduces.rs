@@ -7,7 +7,6 @@
 mod common;
 
 use std::path::Path;
-use std::process::Command;
 
 #[test]
 fn analyze_reproduces_every_committed_sensitivity_analysis() {
@@ -37,8 +36,8 @@ fn a_complete_campaigns_exposure_table_reproduces() {
     let mut checked = 0;
     for e in std::fs::read_dir(root.join("docs/study/sensitivity")).expect("docs/study/sensitivity") {
         let out = e.unwrap().path();
-        let (table, members) = (out.join("exposure.md"), out.join("members.txt"));
-        if !table.exists() || !members.exists() {
+        let members = out.join("members.txt");
+        if !out.join("exposure.md").exists() || !members.exists() {
             continue;
         }
         let name = out.file_name().unwrap().to_str().unwrap().to_string();
@@ -49,18 +48,8 @@ fn a_complete_campaigns_exposure_table_reproduces() {
         if here < manifest.members.len() {
             continue;
         }
-        let o = Command::new("python3")
-            .arg("scripts/exposure.py")
-            .arg(format!("data/sensitivity/{name}"))
-            .current_dir(root)
-            .output()
-            .unwrap_or_else(|e| panic!("cannot run python3 scripts/exposure.py: {e}"));
-        assert!(o.status.success(), "scripts/exposure.py: {}", String::from_utf8_lossy(&o.stderr));
-        assert!(
-            o.stdout == std::fs::read(&table).unwrap(),
-            "scripts/exposure.py no longer reproduces {}",
-            table.display()
-        );
+        let table = format!("docs/study/sensitivity/{name}/exposure.md");
+        common::assert_script_reproduces("scripts/exposure.py", &[&format!("data/sensitivity/{name}")], &table);
         checked += 1;
     }
     assert!(checked >= 1, "no complete campaign with an exposure table under docs/study/sensitivity");
@@ -68,13 +57,5 @@ fn a_complete_campaigns_exposure_table_reproduces() {
 
 #[test]
 fn the_comparison_script_reproduces_sensitivity_md() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let o = Command::new("python3")
-        .arg("scripts/sensitivity.py")
-        .current_dir(root)
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run python3 scripts/sensitivity.py: {e}"));
-    assert!(o.status.success(), "scripts/sensitivity.py: {}", String::from_utf8_lossy(&o.stderr));
-    let committed = std::fs::read(root.join("docs/study/sensitivity.md")).unwrap();
-    assert!(o.stdout == committed, "scripts/sensitivity.py no longer reproduces docs/study/sensitivity.md");
+    common::assert_script_reproduces("scripts/sensitivity.py", &[], "docs/study/sensitivity.md");
 }

@@ -6,7 +6,6 @@
 mod common;
 
 use std::path::Path;
-use std::process::Command;
 
 #[test]
 fn analyze_reproduces_the_committed_kinetics() {
@@ -18,19 +17,10 @@ fn analyze_reproduces_the_committed_kinetics() {
 /// `lambda-trend.md` byte for byte.
 #[test]
 fn the_write_up_scripts_reproduce_their_tables() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     for (script, arg, table) in [
         ("scripts/exposure.py", "data/study", "docs/study/exposure.md"),
         ("scripts/lambda-trend.py", "docs/study/kinetics.csv", "docs/study/lambda-trend.md"),
     ] {
-        let o = Command::new("python3")
-            .arg(script)
-            .arg(arg)
-            .current_dir(root)
-            .output()
-            .unwrap_or_else(|e| panic!("cannot run python3 {script}: {e}"));
-        assert!(o.status.success(), "{script}: {}", String::from_utf8_lossy(&o.stderr));
-        let committed = std::fs::read(root.join(table)).unwrap();
-        assert!(o.stdout == committed, "{script} no longer reproduces {table}");
+        common::assert_script_reproduces(script, &[arg], table);
     }
 }

@@ -298,6 +298,11 @@ pub fn strikes_done(mdir: &Path) -> (u64, bool) {
 /// Is the member finished (all strikes, or the top size gone under `stop = "top-gone"`)?
 pub fn finished(mdir: &Path, m: &Member) -> bool {
     let (n, gone) = strikes_done(mdir);
+    done_by(m, n, gone)
+}
+
+/// The stop rule on `n` strikes run, the last with the top size `gone` or not.
+fn done_by(m: &Member, n: u64, gone: bool) -> bool {
     n >= m.strikes || (m.stop == Stop::TopGone && gone && n > 0)
 }
 
@@ -321,7 +326,7 @@ pub fn tally(dir: &Path, manifest: &Manifest) -> Tally {
         let (n, gone) = strikes_done(&dir.join(&m.name));
         let n = n.min(m.strikes);
         t.done += n;
-        if n >= m.strikes || (m.stop == Stop::TopGone && gone && n > 0) {
+        if done_by(m, n, gone) {
             t.members_done += 1;
         } else {
             t.left += m.strikes - n;

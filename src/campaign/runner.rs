@@ -54,7 +54,8 @@ pub fn run_campaign(file: &Path, opts: &CampaignRunOptions, stop: &dyn Fn() -> b
     let mut queue: std::collections::VecDeque<usize> = queue.into_iter().map(|(_, _, k)| k).collect();
     let asked: u64 = manifest.members.iter().map(|m| m.strikes).sum();
     let mut reporter = Reporter::new(opts.quiet);
-    let first = super::tally(&dir, &manifest).done;
+    let start = super::tally(&dir, &manifest);
+    let first = start.done;
     reporter.line(&format!(
         "campaign {}: {} members, {} to run, {jobs} at a time; {first} of {asked} strikes done before",
         manifest.name,
@@ -64,7 +65,7 @@ pub fn run_campaign(file: &Path, opts: &CampaignRunOptions, stop: &dyn Fn() -> b
     // The bar counts a finished member as all its strikes (one whose top size went early
     // leaves nothing to do): its position is the asked strikes less the work left.
     reporter.start("campaign", Some(asked));
-    reporter.set(asked - super::tally(&dir, &manifest).left);
+    reporter.set(asked - start.left);
     let t0 = Instant::now();
     let mut running: Vec<Running> = Vec::new();
     let (mut failed, mut interrupted) = (Vec::new(), false);

@@ -50,7 +50,7 @@ impl Setup {
     /// Drop the scene's parsed particle list once the state holds the particles: nothing reads
     /// it again (the size classes and the feed diameter were derived in [`Setup::from_scene`];
     /// snapshots store the scene's text). At 81,600 spheres it held 14 MB.
-    pub fn forget_particles(&mut self) {
+    pub(crate) fn forget_particles(&mut self) {
         self.scene.particles = Vec::new();
     }
 

@@ -311,8 +311,7 @@ impl Simulation {
             crate::error::InputError::new(path, "/scene toml", format!("the stored scene is invalid: {}", e.reason))
         })?;
         let crate::io::checkpoint::Checkpoint { scene_toml, state, .. } = ck;
-        let mut setup = Setup::from_scene(scene, scene_toml);
-        setup.forget_particles();
+        let setup = Setup::from_scene(scene, scene_toml);
         let n_mat = setup.materials.len() as u32;
         if state.particles.material.iter().any(|&m| m >= n_mat) {
             return Err(crate::error::InputError::new(
@@ -330,7 +329,9 @@ impl Simulation {
     /// restart mid-cycle must take the same path as the straight run; the rebuilt pair list
     /// differs from the straight run's only in non-touching pairs, whose contributions are
     /// exact zeros).
-    pub fn restore(setup: Setup, state: State, threads: usize) -> Result<Simulation, SimError> {
+    pub fn restore(mut setup: Setup, state: State, threads: usize) -> Result<Simulation, SimError> {
+        // The state holds the particles now: the scene's parsed list is not read again.
+        setup.forget_particles();
         // The driver loop runs on a worker (`in_pool`): give the workers the main thread's
         // usual 8 MiB of stack rather than the 2 MiB of a spawned thread.
         let pool = rayon::ThreadPoolBuilder::new()

@@ -245,3 +245,18 @@ pub fn assert_analysis_reproduces(dir: &Path) {
         assert!(fresh == committed, "analyze no longer reproduces {}/{name}", dir.display());
     }
 }
+
+/// `python3 SCRIPT ARGS...`, run from the repository root, prints exactly the committed `table`
+/// (a path from the root).
+pub fn assert_script_reproduces(script: &str, args: &[&str], table: &str) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let o = std::process::Command::new("python3")
+        .arg(script)
+        .args(args)
+        .current_dir(root)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run python3 {script}: {e}"));
+    assert!(o.status.success(), "{script}: {}", String::from_utf8_lossy(&o.stderr));
+    let committed = std::fs::read(root.join(table)).unwrap_or_else(|e| panic!("{table}: {e}"));
+    assert!(o.stdout == committed, "{script} no longer reproduces {table}");
+}

@@ -57,7 +57,7 @@ pub fn contact_energy_parts_except(
         u.0 += n;
         u.1 += t;
     };
-    for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
+    for e in pairs.entries_of(k) {
         let slot = (e >> 1) as usize;
         let j = if e & 1 == 0 { c.j[slot] } else { c.i[slot] } as usize;
         if gone(j) {

@@ -243,14 +243,15 @@ struct Sums {
 fn slot_sums<K: Kernel>(pairs: &PairList, touch: &[u8], k: usize, r: f64, gravity: DVec3) -> Sums {
     let mut u =
         Sums { f: gravity, t: DVec3::ZERO, roll: 0.0, f_damp: DVec3::ZERO, f_tang: DVec3::ZERO, touched: false };
-    for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
-        let slot = (e >> 1) as usize;
+    // Ascending slot order: k's slots as the pair's j (force −F), then its run as i (+F).
+    let (j_side, i_side) = pairs.slots_of(k);
+    let mut add = |slot: usize, as_i: bool| {
         if touch[slot] == 0 {
-            continue;
+            return;
         }
         u.touched = true;
         let o = &pairs.out[slot];
-        if e & 1 == 0 {
+        if as_i {
             u.f += o.force;
             u.f_damp += o.damping;
             if K::TANGENTIAL {
@@ -269,6 +270,12 @@ fn slot_sums<K: Kernel>(pairs: &PairList, touch: &[u8], k: usize, r: f64, gravit
         if K::ROLLING {
             u.roll += r * o.rolling;
         }
+    };
+    for &s in j_side {
+        add(s as usize, false);
+    }
+    for s in i_side {
+        add(s, true);
     }
     u
 }

@@ -52,9 +52,10 @@ fn check(size: Option<[f64; 2]>, seed: u64) {
         assert_eq!(got, want, "round {round}");
         // CSR: every particle lists exactly its pairs, in ascending slot order.
         for k in 0..pos.len() {
-            let entries = &list.entries[list.start[k] as usize..list.start[k + 1] as usize];
+            let entries: Vec<u32> = list.entries_of(k).collect();
             assert!(entries.windows(2).all(|w| w[0] >> 1 < w[1] >> 1));
-            for &e in entries {
+            assert_eq!(entries.len(), got.iter().filter(|&&(a, b)| a as usize == k || b as usize == k).count());
+            for &e in &entries {
                 let s = (e >> 1) as usize;
                 let side = if e & 1 == 0 { list.c.i[s] } else { list.c.j[s] };
                 assert_eq!(side as usize, k);
@@ -365,6 +366,6 @@ fn a_lone_mover_is_relisted_whether_its_pairs_change_or_stay() {
     assert_eq!((list.builds(), list.updates()), (builds, updates + 2), "a partial update");
     assert_eq!(pairs(&list), vec![(0, 2)]);
     assert_eq!(list.c.xi[0], DVec3::ZERO, "a new pair starts without history");
-    let entries = |k: usize| list.entries[list.start[k] as usize..list.start[k + 1] as usize].to_vec();
+    let entries = |k: usize| list.entries_of(k).collect::<Vec<_>>();
     assert_eq!((entries(0), entries(1), entries(2)), (vec![0], vec![], vec![1]), "the CSR index follows");
 }

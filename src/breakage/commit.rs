@@ -238,7 +238,7 @@ fn place(
 fn stale_kick_work(sim: &Ctx, k: usize, keep: &[bool]) -> (f64, f64) {
     let (p, pairs, c) = (&sim.state.particles, &*sim.pairs, &sim.state.contacts);
     let mut w = (0.0, 0.0);
-    for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
+    for e in pairs.entries_of(k) {
         let slot = (e >> 1) as usize;
         let o = &pairs.out[slot];
         // k is side i when e & 1 == 0; the force on its partner j is then −o.force.
@@ -490,7 +490,7 @@ fn neighbourhood(sim: &Ctx, k: usize, books: &Books) -> Neighbourhood {
     let (p, pairs, c) = (&sim.state.particles, &*sim.pairs, &sim.state.contacts);
     let mut others: Vec<Placed> = Vec::new();
     let mut relatives: Vec<(u64, u64)> = Vec::new();
-    for &e in &pairs.entries[pairs.start[k] as usize..pairs.start[k + 1] as usize] {
+    for e in pairs.entries_of(k) {
         let slot = (e >> 1) as usize;
         let j = if e & 1 == 0 { c.j[slot] } else { c.i[slot] } as usize;
         let relative = c.offset[slot] > 0.0;

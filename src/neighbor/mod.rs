@@ -38,11 +38,16 @@ pub struct PairList {
     pub opened: Vec<f64>,
     /// Deepest overlap ratio of each chunk of the last pair pass (workspace).
     pub(crate) chunk_deepest: Vec<f64>,
-    /// CSR: particle k's entries are `entries[start[k]..start[k+1]]`, each `slot << 1 | side`
-    /// with side 0 when k is the pair's i, 1 when it is j.
-    pub start: Vec<u32>,
-    /// CSR entries (see `start`).
-    pub entries: Vec<u32>,
+    /// The index of each sphere's slots, in two parts (see [`entries_of`](PairList::entries_of)):
+    /// the slots where k is the pair's i are `i_start[k]..i_start[k+1]` (the list is sorted by
+    /// (i, j), so they are one run), and those where it is j are
+    /// `j_slots[j_start[k]..j_start[k+1]]`, ascending. All of k's j-side slots come before its
+    /// i-side run (their i is smaller than k).
+    i_start: Vec<u32>,
+    /// Start of each sphere's run in `j_slots` (see `i_start`).
+    j_start: Vec<u32>,
+    /// The slots of each sphere as the pair's j (see `i_start`).
+    j_slots: Vec<u32>,
     // Workspace.
     grid: Grid,
     chunk_pairs: Vec<Vec<(u32, u32)>>,
@@ -172,11 +177,34 @@ impl PairList {
         self.updates
     }
 
-    /// Does one of sphere k's listed pairs touch? (The list's CSR index must be current.)
+    /// Does one of sphere k's listed pairs touch? (The list's index must be current.)
     #[inline]
     pub fn touches(&self, c: &Contacts, k: usize) -> bool {
-        let e = &self.entries[self.start[k] as usize..self.start[k + 1] as usize];
-        e.iter().any(|&e| c.touch[(e >> 1) as usize] != 0)
+        let (j_side, i_side) = self.slots_of(k);
+        j_side.iter().any(|&s| c.touch[s as usize] != 0) || c.touch[i_side].iter().any(|&t| t != 0)
+    }
+
+    /// Sphere k's pair slots in ascending order, each as `slot << 1 | side`, side 0 when k is
+    /// the pair's i and 1 when it is j. (The list's index must be current.)
+    #[inline]
+    pub fn entries_of(&self, k: usize) -> impl Iterator<Item = u32> + '_ {
+        let (j_side, i_side) = self.slots_of(k);
+        j_side.iter().map(|&s| (s << 1) | 1).chain(i_side.map(|s| (s as u32) << 1))
+    }
+
+    /// Sphere k's slots as the pair's j (ascending) and as its i (a run), in that order, which
+    /// is ascending slot order. (The list's index must be current.)
+    #[inline(always)]
+    pub fn slots_of(&self, k: usize) -> (&[u32], std::ops::Range<usize>) {
+        (
+            &self.j_slots[self.j_start[k] as usize..self.j_start[k + 1] as usize],
+            self.i_start[k] as usize..self.i_start[k + 1] as usize,
+        )
+    }
+
+    /// Is the index current for n spheres?
+    fn indexed(&self, n: usize) -> bool {
+        self.i_start.len() == n + 1
     }
 
     /// Is sphere k, now at `p`, a mover for the next [`update_found`](PairList::update_found)?
@@ -389,7 +417,7 @@ impl PairList {
             refs.clear();
             {
                 let list = &*list;
-                let known = list.start.len() == n + 1;
+                let known = list.indexed(n);
                 refer_all(n, &refer, |k| !known || list.touches(c, k), &mut refs, &mut margin);
             }
             let r = list.build_with_margins(c, &refs, radius, margin, domain);
@@ -451,12 +479,13 @@ impl PairList {
         // involve a mover are the movers' CSR entries; the runs of old pairs between them are
         // copied whole, and each new pair goes where its key falls among them (a new pair never
         // equals an old pair without a mover: it has a mover in it).
-        debug_assert_eq!(self.start.len(), n + 1);
+        debug_assert!(self.indexed(n));
         self.affected.clear();
         for &k in &self.movers {
             let k = k as usize;
-            let run = &self.entries[self.start[k] as usize..self.start[k + 1] as usize];
-            self.affected.extend(run.iter().map(|&e| e >> 1));
+            let j_side = &self.j_slots[self.j_start[k] as usize..self.j_start[k + 1] as usize];
+            self.affected.extend_from_slice(j_side);
+            self.affected.extend(self.i_start[k]..self.i_start[k + 1]);
         }
         self.affected.sort_unstable();
         self.affected.dedup();
@@ -560,27 +589,29 @@ impl PairList {
         self.new_touch.push(touch);
     }
 
+    /// The index of each sphere's slots (see `i_start`): one counting pass over the slots for
+    /// both sides, then the j sides scattered in slot order.
     fn build_csr(&mut self, c: &Contacts, n: usize) {
-        self.start.clear();
-        self.start.resize(n + 1, 0);
+        self.i_start.clear();
+        self.i_start.resize(n + 1, 0);
+        self.j_start.clear();
+        self.j_start.resize(n + 1, 0);
         for s in 0..c.len() {
-            self.start[c.i[s] as usize + 1] += 1;
-            self.start[c.j[s] as usize + 1] += 1;
+            self.i_start[c.i[s] as usize + 1] += 1;
+            self.j_start[c.j[s] as usize + 1] += 1;
         }
         for k in 0..n {
-            self.start[k + 1] += self.start[k];
+            self.i_start[k + 1] += self.i_start[k];
+            self.j_start[k + 1] += self.j_start[k];
         }
-        self.entries.clear();
-        self.entries.resize(self.start[n] as usize, 0);
+        self.j_slots.clear();
+        self.j_slots.resize(c.len(), 0);
         let mut fill = std::mem::take(&mut self.fill);
         fill.clear();
-        fill.extend_from_slice(&self.start[..n]);
-        for s in 0..c.len() {
-            let (a, b) = (c.i[s] as usize, c.j[s] as usize);
-            self.entries[fill[a] as usize] = (s as u32) << 1;
-            fill[a] += 1;
-            self.entries[fill[b] as usize] = ((s as u32) << 1) | 1;
-            fill[b] += 1;
+        fill.extend_from_slice(&self.j_start[..n]);
+        for (s, &b) in c.j.iter().enumerate() {
+            self.j_slots[fill[b as usize] as usize] = s as u32;
+            fill[b as usize] += 1;
         }
         self.fill = fill;
     }
@@ -590,9 +621,10 @@ impl PairList {
     pub fn invalidate(&mut self) {
         self.ref_pos.clear();
         self.stale_binned = false;
-        // The CSR index belongs to the old slots: gone until the next build.
-        self.start.clear();
-        self.entries.clear();
+        // The index belongs to the old slots: gone until the next build.
+        self.i_start.clear();
+        self.j_start.clear();
+        self.j_slots.clear();
     }
 
     /// Every sphere that may overlap a sphere of radius `radius` centred at `p` while the list

@@ -57,9 +57,8 @@ pub fn contact_energy_parts_except(
         u.0 += n;
         u.1 += t;
     };
-    for e in pairs.entries_of(k) {
-        let slot = (e >> 1) as usize;
-        let j = if e & 1 == 0 { c.j[slot] } else { c.i[slot] } as usize;
+    for (slot, k_is_i) in pairs.each_slot_of(k) {
+        let j = if k_is_i { c.j[slot] } else { c.i[slot] } as usize;
         if gone(j) {
             continue;
         }

@@ -4,7 +4,7 @@
 //!    the result (force on i, n × F_t, μ_r F_n) is stored in the slot. Each pair is evaluated
 //!    once, so Newton's third law holds exactly: j receives the bit-for-bit negation.
 //! 2. **Per particle** (parallel over particles): each sphere sums its own slots in ascending
-//!    slot order (the CSR index), adds wall contacts (floor, ball) and gravity, applies the
+//!    slot order (the pair list's index), adds wall contacts (floor, ball) and gravity, applies the
 //!    rolling limiter, and does the closing half-kick of velocity Verlet.
 //!
 //! No atomics and no per-thread partial sums: every floating-point sum has a fixed order.

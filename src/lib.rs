@@ -14,7 +14,7 @@
 //! | [`contact`] | materials, the pair table, shared geometry, the one contact lifecycle, the kernel configuration, the contact law's slots (normal, damping, tangential, rolling) |
 //! | [`state`] | the restartable state: SoA particle store (one field list), the pair contacts (keys and histories), the ball, the cycle's events and stats, RNG, ledger |
 //! | [`scene`] | the scene file: parsing and validation (errors name the key) |
-//! | [`neighbor`] | multilevel cell grid, the pair list (workspace: per-sphere margins, CSR index over the contacts, results), searches near a point |
+//! | [`neighbor`] | multilevel cell grid, the pair list (workspace: per-sphere margins, per-sphere index over the contacts, results), searches near a point |
 //! | [`integrate`] | velocity Verlet's kicks and drift, with the work they book |
 //! | [`forces`] | the deterministic parallel pair pass and particle pass |
 //! | [`bed`] | the bed: spheres the floor carries through force-bearing contacts (union–find) |
@@ -34,7 +34,7 @@
 //! neighbour update, pair pass, ball contacts, particle sums and closing kick, events, commit;
 //! then the guards (non-finite, below the floor, speed, energy residual).
 //!
-//! Determinism: every floating-point sum has a fixed order (per-particle sums over the CSR
+//! Determinism: every floating-point sum has a fixed order (per-particle sums over the pair list's
 //! index in slot order; per-chunk results combined in chunk order, with chunk boundaries that
 //! do not depend on the thread count), so results are bit-identical for any thread count and
 //! for either compilation of the hot loops.

@@ -52,7 +52,8 @@ fn check(size: Option<[f64; 2]>, seed: u64) {
         assert_eq!(got, want, "round {round}");
         // CSR: every particle lists exactly its pairs, in ascending slot order.
         for k in 0..pos.len() {
-            let entries: Vec<u32> = list.entries_of(k).collect();
+            // As `slot << 1 | side`, side 0 when k is the pair's i.
+            let entries: Vec<u32> = list.each_slot_of(k).map(|(s, k_is_i)| (s as u32) << 1 | !k_is_i as u32).collect();
             assert!(entries.windows(2).all(|w| w[0] >> 1 < w[1] >> 1));
             assert_eq!(entries.len(), got.iter().filter(|&&(a, b)| a as usize == k || b as usize == k).count());
             for &e in &entries {
@@ -366,6 +367,7 @@ fn a_lone_mover_is_relisted_whether_its_pairs_change_or_stay() {
     assert_eq!((list.builds(), list.updates()), (builds, updates + 2), "a partial update");
     assert_eq!(pairs(&list), vec![(0, 2)]);
     assert_eq!(list.c.xi[0], DVec3::ZERO, "a new pair starts without history");
-    let entries = |k: usize| list.entries_of(k).collect::<Vec<_>>();
+    let entries =
+        |k: usize| list.each_slot_of(k).map(|(s, k_is_i)| (s as u32) << 1 | !k_is_i as u32).collect::<Vec<_>>();
     assert_eq!((entries(0), entries(1), entries(2)), (vec![0], vec![], vec![1]), "the CSR index follows");
 }

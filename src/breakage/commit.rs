@@ -63,7 +63,7 @@ pub const CANDIDATES: usize = 16;
 pub const MAX_START_OVERLAP: f64 = 0.01;
 
 /// What a commit reads and changes: the state (its contacts renamed at the end), the pair list
-/// (its CSR index and last results; invalidated at the end), the ball's last contact sums (for
+/// (its per-sphere index and last results; invalidated at the end), the ball's last contact sums (for
 /// the stale-kick booking) and the scene's constants.
 pub struct Ctx<'a> {
     /// The restartable state: particles, RNG, ledgers, events, stats.
@@ -238,11 +238,10 @@ fn place(
 fn stale_kick_work(sim: &Ctx, k: usize, keep: &[bool]) -> (f64, f64) {
     let (p, pairs, c) = (&sim.state.particles, &*sim.pairs, &sim.state.contacts);
     let mut w = (0.0, 0.0);
-    for e in pairs.entries_of(k) {
-        let slot = (e >> 1) as usize;
+    for (slot, k_is_i) in pairs.each_slot_of(k) {
         let o = &pairs.out[slot];
-        // k is side i when e & 1 == 0; the force on its partner j is then −o.force.
-        let (j, sign) = if e & 1 == 0 { (c.j[slot] as usize, -1.0) } else { (c.i[slot] as usize, 1.0) };
+        // When k is side i, the force on its partner j is −o.force.
+        let (j, sign) = if k_is_i { (c.j[slot] as usize, -1.0) } else { (c.i[slot] as usize, 1.0) };
         if !keep[j] || c.touch[slot] == 0 {
             continue;
         }
@@ -490,9 +489,8 @@ fn neighbourhood(sim: &Ctx, k: usize, books: &Books) -> Neighbourhood {
     let (p, pairs, c) = (&sim.state.particles, &*sim.pairs, &sim.state.contacts);
     let mut others: Vec<Placed> = Vec::new();
     let mut relatives: Vec<(u64, u64)> = Vec::new();
-    for e in pairs.entries_of(k) {
-        let slot = (e >> 1) as usize;
-        let j = if e & 1 == 0 { c.j[slot] } else { c.i[slot] } as usize;
+    for (slot, k_is_i) in pairs.each_slot_of(k) {
+        let j = if k_is_i { c.j[slot] } else { c.i[slot] } as usize;
         let relative = c.offset[slot] > 0.0;
         if relative {
             relatives.push((p.id[k].min(p.id[j]), p.id[k].max(p.id[j])));

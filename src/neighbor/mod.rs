@@ -10,7 +10,7 @@
 //! [`Contacts`], slot by slot; a rebuild carries the history over by merging the old and new
 //! sorted lists, O(P). When particle indices change (a reorder or a breakage commit),
 //! [`Contacts::remap`] first renames the old pairs and re-sorts them, and
-//! [`PairList::invalidate`] asks for a full build. A per-particle CSR index lists each sphere's pair
+//! [`PairList::invalidate`] asks for a full build. A per-particle index lists each sphere's pair
 //! slots in ascending order: the force sums follow it, so they come out the same whatever
 //! the number of threads.
 
@@ -28,7 +28,7 @@ use grid::Grid;
 const BUILD_CHUNK: usize = 64;
 
 /// The workspace of the pair contacts: grid, reference positions and margins, the
-/// per-particle CSR index over the slots of [`Contacts`] and the per-slot results.
+/// per-particle index over the slots of [`Contacts`] and the per-slot results.
 #[derive(Debug, Default, Clone)]
 pub struct PairList {
     /// Per-pair results of the last force evaluation.
@@ -38,7 +38,7 @@ pub struct PairList {
     pub opened: Vec<f64>,
     /// Deepest overlap ratio of each chunk of the last pair pass (workspace).
     pub(crate) chunk_deepest: Vec<f64>,
-    /// The index of each sphere's slots, in two parts (see [`entries_of`](PairList::entries_of)):
+    /// The index of each sphere's slots, in two parts (see [`slots_of`](PairList::slots_of)):
     /// the slots where k is the pair's i are `i_start[k]..i_start[k+1]` (the list is sorted by
     /// (i, j), so they are one run), and those where it is j are
     /// `j_slots[j_start[k]..j_start[k+1]]`, ascending. All of k's j-side slots come before its
@@ -65,7 +65,7 @@ pub struct PairList {
     ref_pos: Vec<DVec3>,
     /// New reference positions of a full build (workspace).
     new_ref: Vec<DVec3>,
-    /// Fill pointers of the build's counting sort and of the CSR index (workspace).
+    /// Fill pointers of the build's counting sort and of the index (workspace).
     fill: Vec<u32>,
     builds: u64,
     updates: u64,
@@ -184,12 +184,12 @@ impl PairList {
         j_side.iter().any(|&s| c.touch[s as usize] != 0) || c.touch[i_side].iter().any(|&t| t != 0)
     }
 
-    /// Sphere k's pair slots in ascending order, each as `slot << 1 | side`, side 0 when k is
-    /// the pair's i and 1 when it is j. (The list's index must be current.)
+    /// Sphere k's pair slots in ascending order, each with whether k is the pair's i (else its
+    /// j). (The list's index must be current.)
     #[inline]
-    pub fn entries_of(&self, k: usize) -> impl Iterator<Item = u32> + '_ {
+    pub fn each_slot_of(&self, k: usize) -> impl Iterator<Item = (usize, bool)> + '_ {
         let (j_side, i_side) = self.slots_of(k);
-        j_side.iter().map(|&s| (s << 1) | 1).chain(i_side.map(|s| (s as u32) << 1))
+        j_side.iter().map(|&s| (s as usize, false)).chain(i_side.map(|s| (s, true)))
     }
 
     /// Sphere k's slots as the pair's j (ascending) and as its i (a run), in that order, which
@@ -476,23 +476,24 @@ impl PairList {
         self.mover_pairs.dedup();
         // Merge: old pairs without a mover (kept with their history) and the movers' new pairs
         // (history carried from their old entries), both sorted by (i, j). The old pairs that
-        // involve a mover are the movers' CSR entries; the runs of old pairs between them are
+        // involve a mover are the movers' index entries; the runs of old pairs between them are
         // copied whole, and each new pair goes where its key falls among them (a new pair never
         // equals an old pair without a mover: it has a mover in it).
         debug_assert!(self.indexed(n));
-        self.affected.clear();
+        let mut affected = std::mem::take(&mut self.affected);
+        affected.clear();
         for &k in &self.movers {
-            let k = k as usize;
-            let j_side = &self.j_slots[self.j_start[k] as usize..self.j_start[k + 1] as usize];
-            self.affected.extend_from_slice(j_side);
-            self.affected.extend(self.i_start[k]..self.i_start[k + 1]);
+            let (j_side, i_side) = self.slots_of(k as usize);
+            affected.extend_from_slice(j_side);
+            affected.extend(i_side.map(|s| s as u32));
         }
+        self.affected = affected;
         self.affected.sort_unstable();
         self.affected.dedup();
         // The movers found exactly the pairs they had (a lone flier re-listed in the open, a
         // sphere whose neighbours stayed): the merge would give the list back slot for slot,
         // histories and all, so it stays as it is (about a third of the partial updates in the
-        // study's dense beds, each sparing a copy of the list and its CSR index).
+        // study's dense beds, each sparing a copy of the list and its index).
         let c_ref = &*c;
         let same = self.affected.len() == self.mover_pairs.len()
             && self
@@ -557,7 +558,7 @@ impl PairList {
         Ok(())
     }
 
-    /// Make the `new_*` arrays the list, with result slots and the CSR index. The result slots
+    /// Make the `new_*` arrays the list, with result slots and the index. The result slots
     /// keep whatever they held: a slot's result is read only while the pair touches, and the
     /// pair pass writes every touching slot's result before anything reads it (the particle
     /// pass and the commit test `touch` first).
@@ -568,7 +569,7 @@ impl PairList {
         std::mem::swap(&mut c.offset, &mut self.new_offset);
         std::mem::swap(&mut c.touch, &mut self.new_touch);
         self.out.resize(c.len(), ContactOut::default());
-        self.build_csr(c, n);
+        self.build_index(c, n);
     }
 
     /// Append old slots `from..to` (with their history) to the `new_*` arrays.
@@ -591,7 +592,7 @@ impl PairList {
 
     /// The index of each sphere's slots (see `i_start`): one counting pass over the slots for
     /// both sides, then the j sides scattered in slot order.
-    fn build_csr(&mut self, c: &Contacts, n: usize) {
+    fn build_index(&mut self, c: &Contacts, n: usize) {
         self.i_start.clear();
         self.i_start.resize(n + 1, 0);
         self.j_start.clear();

@@ -1,7 +1,8 @@
 //! The step's kernels apart, on the fixed-seed polydisperse beds (the feed and four fragment
 //! classes, diameters 2.54–25.4 mm) at 2,551 and 50,000 spheres, on 1 and 2 threads: a full
 //! neighbour build (`build`), the force loop (pair pass, ball contacts, particle sums and the
-//! closing kick: `forces`) and a whole step (`step`); and a breakage commit of 100 events on
+//! closing kick: `forces`; `forces/threads=1/baseline` the same with the baseline loops and the
+//! scalar contact kernel instead of the AVX2 ones) and a whole step (`step`); and a breakage commit of 100 events on
 //! the 2,551-sphere bed (`commit/100`, each from the same state; the restore is not timed);
 //! and the cost of handing a stage's chunks to the threads (`dispatch/…`: the worker team
 //! against a rayon region).
@@ -32,6 +33,13 @@ fn kernels(c: &mut Criterion) {
             }
             group.bench_function(format!("build/threads={threads}"), |b| b.iter(|| sim.rebuild().expect("build")));
             group.bench_function(format!("forces/threads={threads}"), |b| b.iter(|| sim.force_loop()));
+            if threads == 1 && dembreak::simd::avx2() {
+                // The same force loop with the baseline loops and the scalar contact kernel
+                // (the default above runs force-bearing pairs four at a time in AVX2 lanes).
+                dembreak::simd::force_baseline(true);
+                group.bench_function("forces/threads=1/baseline", |b| b.iter(|| sim.force_loop()));
+                dembreak::simd::force_baseline(false);
+            }
             group.bench_function(format!("step/threads={threads}"), |b| b.iter(|| sim.step().expect("step")));
         }
         group.finish();

@@ -1,7 +1,9 @@
 //! The parallel force loop, deterministic for any number of threads.
 //!
 //! 1. **Per contact** (parallel over pair slots): geometry, the contact law, history update;
-//!    the result (force on i, n × F_t, μ_r F_n) is stored in the slot. Each pair is evaluated
+//!    the result (force on i, n × F_t, μ_r F_n) is stored in the slot. With AVX2 the
+//!    force-bearing pairs of a chunk are staged and evaluated four at a time
+//!    ([`crate::contact::lanes`], the same bits as the scalar law). Each pair is evaluated
 //!    once, so Newton's third law holds exactly: j receives the bit-for-bit negation.
 //! 2. **Per particle** (parallel over particles): each sphere sums its own slots in ascending
 //!    slot order (the pair list's index), adds wall contacts (floor, ball) and gravity, applies the
@@ -12,6 +14,7 @@
 
 use crate::contact::geometry::Body;
 use crate::contact::history::{advance, History, Phase};
+use crate::contact::lanes::{Batch, Spheres};
 use crate::contact::{dispatch, evaluate, ContactOut, Geometry, Job, Kernel, PairParams, PairTable, Switches};
 use crate::domain::Domain;
 use crate::integrate::{close_kick, KickParts, Load, Work, PARTICLE_CHUNK};
@@ -22,6 +25,11 @@ use glam::DVec3;
 
 /// Pair slots per rayon task.
 pub const PAIR_CHUNK: usize = 512;
+
+thread_local! {
+    /// Each worker's staging area for the 4-lane contact kernel ([`crate::contact::lanes`]).
+    static BATCH: std::cell::Cell<Option<Box<Batch>>> = const { std::cell::Cell::new(None) };
+}
 
 #[inline(always)]
 fn body(p: &Particles, k: usize) -> Body {
@@ -80,6 +88,9 @@ fn pair_pass_impl<K: Kernel>(
     let chunks = total.div_ceil(PAIR_CHUNK);
     let (outs, xis, offsets, touches) =
         (Disjoint::new(out), Disjoint::new(xi), Disjoint::new(offset), Disjoint::new(touch));
+    // Force-bearing pairs go through the 4-lane kernel where the CPU has AVX2.
+    let lanes = crate::simd::avx2();
+    let spheres = Spheres { radius: &p.radius, velocity: &p.velocity, angular_velocity: &p.angular_velocity };
     crate::team::map_chunks(chunks, deepest_of, |c| {
         let base = c * PAIR_CHUNK;
         let len = PAIR_CHUNK.min(total - base);
@@ -87,6 +98,7 @@ fn pair_pass_impl<K: Kernel>(
         let (out, xi, offset, touch) = unsafe {
             (outs.slice(base, len), xis.slice(base, len), offsets.slice(base, len), touches.slice(base, len))
         };
+        let mut batch = BATCH.take().unwrap_or_default();
         let mut deepest = 0.0f64;
         for s in 0..len {
             let (a, b) = (i[base + s] as usize, j[base + s] as usize);
@@ -94,9 +106,10 @@ fn pair_pass_impl<K: Kernel>(
             // Apart (the common case among listed pairs): decided from the positions and
             // radii alone, before the velocities are read.
             let sum = p.radius[a] + p.radius[b];
-            let near = d.length_squared() < sum * sum;
-            let mut geometry = if near { Geometry::spheres(d, &body(p, a), &body(p, b)) } else { None };
-            if geometry.is_none() && touch[s] == 0 {
+            let dist2 = d.length_squared();
+            // Touching as `Geometry::spheres` decides it.
+            let touching = dist2 < sum * sum && dist2 != 0.0;
+            if !touching && touch[s] == 0 {
                 // Apart and not touching before: the slot holds zeros already.
                 if K::OPENINGS {
                     // SAFETY: slot base + s belongs to this chunk only.
@@ -104,23 +117,46 @@ fn pair_pass_impl<K: Kernel>(
                 }
                 continue;
             }
+            let dist = dist2.sqrt();
+            let full = || Geometry::touching(d, dist, &body(p, a), &body(p, b));
+            // The lanes need only the overlap here (the force-bearing one after `advance`).
+            let mut geometry = match (touching, lanes) {
+                (false, _) => None,
+                (true, false) => Some(full()),
+                (true, true) => Some(Geometry { n: DVec3::ZERO, delta: sum - dist, r_eff: 0.0, v_c: DVec3::ZERO }),
+            };
             let history = History { xi: &mut xi[s], offset: &mut offset[s], touch: &mut touch[s] };
             let (new, phase) = advance(history, geometry.as_mut(), K::OFFSETS);
             if K::OPENINGS {
-                let v_n = if new { geometry.map_or(0.0, |g| g.v_c.dot(g.n).abs()) } else { 0.0 };
+                let v_n = match (new, lanes) {
+                    (false, _) => 0.0,
+                    (true, false) => geometry.map_or(0.0, |g| g.v_c.dot(g.n).abs()),
+                    (true, true) => {
+                        let g = full();
+                        g.v_c.dot(g.n).abs()
+                    }
+                };
                 // SAFETY: as above.
                 unsafe { *opened.at(base + s) = v_n };
             }
             match (phase, &geometry) {
                 (Phase::Bearing, Some(g)) => {
                     let params = table.get(p.material[a], p.material[b]);
-                    out[s] = evaluate::<K>(params, g, &mut xi[s], dt);
+                    if lanes {
+                        if batch.push(s, a, b, d, dist, g.delta, xi[s], params) {
+                            batch.flush::<K>(spheres, dt, out, xi);
+                        }
+                    } else {
+                        out[s] = evaluate::<K>(params, g, &mut xi[s], dt);
+                    }
                     deepest = deepest.max(g.delta / p.radius[a].min(p.radius[b]));
                 }
                 // At or inside the rest overlap, or just closed: no force.
                 _ => out[s] = ContactOut::default(),
             }
         }
+        batch.flush::<K>(spheres, dt, out, xi);
+        BATCH.set(Some(batch));
         deepest
     });
     deepest_of.iter().fold(0.0, |a, &b| a.max(b))

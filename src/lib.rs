@@ -11,7 +11,7 @@
 //! | --- | --- |
 //! | [`error`], [`domain`], [`h5`], [`progress`] | errors naming file and key; the periodic box and floor; typed HDF5 datasets; progress lines |
 //! | [`simd`], [`team`] | the hot loops' AVX2 compilation beside the baseline, chosen at run time; the worker team that runs a step's chunked loops |
-//! | [`contact`] | materials, the pair table, shared geometry, the one contact lifecycle, the kernel configuration, the contact law's slots (normal, damping, tangential, rolling) |
+//! | [`contact`] | materials, the pair table, shared geometry, the one contact lifecycle, the kernel configuration, the contact law's slots (normal, damping, tangential, rolling), and the law four pairs at a time in AVX2 lanes |
 //! | [`state`] | the restartable state: SoA particle store (one field list), the pair contacts (keys and histories), the ball, the cycle's events and stats, RNG, ledger |
 //! | [`scene`] | the scene file: parsing and validation (errors name the key) |
 //! | [`neighbor`] | multilevel cell grid, the pair list (workspace: per-sphere margins, per-sphere index over the contacts, results), searches near a point |

@@ -2,8 +2,10 @@
 //! once at run time by CPU detection (`DEMBREAK_BASELINE=1`, or [`force_baseline`], keeps the
 //! baseline). The two versions are the same source, so the same IEEE operations in the same
 //! order: wider registers and three-operand encodings change the speed, not the bits (Rust
-//! never fuses a multiply and an add, so FMA is not enabled). `tests/vector_paths.rs` runs
-//! both versions and compares every bit.
+//! never fuses a multiply and an add, so FMA is not enabled). On the AVX2 path the pair pass
+//! also hands its force-bearing pairs to the hand-written 4-lane contact kernel
+//! ([`crate::contact::lanes`]), which does the scalar law's operations per lane.
+//! `tests/vector_paths.rs` runs both paths and compares every bit.
 
 use std::sync::atomic::{AtomicU8, Ordering};
 

@@ -1,5 +1,7 @@
 //! The hot loops' AVX2 and baseline versions (`src/simd.rs`) give the same bits: the same
-//! source compiled twice, so the same IEEE operations in the same order. Both are run in one
+//! source compiled twice, so the same IEEE operations in the same order; and on the AVX2 path
+//! the pair pass evaluates force-bearing pairs four at a time (`src/contact/lanes.rs`), where
+//! the baseline calls the scalar contact law per pair. Both are run in one
 //! process (the baseline forced with `simd::force_baseline`) on a strike that breaks spheres
 //! (ball, floor, commits, every contact slot) and on 8,000 polydisperse spheres through a
 //! breakage commit at 2 threads (many chunks of every parallel loop). One test function, so

@@ -36,10 +36,18 @@ impl Geometry {
         if dist2 >= sum * sum || dist2 == 0.0 {
             return None;
         }
-        let dist = dist2.sqrt();
+        Some(Geometry::touching(d, dist2.sqrt(), i, j))
+    }
+
+    /// [`Geometry::spheres`] for spheres known to touch, at distance `dist` = √(|d|²)
+    /// (0 < dist < R_i + R_j). [`crate::contact::lanes`] computes the same formulas four pairs
+    /// at a time.
+    #[inline(always)]
+    pub fn touching(d: DVec3, dist: f64, i: &Body, j: &Body) -> Geometry {
+        let sum = i.radius + j.radius;
         let n = d / dist;
         let v_c = i.velocity - j.velocity + (i.radius * i.angular_velocity + j.radius * j.angular_velocity).cross(n);
-        Some(Geometry { n, delta: sum - dist, r_eff: i.radius * j.radius / sum, v_c })
+        Geometry { n, delta: sum - dist, r_eff: i.radius * j.radius / sum, v_c }
     }
 
     /// A sphere of centre height `z` against the floor plane z = 0 (infinite mass and radius,

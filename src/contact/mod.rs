@@ -10,6 +10,7 @@ pub mod damping;
 pub mod geometry;
 pub mod history;
 pub mod kernel;
+pub mod lanes;
 pub mod normal;
 pub mod rolling;
 pub mod tangential;

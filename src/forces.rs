@@ -110,7 +110,8 @@ fn pair_pass_impl<K: Kernel>(
             // Touching as `Geometry::spheres` decides it.
             let touching = dist2 < sum * sum && dist2 != 0.0;
             if !touching && touch[s] == 0 {
-                // Apart and not touching before: the slot holds zeros already.
+                // Apart and not touching before: no force, and the slot's result is not read
+                // (readers test `touch`; after a list update it may hold another pair's).
                 if K::OPENINGS {
                     // SAFETY: slot base + s belongs to this chunk only.
                     unsafe { *opened.at(base + s) = 0.0 };
@@ -263,7 +264,7 @@ pub fn particle_pass(
 }
 
 /// Particle k's sums over its touching pair slots, in slot order (a slot that does not touch
-/// holds exact zeros, see the pair pass, and is skipped): force, torque, rolling resistance,
+/// is skipped: after a list update its result may be another pair's): force, torque, rolling resistance,
 /// the damping and tangential parts, and whether any slot touches. The force starts from
 /// `gravity` (the particle's weight), as the sum always has.
 struct Sums {

@@ -107,8 +107,7 @@ fn pair_pass_impl<K: Kernel>(
             // radii alone, before the velocities are read.
             let sum = p.radius[a] + p.radius[b];
             let dist2 = d.length_squared();
-            // Touching as `Geometry::spheres` decides it.
-            let touching = dist2 < sum * sum && dist2 != 0.0;
+            let touching = Geometry::overlap(dist2, sum);
             if !touching && touch[s] == 0 {
                 // Apart and not touching before: no force, and the slot's result is not read
                 // (readers test `touch`; after a list update it may hold another pair's).

@@ -31,12 +31,20 @@ impl Geometry {
     /// Two spheres with minimum-image separation `d = x_j − x_i`. `None` when not touching.
     #[inline(always)]
     pub fn spheres(d: DVec3, i: &Body, j: &Body) -> Option<Geometry> {
-        let sum = i.radius + j.radius;
         let dist2 = d.length_squared();
-        if dist2 >= sum * sum || dist2 == 0.0 {
+        if !Geometry::overlap(dist2, i.radius + j.radius) {
             return None;
         }
         Some(Geometry::touching(d, dist2.sqrt(), i, j))
+    }
+
+    /// Do two spheres of radius sum `sum` at squared distance `dist2` touch (0 < dist2 <
+    /// sum²; coincident centres have no normal, and a NaN distance touches nothing)? The one
+    /// test of [`Geometry::spheres`] and of the pair pass, which decides it before reading
+    /// the velocities.
+    #[inline(always)]
+    pub fn overlap(dist2: f64, sum: f64) -> bool {
+        dist2 < sum * sum && dist2 != 0.0
     }
 
     /// [`Geometry::spheres`] for spheres known to touch, at distance `dist` = √(|d|²)

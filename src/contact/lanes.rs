@@ -135,7 +135,10 @@ impl Batch {
             unsafe { self.evaluate_avx2::<K>(spheres, dt, out, xi) };
         }
         #[cfg(not(target_arch = "x86_64"))]
-        unreachable!("the 4-lane kernel needs AVX2 ({} {:?} {:?} {dt})", K::TANGENTIAL, out.len(), xi.len());
+        {
+            let _ = (spheres, dt, out, xi);
+            unreachable!("the 4-lane kernel needs AVX2");
+        }
         self.len = 0;
         self.top = (0, 0);
     }

@@ -78,22 +78,39 @@ fn pair_pass_impl<K: Kernel>(
     dt: f64,
 ) -> f64 {
     let Contacts { i, j, xi, offset, touch } = c;
-    let PairList { out, opened, chunk_deepest: deepest_of, .. } = pairs;
+
     let (i, j) = (&*i, &*j);
+    let n = p.len();
+    // Chunk c holds the slots whose i is in particle chunk c (the particle pass's and the kick's
+    // chunk c), so the worker that owns those particles from step to step also evaluates their
+    // pairs: with the particles in cell order, the other worker reads and writes only the spheres
+    // near the boundary of the two blocks. The chunking changes no bits: each slot's result is
+    // its own, and the deepest overlap is a maximum. Without a current index (benches that
+    // evaluate a list as it stands), fixed chunks of `PAIR_CHUNK` slots.
+    let aligned = pairs.indexed(n);
+    let PairList { out, opened, chunk_deepest: deepest_of, i_start, .. } = pairs;
+    let total = out.len();
+    let chunks = if aligned { n.div_ceil(PARTICLE_CHUNK) } else { total.div_ceil(PAIR_CHUNK) };
+    let i_start = &i_start[..];
+    let range = |c: usize| {
+        if aligned {
+            i_start[c * PARTICLE_CHUNK] as usize..i_start[((c + 1) * PARTICLE_CHUNK).min(n)] as usize
+        } else {
+            c * PAIR_CHUNK..((c + 1) * PAIR_CHUNK).min(total)
+        }
+    };
     if K::OPENINGS {
-        opened.resize(out.len(), 0.0);
+        opened.resize(total, 0.0);
     }
     let opened = Disjoint::new(opened);
-    let total = out.len();
-    let chunks = total.div_ceil(PAIR_CHUNK);
     let (outs, xis, offsets, touches) =
         (Disjoint::new(out), Disjoint::new(xi), Disjoint::new(offset), Disjoint::new(touch));
     // Force-bearing pairs go through the 4-lane kernel where the CPU has AVX2.
     let lanes = crate::simd::avx2();
     let spheres = Spheres { radius: &p.radius, velocity: &p.velocity, angular_velocity: &p.angular_velocity };
     crate::team::map_chunks(chunks, deepest_of, |c| {
-        let base = c * PAIR_CHUNK;
-        let len = PAIR_CHUNK.min(total - base);
+        let r = range(c);
+        let (base, len) = (r.start, r.len());
         // SAFETY: chunk c owns slots base..base + len of every per-slot array.
         let (out, xi, offset, touch) = unsafe {
             (outs.slice(base, len), xis.slice(base, len), offsets.slice(base, len), touches.slice(base, len))

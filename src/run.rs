@@ -611,7 +611,7 @@ fn diagnose(sim: &Simulation, out: &Path, e: anyhow::Error) -> anyhow::Error {
 
 /// Write `final.h5`, the XDMF and `run.json`.
 fn finish(
-    sim: &Simulation,
+    sim: &mut Simulation,
     source: &Path,
     out: &Path,
     settle_steps: u64,
@@ -619,6 +619,9 @@ fn finish(
     wall: Instant,
     (steps0, wall0): (u64, Instant),
 ) -> anyhow::Result<RunInfo> {
+    // The run is over: the last snapshot needs the state, not the step's workspace (at 81,600
+    // spheres the pair list's buffers are a third of the process).
+    sim.release_workspace();
     snapshot(sim, out, "final.h5")?;
     let n = sim.state.particles.len();
     let run_s = wall0.elapsed().as_secs_f64().max(1e-9);

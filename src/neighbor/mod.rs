@@ -43,7 +43,7 @@ pub struct PairList {
     /// (i, j), so they are one run), and those where it is j are
     /// `j_slots[j_start[k]..j_start[k+1]]`, ascending. All of k's j-side slots come before its
     /// i-side run (their i is smaller than k).
-    i_start: Vec<u32>,
+    pub(crate) i_start: Vec<u32>,
     /// Start of each sphere's run in `j_slots` (see `i_start`).
     j_start: Vec<u32>,
     /// The slots of each sphere as the pair's j (see `i_start`).
@@ -203,7 +203,7 @@ impl PairList {
     }
 
     /// Is the index current for n spheres?
-    fn indexed(&self, n: usize) -> bool {
+    pub(crate) fn indexed(&self, n: usize) -> bool {
         self.i_start.len() == n + 1
     }
 
@@ -615,6 +615,13 @@ impl PairList {
             fill[b as usize] += 1;
         }
         self.fill = fill;
+    }
+
+    /// Drop every buffer (the results, the index, the grids, the merge's workspace), keeping
+    /// only the build and update counts: the next update is a full build.
+    pub fn release(&mut self) {
+        let (builds, updates) = (self.builds, self.updates);
+        *self = PairList { builds, updates, ..PairList::default() };
     }
 
     /// Forget the last build (the contacts' indices changed: a reorder, a commit, a restart):

@@ -212,10 +212,22 @@ impl Simulation {
         let dt = state.dt;
         let c = &mut state.contacts;
         pool.install(|| pairs.build_with_margins(c, &p.position, &p.radius, margins(p, skin, dt), &setup.domain))?;
+        // The ball's sums are sized when a ball is in play (stage 4), not for every scene.
         self.external.clear();
-        self.external.resize(self.state.particles.len(), ExternalSum::default());
         self.ball_search.reset(&self.state.particles);
         Ok(())
+    }
+
+    /// Give back the memory of the step's workspace (the pair list's results, buffers and
+    /// grids, the ball's sums): done before the last snapshot, which needs only the state. The
+    /// next step, if any, starts with a full build, as after a reorder; the results do not depend
+    /// on the list's history.
+    pub fn release_workspace(&mut self) {
+        self.pairs.release();
+        self.external = Vec::new();
+        self.summaries = Vec::new();
+        self.mover_chunks = Vec::new();
+        self.spare_openings = Vec::new();
     }
 
     /// Canonical point: reorder particles along the grid cells (ties by id) and rebuild every

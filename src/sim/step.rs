@@ -238,13 +238,17 @@ fn ball_contacts(
     state: &mut State,
     pairs: &PairList,
     search: &mut BallSearch,
-    external: &mut [ExternalSum],
+    external: &mut Vec<ExternalSum>,
     events: &mut Vec<strike::Opening>,
     setup: &Setup,
     dt: f64,
 ) -> Option<BallStep> {
     let ball = state.ball.as_mut().filter(|b| b.active)?;
     let p = &mut state.particles;
+    if external.len() != p.len() {
+        // Cleared at every rebuild; sized here, so scenes without a ball never hold it.
+        external.resize(p.len(), ExternalSum::default());
+    }
     let (table, domain, features) = (&setup.table, &setup.domain, setup.features);
     let (deepest, touching, parts) =
         strike::contacts(ball, p, pairs, search, external, table, domain, features, dt, events);

@@ -50,6 +50,11 @@ struct Inner {
     panicked: AtomicBool,
     /// The current job, written by the leader before it opens the gate.
     job: UnsafeCell<Option<Job>>,
+    /// Whether the current job runs its chunks in `placement`'s order (written with `job`).
+    placed: UnsafeCell<bool>,
+    /// The chunks of a job of `placement.len()` chunks, in the order the members' blocks cover
+    /// them ([`Team::place`]); written only between jobs (`&mut Team`).
+    placement: UnsafeCell<Vec<u32>>,
     lock: Mutex<()>,
     wake: Condvar,
 }
@@ -96,6 +101,8 @@ struct Block {
 #[inline]
 fn claim(inner: &Inner, w: usize, f: &(dyn Fn(usize) + Sync)) {
     let t = inner.members;
+    // SAFETY: written by the leader before it opened the gate, read inside it.
+    let placement = unsafe { (*inner.placed.get()).then(|| &*inner.placement.get()) };
     for i in 0..t {
         let b = &inner.blocks[(w + i) % t];
         let end = b.end.load(Ordering::Relaxed);
@@ -104,7 +111,7 @@ fn claim(inner: &Inner, w: usize, f: &(dyn Fn(usize) + Sync)) {
             if c >= end {
                 break;
             }
-            f(c);
+            f(placement.map_or(c, |p| p[c] as usize));
         }
     }
 }
@@ -120,6 +127,8 @@ impl Team {
             stop: AtomicBool::new(false),
             panicked: AtomicBool::new(false),
             job: UnsafeCell::new(None),
+            placed: UnsafeCell::new(false),
+            placement: UnsafeCell::new(Vec::new()),
             lock: Mutex::new(()),
             wake: Condvar::new(),
         });
@@ -133,6 +142,20 @@ impl Team {
             workers.push(h);
         }
         Ok(Team { inner, workers, busy: AtomicBool::new(false) })
+    }
+
+    /// From now on, a job of `placement.len()` chunks gives its members' blocks the chunks in
+    /// this order (a permutation of `0..len`): member `w` first claims
+    /// `placement[w·len/t..(w+1)·len/t]`. Which member runs a chunk changes no result; the
+    /// placement decides which data stays in which core's caches. An empty one (or a job of
+    /// another size) keeps the chunks in index order.
+    pub fn place(&mut self, placement: Vec<u32>) {
+        debug_assert!({
+            let mut seen = vec![false; placement.len()];
+            placement.iter().all(|&c| !std::mem::replace(&mut seen[c as usize], true))
+        });
+        // SAFETY: `&mut self`: no job runs, so no worker reads the placement.
+        unsafe { *self.inner.placement.get() = placement };
     }
 
     /// Threads in the team, the leader included.
@@ -152,6 +175,8 @@ impl Team {
         // SAFETY: erases the lifetime of `f`: the gate is closed and empty before this
         // function returns, and a worker reads `job` only inside the open gate.
         unsafe { *inner.job.get() = Some(std::mem::transmute::<&(dyn Fn(usize) + Sync), Job>(f)) };
+        // SAFETY: as for `job`: no worker is inside the gate.
+        unsafe { *inner.placed.get() = (*inner.placement.get()).len() == chunks };
         let t = inner.members;
         for (b, block) in inner.blocks.iter().enumerate() {
             block.next.store(b * chunks / t, Ordering::Relaxed);
@@ -354,6 +379,38 @@ mod tests {
                 assert!(hits.iter().all(|h| h.load(Ordering::Relaxed) == 50), "{threads} threads, {chunks} chunks");
             }
         }
+    }
+
+    /// With a placement, every chunk still runs once (jobs of the placement's size and of other
+    /// sizes), and one member alone meets the chunks in the placement's order.
+    #[test]
+    fn a_placement_reorders_the_blocks_and_runs_every_chunk_once() {
+        let placement: Vec<u32> = vec![5, 0, 6, 2, 1, 7, 3, 4];
+        for threads in [1, 2, 3] {
+            let mut team = Team::new(threads).unwrap();
+            team.place(placement.clone());
+            for chunks in [3, 8, 9] {
+                let hits: Vec<AtomicU64> = (0..chunks).map(|_| AtomicU64::new(0)).collect();
+                for _ in 0..50 {
+                    install(&team, || for_chunks(chunks, |c| _ = hits[c].fetch_add(1, Ordering::Relaxed)));
+                }
+                assert!(hits.iter().all(|h| h.load(Ordering::Relaxed) == 50), "{threads} threads, {chunks} chunks");
+            }
+        }
+        // Member 0 claiming alone (no job is posted, so the idle worker stays out) meets its
+        // block, then the other member's, each in the placement's order.
+        let mut team = Team::new(2).unwrap();
+        team.place(placement.clone());
+        let seen = Mutex::new(Vec::new());
+        // SAFETY: no job runs; the leader alone claims every block in turn.
+        unsafe { *team.inner.placed.get() = true };
+        for (b, block) in team.inner.blocks.iter().enumerate() {
+            block.next.store(b * 8 / 2, Ordering::Relaxed);
+            block.end.store((b + 1) * 8 / 2, Ordering::Relaxed);
+        }
+        claim(&team.inner, 0, &|c| seen.lock().unwrap().push(c as u32));
+        assert_eq!(seen.into_inner().unwrap(), placement, "member 0 claims in the placement's order");
+        unsafe { *team.inner.placed.get() = false };
     }
 
     /// Each of two chunks waits (boundedly) until the other has started: only two threads can

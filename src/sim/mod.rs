@@ -215,7 +215,29 @@ impl Simulation {
         // The ball's sums are sized when a ball is in play (stage 4), not for every scene.
         self.external.clear();
         self.ball_search.reset(&self.state.particles);
+        self.place_chunks();
         Ok(())
+    }
+
+    /// Which worker keeps which particle chunks (a cache matter only: results do not depend on
+    /// it). The canonical order runs layer by layer (z before y: see
+    /// [`crate::neighbor::grid::Grid::canonical_order`]), so halves of the index range would
+    /// be a lower and an upper half of the bed, and every contact across the plane between them
+    /// would move data between the cores at every step. Instead the chunks go to the workers by
+    /// the y of their middle sphere: each worker owns a slab across y, through every layer, and
+    /// shares only the spheres beside the slabs' vertical boundaries.
+    fn place_chunks(&mut self) {
+        use crate::integrate::PARTICLE_CHUNK;
+        if self.team.size() < 2 {
+            return;
+        }
+        let y = &self.state.particles.position;
+        let n = y.len();
+        let chunks = n.div_ceil(PARTICLE_CHUNK);
+        let mid = |c: usize| y[(c * PARTICLE_CHUNK + (PARTICLE_CHUNK / 2)).min(n - 1)].y;
+        let mut placement: Vec<u32> = (0..chunks as u32).collect();
+        placement.sort_by(|&a, &b| mid(a as usize).total_cmp(&mid(b as usize)).then(a.cmp(&b)));
+        self.team.place(placement);
     }
 
     /// Give back the memory of the step's workspace (the pair list's results, buffers and

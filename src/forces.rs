@@ -1,16 +1,20 @@
 //! The parallel force loop, deterministic for any number of threads.
 //!
-//! 1. **Per contact** (parallel over pair slots): geometry, the contact law, history update;
-//!    the result (force on i, n × F_t, μ_r F_n) is stored in the slot. With AVX2 the
+//! 1. **Per contact** (parallel over pair slots, in chunks of the slots of 256 particles):
+//!    geometry, the contact law, history update; the result (force on i, n × F_t, μ_r F_n)
+//!    is stored in the slot, and both spheres of a touching slot are flagged. With AVX2 the
 //!    force-bearing pairs of a chunk are staged and evaluated four at a time
 //!    ([`crate::contact::lanes`], the same bits as the scalar law). Each pair is evaluated
 //!    once, so Newton's third law holds exactly: j receives the bit-for-bit negation.
-//! 2. **Per particle** (parallel over particles): each sphere sums its own slots in ascending
-//!    slot order (the pair list's index), adds wall contacts (floor, ball) and gravity, applies the
-//!    rolling limiter, and does the closing half-kick of velocity Verlet.
+//! 2. **Per particle** (parallel over particles): each flagged sphere sums its own slots in
+//!    ascending slot order (the pair list's index; an unflagged one has no touching slot, so
+//!    its sums are its weight and zeros without visiting them), adds wall contacts (floor,
+//!    ball) and gravity, applies the rolling limiter, and does the closing half-kick of
+//!    velocity Verlet.
 //!
-//! No atomics and no per-thread partial sums: every floating-point sum has a fixed order.
-//! Both passes allocate nothing.
+//! No per-thread partial sums: every floating-point sum has a fixed order. The only atomics
+//! are the flags (set to 1 by either side's worker, read after the pass). Both passes
+//! allocate nothing (the flags are resized only when the particle count changes).
 
 use crate::contact::geometry::Body;
 use crate::contact::history::{advance, History, Phase};
@@ -22,6 +26,7 @@ use crate::neighbor::PairList;
 use crate::state::{sphere_inertia, Contacts, Particles};
 use crate::team::Disjoint;
 use glam::DVec3;
+use std::sync::atomic::{AtomicU8, Ordering};
 
 /// Pair slots per rayon task.
 pub const PAIR_CHUNK: usize = 512;
@@ -88,7 +93,11 @@ fn pair_pass_impl<K: Kernel>(
     // its own, and the deepest overlap is a maximum. Without a current index (benches that
     // evaluate a list as it stands), fixed chunks of `PAIR_CHUNK` slots.
     let aligned = pairs.indexed(n);
-    let PairList { out, opened, chunk_deepest: deepest_of, i_start, .. } = pairs;
+    let PairList { out, opened, chunk_deepest: deepest_of, i_start, touched, .. } = pairs;
+    if touched.0.len() != n {
+        touched.0 = (0..n).map(|_| AtomicU8::new(0)).collect();
+    }
+    let touched = &touched.0[..];
     let total = out.len();
     let chunks = if aligned { n.div_ceil(PARTICLE_CHUNK) } else { total.div_ceil(PAIR_CHUNK) };
     let i_start = &i_start[..];
@@ -144,6 +153,11 @@ fn pair_pass_impl<K: Kernel>(
             };
             let history = History { xi: &mut xi[s], offset: &mut offset[s], touch: &mut touch[s] };
             let (new, phase) = advance(history, geometry.as_mut(), K::OFFSETS);
+            if touch[s] != 0 {
+                // The particle pass reads this slot for both spheres.
+                touched[a].store(1, Ordering::Relaxed);
+                touched[b].store(1, Ordering::Relaxed);
+            }
             if K::OPENINGS {
                 let v_n = match (new, lanes) {
                     (false, _) => 0.0,
@@ -292,10 +306,17 @@ struct Sums {
     touched: bool,
 }
 
+impl Sums {
+    /// The sums over no touching slot, as [`slot_sums`] gives them then: bit for bit.
+    #[inline(always)]
+    fn untouched(gravity: DVec3) -> Sums {
+        Sums { f: gravity, t: DVec3::ZERO, roll: 0.0, f_damp: DVec3::ZERO, f_tang: DVec3::ZERO, touched: false }
+    }
+}
+
 #[inline(always)]
 fn slot_sums<K: Kernel>(pairs: &PairList, touch: &[u8], k: usize, r: f64, gravity: DVec3) -> Sums {
-    let mut u =
-        Sums { f: gravity, t: DVec3::ZERO, roll: 0.0, f_damp: DVec3::ZERO, f_tang: DVec3::ZERO, touched: false };
+    let mut u = Sums::untouched(gravity);
     // Ascending slot order: k's slots as the pair's j (force −F), then its run as i (+F).
     let (j_side, i_side) = pairs.slots_of(k);
     let mut add = |slot: usize, as_i: bool| {
@@ -354,6 +375,9 @@ fn particle_pass_impl<K: Kernel>(
     let offsets = K::OFFSETS;
     let (radius, mass, material, position) = (&p.radius, &p.mass, &p.material, &p.position);
     let touch = &ctx.contacts.touch[..];
+    // Set by this step's pair pass for every sphere with a touching slot (without a pair pass
+    // for these spheres, every sphere's slots are visited).
+    let flags = (pairs.touched.0.len() == n).then_some(&pairs.touched.0[..]);
     crate::team::map_chunks(n.div_ceil(PARTICLE_CHUNK), scratch, |c| {
         let mut sum = PassSummary::default();
         for k in c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(n) {
@@ -361,9 +385,18 @@ fn particle_pass_impl<K: Kernel>(
             let (fk, tk, vk, wk) = unsafe { (force.at(k), torque.at(k), vel.at(k), omega.at(k)) };
             let r = radius[k];
             let m = mass[k];
-            // The sums of the touching slots, in slot order.
-            let Sums { mut f, mut t, mut roll, mut f_damp, mut f_tang, touched } =
-                slot_sums::<K>(pairs, touch, k, r, m * gravity);
+            // The sums of the touching slots, in slot order; a sphere none of whose slots
+            // touches (the pair pass says so) has the sums of none: its weight, and zeros.
+            let flag = flags.map(|f| &f[k]);
+            let any = flag.is_none_or(|f| f.load(Ordering::Relaxed) != 0);
+            let Sums { mut f, mut t, mut roll, mut f_damp, mut f_tang, touched } = if any {
+                if let Some(f) = flag {
+                    f.store(0, Ordering::Relaxed);
+                }
+                slot_sums::<K>(pairs, touch, k, r, m * gravity)
+            } else {
+                Sums::untouched(m * gravity)
+            };
             // In flight (touching no sphere, off the floor, no ball sum): gravity alone, on a
             // path of its own that gives the same bits as the general one below with every
             // contact term zero (see `close_kick_free`).

@@ -27,6 +27,17 @@ use grid::Grid;
 /// Particles per chunk when building the list.
 const BUILD_CHUNK: usize = 64;
 
+/// One flag per sphere that any worker may set ([`PairList`]'s `touched`).
+#[derive(Debug, Default)]
+pub(crate) struct Flags(pub(crate) Vec<std::sync::atomic::AtomicU8>);
+
+impl Clone for Flags {
+    fn clone(&self) -> Flags {
+        use std::sync::atomic::{AtomicU8, Ordering::Relaxed};
+        Flags(self.0.iter().map(|f| AtomicU8::new(f.load(Relaxed))).collect())
+    }
+}
+
 /// The workspace of the pair contacts: grid, reference positions and margins, the
 /// per-particle index over the slots of [`Contacts`] and the per-slot results.
 #[derive(Debug, Default, Clone)]
@@ -36,6 +47,10 @@ pub struct PairList {
     /// Normal speed of contacts that opened in the last evaluation, 0 otherwise (only filled
     /// when the scene tests particle–particle openings for breakage).
     pub opened: Vec<f64>,
+    /// Per sphere: does one of its slots touch after the last pair pass? Set by the pair pass
+    /// (for both sides, from any worker: hence atomic), read and cleared by the particle pass,
+    /// which then visits the slots of touching spheres only (workspace).
+    pub(crate) touched: Flags,
     /// Deepest overlap ratio of each chunk of the last pair pass (workspace).
     pub(crate) chunk_deepest: Vec<f64>,
     /// The index of each sphere's slots, in two parts (see [`slots_of`](PairList::slots_of)):

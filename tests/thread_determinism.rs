@@ -1,6 +1,7 @@
 //! `--threads 1` and `--threads 2` give bit-identical `final.h5` particle datasets; and a bed
-//! of 8,000 polydisperse spheres (many parallel chunks of 256 particles and 512 pairs: `PARTICLE_CHUNK`, `PAIR_CHUNK`)
-//! through a breakage commit is bit-identical on 1, 2 and 3 threads.
+//! of 8,000 polydisperse spheres (many parallel chunks of 256 particles, `PARTICLE_CHUNK`, each
+//! also the pair chunk of its spheres' slots) through a breakage commit is bit-identical on 1, 2
+//! and 3 threads.
 //!
 //! Every floating-point sum in the engine has a fixed order (per-contact results, then
 //! per-particle sums over the CSR index in slot order; maxima only as reductions), so the
@@ -64,7 +65,8 @@ fn eight_thousand_spheres_through_a_commit_on_one_two_and_three_threads() {
         for _ in 0..60 {
             sim.step().unwrap();
         }
-        assert!(sim.state.contacts.len() > 3 * dembreak::forces::PAIR_CHUNK, "several pair chunks");
+        assert!(sim.state.contacts.len() > 3 * dembreak::forces::PAIR_CHUNK, "many pairs");
+        assert!(sim.state.particles.len() > 8 * dembreak::integrate::PARTICLE_CHUNK, "several chunks per worker");
         results.push((
             format!("{:?}", sim.state.particles),
             sim.contact_history(),

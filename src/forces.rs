@@ -83,7 +83,6 @@ fn pair_pass_impl<K: Kernel>(
     dt: f64,
 ) -> f64 {
     let Contacts { i, j, xi, offset, touch } = c;
-
     let (i, j) = (&*i, &*j);
     let n = p.len();
     // Chunk c holds the slots whose i is in particle chunk c (the particle pass's and the kick's

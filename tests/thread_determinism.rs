@@ -9,6 +9,8 @@
 //! gravity with friction, rolling resistance and damping, which exercises every contact slot,
 //! the floor, and many pair-list rebuilds.
 
+mod common;
+
 use dembreak::io::checkpoint;
 use dembreak::run::{run_scene, RunOptions};
 
@@ -44,23 +46,12 @@ fn one_and_two_threads_give_identical_snapshots() {
 /// compression: placement draws, offsets, a dt change and a rebuild), 60 steps more.
 #[test]
 fn eight_thousand_spheres_through_a_commit_on_one_two_and_three_threads() {
-    use dembreak::breakage::commit::{Candidate, Origin};
-    let breakage = "[breakage]\nf_mat = 9.24\nd_w_min = 0.0214\nalpha = [-0.353, 1.93]\nfeed_diameter = 0.0254\n";
     let mut results = Vec::new();
     for threads in [1, 2, 3] {
-        let mut sim = dembreak::fixtures::polydisperse_bed_with(8000, 7, threads, breakage);
+        let mut sim = common::breaking_bed(8000, 7, threads, 40);
         assert_eq!(sim.threads(), threads);
-        for _ in 0..40 {
-            sim.step().unwrap();
-        }
-        let p = &sim.state.particles;
-        let mut cands: Vec<Candidate> = (0..p.len())
-            .filter(|&k| p.radius[k] > 0.3 * 0.0254)
-            .take(20)
-            .map(|k| Candidate { index: k, id: p.id[k], w_m: 40.0, origin: Origin::Doomed(None) })
-            .collect();
         let n_before = sim.state.particles.len();
-        assert_eq!(sim.commit(&mut cands).unwrap(), 20);
+        common::break_large(&mut sim, 20);
         assert!(sim.state.particles.len() > n_before);
         for _ in 0..60 {
             sim.step().unwrap();

@@ -7,6 +7,8 @@
 //! breakage commit at 2 threads (many chunks of every parallel loop). One test function, so
 //! that the process-wide switch is never flipped under another test.
 
+mod common;
+
 use dembreak::io::checkpoint;
 use dembreak::run::{run_scene, RunOptions};
 use dembreak::simd;
@@ -26,19 +28,8 @@ fn strike(out: &std::path::Path) -> (Vec<u8>, Vec<u8>, String, String) {
 }
 
 fn bed() -> (String, String) {
-    use dembreak::breakage::commit::{Candidate, Origin};
-    let breakage = "[breakage]\nf_mat = 9.24\nd_w_min = 0.0214\nalpha = [-0.353, 1.93]\nfeed_diameter = 0.0254\n";
-    let mut sim = dembreak::fixtures::polydisperse_bed_with(8000, 7, 2, breakage);
-    for _ in 0..30 {
-        sim.step().unwrap();
-    }
-    let p = &sim.state.particles;
-    let mut cands: Vec<Candidate> = (0..p.len())
-        .filter(|&k| p.radius[k] > 0.3 * 0.0254)
-        .take(10)
-        .map(|k| Candidate { index: k, id: p.id[k], w_m: 40.0, origin: Origin::Doomed(None) })
-        .collect();
-    assert_eq!(sim.commit(&mut cands).unwrap(), 10);
+    let mut sim = common::breaking_bed(8000, 7, 2, 30);
+    common::break_large(&mut sim, 10);
     for _ in 0..40 {
         sim.step().unwrap();
     }

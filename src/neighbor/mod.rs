@@ -102,6 +102,9 @@ pub struct PairList {
     /// References and reaches of the stale spheres, in `stale_list` order (workspace).
     stale_pos: Vec<DVec3>,
     stale_reach: Vec<f64>,
+    /// Carried through a renaming ([`PairList::carry`]): the spheres (new indices) that have
+    /// no reference and no slot yet, for [`PairList::finish_carry`]; `None` when not carried.
+    carried: Option<Vec<u32>>,
 }
 
 /// The pair list's reference positions and reaches, for searches around a point.
@@ -247,9 +250,10 @@ impl PairList {
     /// pairs: enough for [`grid`](PairList::grid)'s canonical order. The list itself is left as
     /// it was; rename the contacts ([`Contacts::remap`]) and build next.
     pub fn bin(&mut self, pos: &[DVec3], radius: &[f64], margin: Vec<f64>, domain: &Domain) -> Result<(), SimError> {
-        self.margin = margin;
+        // The list's own margins stay (a carried list keeps them); the reaches and the grid
+        // are rebuilt by whatever build follows.
         self.reach.clear();
-        self.reach.extend(radius.iter().zip(&self.margin).map(|(r, s)| r + s));
+        self.reach.extend(radius.iter().zip(&margin).map(|(r, s)| r + s));
         self.grid.build(pos, &self.reach, domain, 0.0)
     }
 
@@ -365,12 +369,17 @@ impl PairList {
         self.install_new(c, n);
         self.ref_pos.clear();
         self.ref_pos.extend_from_slice(pos);
+        self.fresh_grid(n);
+        self.builds += 1;
+        Ok(())
+    }
+
+    /// Every sphere is in the grid at its reference: none is stale.
+    fn fresh_grid(&mut self, n: usize) {
         self.stale.clear();
         self.stale.resize(n, false);
         self.stale_list.clear();
         self.stale_binned = false;
-        self.builds += 1;
-        Ok(())
     }
 
     /// An old pair absent from the new list must have moved out of range (a contact that ended
@@ -632,6 +641,125 @@ impl PairList {
         self.fill = fill;
     }
 
+    /// Can the list be carried through a renaming of its `n` spheres (it is valid for them:
+    /// built or updated for the present positions, or carried already)?
+    pub fn can_carry(&self, n: usize) -> bool {
+        self.ref_pos.len() == n && (self.carried.is_some() || self.indexed(n))
+    }
+
+    /// Is the list carried ([`PairList::carry`]) and waiting for [`PairList::finish_carry`]?
+    pub fn is_carried(&self) -> bool {
+        self.carried.is_some()
+    }
+
+    /// Carry the list through a renaming of the spheres instead of building it anew (a
+    /// breakage commit removes a few spheres and appends fragments; a reorder permutes them):
+    /// `new_index[old]` is a kept sphere's new index (`u32::MAX` for a removed one), and the
+    /// `n` spheres after it include any appended ones, which `new_index` does not name. Every
+    /// slot of two kept spheres is kept, renamed and re-sorted ([`Contacts::rename`]); each kept
+    /// sphere keeps its reference and margin, so the list stays a superset of every pair that
+    /// can touch while the kept spheres stay within their margins. The appended spheres have no
+    /// slot until [`PairList::finish_carry`]. (Only when [`PairList::can_carry`].)
+    pub fn carry(&mut self, c: &mut Contacts, new_index: &[u32], n: usize) {
+        debug_assert!(self.can_carry(new_index.len()));
+        c.rename(new_index);
+        let mut fresh: Vec<u32> = self.carried.take().unwrap_or_default();
+        for f in &mut fresh {
+            *f = new_index[*f as usize];
+        }
+        let mut is_named = vec![false; n];
+        let (mut ref_pos, mut margin) = (vec![DVec3::ZERO; n], vec![0.0; n]);
+        for (old, &new) in new_index.iter().enumerate() {
+            if new != u32::MAX {
+                is_named[new as usize] = true;
+                ref_pos[new as usize] = self.ref_pos[old];
+                margin[new as usize] = self.margin[old];
+            }
+        }
+        fresh.retain(|&f| f != u32::MAX);
+        fresh.extend((0..n as u32).filter(|&k| !is_named[k as usize]));
+        fresh.sort_unstable();
+        self.ref_pos = ref_pos;
+        self.margin = margin;
+        // The index, the grid and the stale spheres belong to the old indices.
+        self.i_start.clear();
+        self.j_start.clear();
+        self.j_slots.clear();
+        self.stale_binned = false;
+        self.carried = Some(fresh);
+    }
+
+    /// End a carry ([`PairList::carry`]): the spheres without a reference get one where they
+    /// are (`pos`) with margin `margin_of(k)`, every sphere is binned at its reference, the
+    /// pairs of the new spheres are searched (against every sphere's reference, with the full
+    /// build's cut-off `R_i + R_j + s_i + s_j`) and merged in, and the index is built. The
+    /// result holds every pair a full build would find among the new spheres, and the kept
+    /// pairs with their history: the same touching pairs in the same order, so the same bits.
+    pub fn finish_carry(
+        &mut self,
+        c: &mut Contacts,
+        pos: &[DVec3],
+        radius: &[f64],
+        margin_of: impl Fn(usize) -> f64,
+        domain: &Domain,
+    ) -> Result<(), SimError> {
+        let n = pos.len();
+        let fresh = self.carried.take().unwrap_or_default();
+        let mut is_fresh = vec![false; n];
+        for &f in &fresh {
+            let f = f as usize;
+            is_fresh[f] = true;
+            self.ref_pos[f] = pos[f];
+            self.margin[f] = margin_of(f);
+        }
+        self.reach.clear();
+        self.reach.extend(radius.iter().zip(&self.margin).map(|(r, s)| r + s));
+        self.grid.build(&self.ref_pos, &self.reach, domain, 0.0)?;
+        let mut found: Vec<(u32, u32)> = Vec::new();
+        for &f in &fresh {
+            let f = f as usize;
+            let (pf, rf) = (self.ref_pos[f], self.reach[f]);
+            let (ref_pos, reach) = (&self.ref_pos, &self.reach);
+            self.grid.for_each_within(pf, rf, |j| {
+                // A pair of two new spheres is found from its smaller index only.
+                if j == f || (is_fresh[j] && j < f) {
+                    return;
+                }
+                let cut = rf + reach[j];
+                if domain.separation(pf, ref_pos[j]).length_squared() < cut * cut {
+                    found.push((f.min(j) as u32, f.max(j) as u32));
+                }
+            });
+        }
+        found.sort_unstable();
+        found.dedup();
+        // Merge the new pairs (no history) into the kept ones, both sorted by (i, j).
+        let total = c.len() + found.len();
+        for v in [&mut self.new_i, &mut self.new_j] {
+            v.clear();
+            v.reserve(total);
+        }
+        self.new_xi.clear();
+        self.new_offset.clear();
+        self.new_touch.clear();
+        let (mut o, mut m) = (0usize, 0usize);
+        while o < c.len() || m < found.len() {
+            let take_old = m == found.len() || (o < c.len() && (c.i[o], c.j[o]) < found[m]);
+            if take_old {
+                self.push_new(c.i[o], c.j[o], c.xi[o], c.offset[o], c.touch[o]);
+                o += 1;
+            } else {
+                self.push_new(found[m].0, found[m].1, DVec3::ZERO, 0.0, 0);
+                m += 1;
+            }
+        }
+        self.install_new(c, n);
+        self.fresh_grid(n);
+        // A changed list for those who watch the counts (the ball's search).
+        self.updates += 1;
+        Ok(())
+    }
+
     /// Drop every buffer (the results, the index, the grids, the merge's workspace), keeping
     /// only the build and update counts: the next update is a full build.
     pub fn release(&mut self) {
@@ -642,6 +770,7 @@ impl PairList {
     /// Forget the last build (the contacts' indices changed: a reorder, a commit, a restart):
     /// the next update builds the list anew.
     pub fn invalidate(&mut self) {
+        self.carried = None;
         self.ref_pos.clear();
         self.stale_binned = false;
         // The index belongs to the old slots: gone until the next build.

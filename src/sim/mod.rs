@@ -211,7 +211,12 @@ impl Simulation {
         let p = &state.particles;
         let dt = state.dt;
         let c = &mut state.contacts;
-        pool.install(|| pairs.build_with_margins(c, &p.position, &p.radius, margins(p, skin, dt), &setup.domain))?;
+        if pairs.is_carried() {
+            let m = |k: usize| margin(p.velocity[k], p.radius[k], skin, dt);
+            pairs.finish_carry(c, &p.position, &p.radius, m, &setup.domain)?;
+        } else {
+            pool.install(|| pairs.build_with_margins(c, &p.position, &p.radius, margins(p, skin, dt), &setup.domain))?;
+        }
         // The ball's sums are sized when a ball is in play (stage 4), not for every scene.
         self.external.clear();
         self.ball_search.reset(&self.state.particles);
@@ -268,8 +273,14 @@ impl Simulation {
             new_index[old] = new as u32;
         }
         self.state.particles.permute(&order);
-        self.state.contacts.remap(&new_index);
-        self.pairs.invalidate();
+        if self.pairs.is_carried() {
+            // After a commit: the list follows the spheres (see `PairList::carry`).
+            let n = self.state.particles.len();
+            self.pairs.carry(&mut self.state.contacts, &new_index, n);
+        } else {
+            self.state.contacts.remap(&new_index);
+            self.pairs.invalidate();
+        }
         self.rebuild()
     }
 

@@ -101,6 +101,34 @@ impl Contacts {
         *self = Contacts::from_rows(kept.into_iter());
     }
 
+    /// Rename particle indices as [`remap`](Contacts::remap) does, keeping every slot of two
+    /// kept particles (touching or not), sorted by the new (i, j): the pair list can then carry
+    /// on without a rebuild ([`crate::neighbor::PairList::carry`]).
+    pub fn rename(&mut self, new_index: &[u32]) {
+        let mut kept: Vec<(u32, u32, DVec3, f64, u8)> = Vec::with_capacity(self.len());
+        for s in 0..self.len() {
+            let (a, b) = (new_index[self.i[s] as usize], new_index[self.j[s] as usize]);
+            if a == u32::MAX || b == u32::MAX {
+                continue;
+            }
+            let (lo, hi, xi) = if a < b { (a, b, self.xi[s]) } else { (b, a, -self.xi[s]) };
+            kept.push((lo, hi, xi, self.offset[s], self.touch[s]));
+        }
+        kept.sort_unstable_by_key(|r| (r.0, r.1));
+        self.i.clear();
+        self.j.clear();
+        self.xi.clear();
+        self.offset.clear();
+        self.touch.clear();
+        for (i, j, xi, offset, touch) in kept {
+            self.i.push(i);
+            self.j.push(j);
+            self.xi.push(xi);
+            self.offset.push(offset);
+            self.touch.push(touch);
+        }
+    }
+
     /// The touching slots' histories keyed by the particles' `ids`, in slot order.
     pub fn by_id(&self, ids: &[u64]) -> Vec<HistoryEntry> {
         (0..self.len())

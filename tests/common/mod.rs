@@ -260,3 +260,29 @@ pub fn assert_script_reproduces(script: &str, args: &[&str], table: &str) {
     let committed = std::fs::read(root.join(table)).unwrap_or_else(|e| panic!("{table}: {e}"));
     assert!(o.stdout == committed, "{script} no longer reproduces {table}");
 }
+
+/// The study's breakage law as a scene section, for `dembreak::fixtures::polydisperse_bed_with`.
+pub const STUDY_LAW: &str =
+    "[breakage]\nf_mat = 9.24\nd_w_min = 0.0214\nalpha = [-0.353, 1.93]\nfeed_diameter = 0.0254\n";
+
+/// A polydisperse bed of `n` spheres under the study's law, after `steps` steps.
+pub fn breaking_bed(n: usize, seed: u64, threads: usize, steps: usize) -> Simulation {
+    let mut sim = dembreak::fixtures::polydisperse_bed_with(n, seed, threads, STUDY_LAW);
+    for _ in 0..steps {
+        sim.step().unwrap();
+    }
+    sim
+}
+
+/// Commit the breakage of the first `count` spheres larger than 0.3 feed diameters, decided as
+/// at peak compression (W_m = 40 J/kg); asserts that all of them broke.
+pub fn break_large(sim: &mut Simulation, count: usize) {
+    use dembreak::breakage::commit::{Candidate, Origin};
+    let p = &sim.state.particles;
+    let mut cands: Vec<Candidate> = (0..p.len())
+        .filter(|&k| p.radius[k] > 0.3 * 0.0254)
+        .take(count)
+        .map(|k| Candidate { index: k, id: p.id[k], w_m: 40.0, origin: Origin::Doomed(None) })
+        .collect();
+    assert_eq!(sim.commit(&mut cands).unwrap(), count);
+}

@@ -8,9 +8,11 @@
 //! some sphere is farther than its own margin from its reference. The pairs' keys and contact
 //! histories (tangential spring ξ, sibling offset and a touching flag) are the state's
 //! [`Contacts`], slot by slot; a rebuild carries the history over by merging the old and new
-//! sorted lists, O(P). When particle indices change (a reorder or a breakage commit),
+//! sorted lists, O(P). When particle indices change at a strike's reorder,
 //! [`Contacts::remap`] first renames the old pairs and re-sorts them, and
-//! [`PairList::invalidate`] asks for a full build. A per-particle index lists each sphere's pair
+//! [`PairList::invalidate`] asks for a full build; through a breakage commit (a few spheres
+//! removed, fragments appended, then the reorder) the list is carried instead
+//! ([`PairList::carry`]): renamed whole, with only the fragments' pairs searched. A per-particle index lists each sphere's pair
 //! slots in ascending order: the force sums follow it, so they come out the same whatever
 //! the number of threads.
 

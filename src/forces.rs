@@ -28,9 +28,6 @@ use crate::team::Disjoint;
 use glam::DVec3;
 use std::sync::atomic::{AtomicU8, Ordering};
 
-/// Pair slots per rayon task.
-pub const PAIR_CHUNK: usize = 512;
-
 thread_local! {
     /// Each worker's staging area for the 4-lane contact kernel ([`crate::contact::lanes`]).
     static BATCH: std::cell::Cell<Option<Box<Batch>>> = const { std::cell::Cell::new(None) };
@@ -89,24 +86,18 @@ fn pair_pass_impl<K: Kernel>(
     // chunk c), so the worker that owns those particles from step to step also evaluates their
     // pairs: with the particles in cell order, the other worker reads and writes only the spheres
     // near the boundary of the two blocks. The chunking changes no bits: each slot's result is
-    // its own, and the deepest overlap is a maximum. Without a current index (benches that
-    // evaluate a list as it stands), fixed chunks of `PAIR_CHUNK` slots.
-    let aligned = pairs.indexed(n);
+    // its own, and the deepest overlap is a maximum. (Every update and build leaves the index
+    // current.)
+    assert!(pairs.indexed(n), "the pair pass needs the pair list's index");
     let PairList { out, opened, chunk_deepest: deepest_of, i_start, touched, .. } = pairs;
     if touched.0.len() != n {
         touched.0 = (0..n).map(|_| AtomicU8::new(0)).collect();
     }
     let touched = &touched.0[..];
     let total = out.len();
-    let chunks = if aligned { n.div_ceil(PARTICLE_CHUNK) } else { total.div_ceil(PAIR_CHUNK) };
+    let chunks = n.div_ceil(PARTICLE_CHUNK);
     let i_start = &i_start[..];
-    let range = |c: usize| {
-        if aligned {
-            i_start[c * PARTICLE_CHUNK] as usize..i_start[((c + 1) * PARTICLE_CHUNK).min(n)] as usize
-        } else {
-            c * PAIR_CHUNK..((c + 1) * PAIR_CHUNK).min(total)
-        }
-    };
+    let range = |c: usize| i_start[c * PARTICLE_CHUNK] as usize..i_start[((c + 1) * PARTICLE_CHUNK).min(n)] as usize;
     if K::OPENINGS {
         opened.resize(total, 0.0);
     }

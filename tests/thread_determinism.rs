@@ -56,7 +56,7 @@ fn eight_thousand_spheres_through_a_commit_on_one_two_and_three_threads() {
         for _ in 0..60 {
             sim.step().unwrap();
         }
-        assert!(sim.state.contacts.len() > 3 * dembreak::forces::PAIR_CHUNK, "many pairs");
+        assert!(sim.state.contacts.len() > 1536, "many pairs");
         assert!(sim.state.particles.len() > 8 * dembreak::integrate::PARTICLE_CHUNK, "several chunks per worker");
         results.push((
             format!("{:?}", sim.state.particles),

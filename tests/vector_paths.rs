@@ -33,7 +33,7 @@ fn bed() -> (String, String) {
     for _ in 0..40 {
         sim.step().unwrap();
     }
-    assert!(sim.state.contacts.len() > 3 * dembreak::forces::PAIR_CHUNK, "several pair chunks");
+    assert!(sim.state.contacts.len() > 1536, "several pair chunks");
     (format!("{:?} {:?}", sim.state.particles, sim.state.ledger), format!("{:?}", sim.contact_history()))
 }
 

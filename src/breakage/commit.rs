@@ -457,14 +457,9 @@ pub fn replace_particles(state: &mut State, pairs: &mut PairList, keep: &[bool],
     for rec in fresh {
         p.push(rec);
     }
-    if pairs.can_carry(keep.len()) {
-        // A few spheres of thousands changed: the list is renamed, and only the fragments'
-        // pairs are searched at the next rebuild.
-        pairs.carry(&mut state.contacts, &new_index, p.len());
-    } else {
-        state.contacts.remap(&new_index);
-        pairs.invalidate();
-    }
+    // A few spheres of thousands changed: the list is renamed, and only the fragments' pairs
+    // are searched at the next rebuild.
+    pairs.follow(&mut state.contacts, &new_index, p.len());
 }
 
 /// A crushed sphere of the smallest class becomes fines: booked in the crushed channel, its

@@ -8,11 +8,11 @@
 //! some sphere is farther than its own margin from its reference. The pairs' keys and contact
 //! histories (tangential spring ξ, sibling offset and a touching flag) are the state's
 //! [`Contacts`], slot by slot; a rebuild carries the history over by merging the old and new
-//! sorted lists, O(P). When particle indices change at a strike's reorder,
-//! [`Contacts::remap`] first renames the old pairs and re-sorts them, and
-//! [`PairList::invalidate`] asks for a full build; through a breakage commit (a few spheres
-//! removed, fragments appended, then the reorder) the list is carried instead
-//! ([`PairList::carry`]): renamed whole, with only the fragments' pairs searched. A per-particle index lists each sphere's pair
+//! sorted lists, O(P). When particle indices change (a reorder, or a breakage commit that
+//! removes a few spheres and appends fragments), the list follows them
+//! ([`PairList::follow`]): renamed whole, with only the new spheres' pairs searched at the next
+//! rebuild; a list that is not valid for the present positions (after a restart) is dropped
+//! to its touching slots and built anew. A per-particle index lists each sphere's pair
 //! slots in ascending order: the force sums follow it, so they come out the same whatever
 //! the number of threads.
 
@@ -643,10 +643,20 @@ impl PairList {
         self.fill = fill;
     }
 
-    /// Can the list be carried through a renaming of its `n` spheres (it is valid for them:
-    /// built or updated for the present positions, or carried already)?
-    pub fn can_carry(&self, n: usize) -> bool {
-        self.ref_pos.len() == n && (self.carried.is_some() || self.indexed(n))
+    /// Follow a renaming of the spheres (`new_index[old]`, `u32::MAX` for a removed one; `n`
+    /// spheres after it, appended ones included): carried ([`PairList::carry`]) when the list
+    /// is valid for the spheres it names (built or updated for the present positions, or
+    /// carried already), else the contacts keep their touching slots
+    /// ([`Contacts::remap`]) and the next rebuild is a full build. Either way the next
+    /// [`PairList::finish_carry`] or full build gives the same touching pairs.
+    pub fn follow(&mut self, c: &mut Contacts, new_index: &[u32], n: usize) {
+        let old = new_index.len();
+        if self.ref_pos.len() == old && (self.carried.is_some() || self.indexed(old)) {
+            self.carry(c, new_index, n);
+        } else {
+            c.remap(new_index);
+            self.invalidate();
+        }
     }
 
     /// Is the list carried ([`PairList::carry`]) and waiting for [`PairList::finish_carry`]?
@@ -661,9 +671,8 @@ impl PairList {
     /// slot of two kept spheres is kept, renamed and re-sorted ([`Contacts::rename`]); each kept
     /// sphere keeps its reference and margin, so the list stays a superset of every pair that
     /// can touch while the kept spheres stay within their margins. The appended spheres have no
-    /// slot until [`PairList::finish_carry`]. (Only when [`PairList::can_carry`].)
-    pub fn carry(&mut self, c: &mut Contacts, new_index: &[u32], n: usize) {
-        debug_assert!(self.can_carry(new_index.len()));
+    /// slot until [`PairList::finish_carry`].
+    fn carry(&mut self, c: &mut Contacts, new_index: &[u32], n: usize) {
         c.rename(new_index);
         let mut fresh: Vec<u32> = self.carried.take().unwrap_or_default();
         for f in &mut fresh {
@@ -771,7 +780,7 @@ impl PairList {
 
     /// Forget the last build (the contacts' indices changed: a reorder, a commit, a restart):
     /// the next update builds the list anew.
-    pub fn invalidate(&mut self) {
+    fn invalidate(&mut self) {
         self.carried = None;
         self.ref_pos.clear();
         self.stale_binned = false;

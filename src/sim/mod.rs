@@ -258,8 +258,9 @@ impl Simulation {
     }
 
     /// Canonical point: reorder particles along the grid cells (ties by id) and rebuild every
-    /// neighbour structure (one full pair build). Called at the start, at each strike-cycle start and after each
-    /// breakage commit, so that a restarted run takes the same path as a straight one.
+    /// neighbour structure (the pair list follows the renaming: [`PairList::follow`]). Called
+    /// at the start, at each strike-cycle start and after each breakage commit, so that a
+    /// restarted run takes the same path as a straight one.
     pub fn canonicalize(&mut self) -> Result<(), SimError> {
         // Bin the spheres as the build would (the grid's cell keys give the order), reorder
         // along the cells (ties by id), rename the history and build.
@@ -273,14 +274,8 @@ impl Simulation {
             new_index[old] = new as u32;
         }
         self.state.particles.permute(&order);
-        if self.pairs.is_carried() {
-            // After a commit: the list follows the spheres (see `PairList::carry`).
-            let n = self.state.particles.len();
-            self.pairs.carry(&mut self.state.contacts, &new_index, n);
-        } else {
-            self.state.contacts.remap(&new_index);
-            self.pairs.invalidate();
-        }
+        let n = self.state.particles.len();
+        self.pairs.follow(&mut self.state.contacts, &new_index, n);
         self.rebuild()
     }
 

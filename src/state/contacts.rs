@@ -66,8 +66,8 @@ impl Contacts {
         self.i.is_empty()
     }
 
-    /// Contacts made of touching histories sorted by (i, j) (from a checkpoint, or kept by
-    /// [`remap`](Contacts::remap)); the pair list must be rebuilt on them.
+    /// Contacts made of touching histories sorted by (i, j) (from a checkpoint); the pair list
+    /// must be rebuilt on them.
     pub fn from_rows(rows: impl Iterator<Item = HistoryRow>) -> Contacts {
         let mut c = Contacts::default();
         for h in rows {
@@ -84,9 +84,20 @@ impl Contacts {
     /// or `u32::MAX` for a removed particle (its pairs and history are dropped). Keeps only
     /// the touching slots, sorted by the new (i, j); the pair list must be rebuilt next.
     pub fn remap(&mut self, new_index: &[u32]) {
-        let mut kept: Vec<HistoryRow> = Vec::with_capacity(self.len());
+        self.renamed(new_index, true);
+    }
+
+    /// Rename particle indices as [`remap`](Contacts::remap) does, keeping every slot of two
+    /// kept particles (touching or not), sorted by the new (i, j): the pair list can then carry
+    /// on without a rebuild ([`crate::neighbor::PairList::follow`]).
+    pub fn rename(&mut self, new_index: &[u32]) {
+        self.renamed(new_index, false);
+    }
+
+    fn renamed(&mut self, new_index: &[u32], touching_only: bool) {
+        let mut kept: Vec<(u32, u32, DVec3, f64, u8)> = Vec::with_capacity(self.len());
         for s in 0..self.len() {
-            if self.touch[s] == 0 {
+            if touching_only && self.touch[s] == 0 {
                 continue;
             }
             let (a, b) = (new_index[self.i[s] as usize], new_index[self.j[s] as usize]);
@@ -94,23 +105,6 @@ impl Contacts {
                 continue;
             }
             // ξ is a vector seen from i; swapping sides flips the contact normal and ξ with it.
-            let (lo, hi, xi) = if a < b { (a, b, self.xi[s]) } else { (b, a, -self.xi[s]) };
-            kept.push(HistoryRow { i: lo, j: hi, xi, offset: self.offset[s] });
-        }
-        kept.sort_unstable_by_key(|h| (h.i, h.j));
-        *self = Contacts::from_rows(kept.into_iter());
-    }
-
-    /// Rename particle indices as [`remap`](Contacts::remap) does, keeping every slot of two
-    /// kept particles (touching or not), sorted by the new (i, j): the pair list can then carry
-    /// on without a rebuild ([`crate::neighbor::PairList::carry`]).
-    pub fn rename(&mut self, new_index: &[u32]) {
-        let mut kept: Vec<(u32, u32, DVec3, f64, u8)> = Vec::with_capacity(self.len());
-        for s in 0..self.len() {
-            let (a, b) = (new_index[self.i[s] as usize], new_index[self.j[s] as usize]);
-            if a == u32::MAX || b == u32::MAX {
-                continue;
-            }
             let (lo, hi, xi) = if a < b { (a, b, self.xi[s]) } else { (b, a, -self.xi[s]) };
             kept.push((lo, hi, xi, self.offset[s], self.touch[s]));
         }
